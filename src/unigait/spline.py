@@ -1,0 +1,389 @@
+"""Piecewise quartic trajectories (paper eq. 17) and the linear maps an optimiser needs.
+
+On section ``k`` (``t_k <= t <= t_{k+1}``, length ``h_k = t_{k+1} - t_k``) every channel is
+
+    q(t) = sum_{j=0..4} c_kj tau^j,      tau = (t - t_k) / h_k  in [0, 1].
+
+The coefficients of all sections are stacked as ``C[5*k + j, d] = c_kj`` of channel ``d``; ``C``
+has shape ``(n_coeffs, n_dims)`` with ``n_coeffs = 5 * n_sections``.  Coefficients carry the
+unit of ``q`` (e.g. rad); time is in seconds and derivatives are in real time (unit of q / s^r).
+
+Everything a trajectory optimiser needs is a *linear* map of ``C``: values at chosen times
+(:meth:`QuarticSpline.basis`, :meth:`QuarticSpline.sampler`), continuity equalities
+(:meth:`QuarticSpline.continuity_matrix`) or a basis of the continuous splines
+(:meth:`QuarticSpline.nullspace`).  The maps are numpy matrices; :meth:`QuarticSpline.evaluate`
+and :class:`Sampler` apply them to numpy arrays or to casadi ``SX``/``MX``/``DM`` alike.
+
+At an interior knot the value belongs to the *right* section by default (``side="right"``);
+``side="left"`` takes the limit from the left.  Both agree up to the chosen continuity order.
+"""
+
+from __future__ import annotations
+
+from math import factorial
+from typing import Any, Literal, Sequence
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+import scipy.sparse
+from numpy.typing import ArrayLike
+
+__all__ = ["QuarticSpline", "Sampler", "gauss_legendre"]
+
+DEGREE = 4
+_NC = DEGREE + 1  # coefficients per section and channel
+#: Times this far outside [t_0, t_N] (relative to the span) count as the end knot, not an error.
+_RANGE_RTOL = 1e-12
+Side = Literal["left", "right"]
+
+
+def _falling(j: int, r: int) -> float:
+    """j (j-1) ... (j-r+1): coefficient of tau^(j-r) in d^r/dtau^r tau^j (0 if r > j)."""
+    return factorial(j) / factorial(j - r) if r <= j else 0.0
+
+
+def _check_knots(knots: Sequence[float] | np.ndarray) -> np.ndarray:
+    k = np.asarray(knots, dtype=float)
+    if k.ndim != 1 or k.size < 2:
+        raise ValueError(f"knots must be a 1-D sequence of at least 2 times, got shape {k.shape}")
+    if not np.all(np.isfinite(k)):
+        raise ValueError("knots must be finite")
+    if np.any(np.diff(k) <= 0.0):
+        i = int(np.flatnonzero(np.diff(k) <= 0.0)[0])
+        raise ValueError(f"knots must be strictly increasing; knots[{i}]={k[i]!r} >= knots[{i + 1}]={k[i + 1]!r}")
+    return k
+
+
+def _check_derivative(derivative: int) -> int:
+    if int(derivative) != derivative or not 0 <= derivative <= DEGREE:
+        raise ValueError(f"derivative must be an integer in 0..{DEGREE}, got {derivative!r}")
+    return int(derivative)
+
+
+def _is_casadi(x: Any) -> bool:
+    return isinstance(x, (ca.SX, ca.MX, ca.DM))
+
+
+class QuarticSpline:
+    """A chain of quartic polynomials over knots ``t_0 < t_1 < ... < t_N``, ``n_dims`` channels.
+
+    Parameters
+    ----------
+    knots : sequence of float, shape (N+1,)
+        Section boundaries [s], strictly increasing, at least 2.
+    n_dims : int
+        Number of channels (e.g. joints) sharing the knots.
+    continuity : int
+        Order of continuity at interior knots: 0 = C0 (position), 1 = C1, 2 = C2 (position,
+        velocity and acceleration continuous; default), 3 = C3.
+
+    Attributes
+    ----------
+    knots : np.ndarray, shape (N+1,)
+    n_sections : int
+        N.
+    n_dims, continuity : int
+    n_coeffs : int
+        ``5 * n_sections``, rows of a coefficient matrix ``C`` (per channel).
+    """
+
+    def __init__(self, knots: Sequence[float], n_dims: int = 1, continuity: int = 2) -> None:
+        self.knots: np.ndarray = _check_knots(knots).copy()  # own copy: made read-only below
+        if int(n_dims) != n_dims or n_dims < 1:
+            raise ValueError(f"n_dims must be a positive integer, got {n_dims!r}")
+        if int(continuity) != continuity or not 0 <= continuity <= 3:
+            raise ValueError(f"continuity must be an integer in 0..3, got {continuity!r}")
+        self.knots.setflags(write=False)
+        self.n_dims: int = int(n_dims)
+        self.continuity: int = int(continuity)
+        self.n_sections: int = self.knots.size - 1
+        self.n_coeffs: int = _NC * self.n_sections
+        self._h = np.diff(self.knots)
+        self._nullspace: np.ndarray | None = None
+
+    def __repr__(self) -> str:
+        return (f"QuarticSpline(knots={self.knots.tolist()!r}, n_dims={self.n_dims}, "
+                f"continuity={self.continuity})")
+
+    @property
+    def duration(self) -> float:
+        """``t_N - t_0`` [s]."""
+        return float(self.knots[-1] - self.knots[0])
+
+    # ------------------------------------------------------------------ sections and bases
+    def section_of(self, t: ArrayLike, side: Side = "right") -> np.ndarray:
+        """Section index of each time.
+
+        Parameters
+        ----------
+        t : array_like, shape (m,) or scalar
+            Times [s] in ``[t_0, t_N]`` (up to ``1e-12 * duration``).
+        side : {"right", "left"}
+            Which section owns an interior knot: ``"right"`` maps ``t in [t_k, t_{k+1})`` to
+            ``k``; ``"left"`` maps ``t in (t_k, t_{k+1}]`` to ``k``.  ``t_N`` is always in
+            section ``N-1`` and ``t_0`` in section 0.
+
+        Returns
+        -------
+        np.ndarray of int, shape (m,)
+
+        Raises
+        ------
+        ValueError
+            If a time is not finite or lies outside ``[t_0, t_N]``.
+        """
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if t.ndim != 1:
+            raise ValueError(f"t must be a scalar or 1-D array of times, got shape {t.shape}")
+        if side not in ("left", "right"):
+            raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+        t0, tn = self.knots[0], self.knots[-1]
+        tol = _RANGE_RTOL * (tn - t0)
+        bad = ~np.isfinite(t) | (t < t0 - tol) | (t > tn + tol)
+        if np.any(bad):
+            raise ValueError(f"t must lie in [{t0!r}, {tn!r}] s; got t={t[bad][0]!r}")
+        k = np.searchsorted(self.knots, t, side=side) - 1
+        return np.clip(k, 0, self.n_sections - 1)
+
+    def basis(self, t: ArrayLike, derivative: int = 0, side: Side = "right") -> np.ndarray:
+        """Dense matrix mapping coefficients to the ``derivative``-th time derivative at ``t``.
+
+        Parameters
+        ----------
+        t : array_like, shape (m,) or scalar
+            Times [s], see :meth:`section_of` (also for ``side``).
+        derivative : int
+            Order r in 0..4 of the real-time derivative.
+
+        Returns
+        -------
+        np.ndarray, shape (m, n_coeffs)
+            ``B`` with ``d^r q/dt^r (t) = B @ C`` [unit of q / s^r]; at most ``5 - r`` nonzeros a row.
+        """
+        r = _check_derivative(derivative)
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        k = self.section_of(t, side)
+        h = self._h[k]
+        tau = (t - self.knots[k]) / h
+        j = np.arange(r, _NC)
+        fall = np.array([_falling(int(jj), r) for jj in j])
+        vals = fall[None, :] * tau[:, None] ** (j - r)[None, :] / h[:, None] ** r
+        B = np.zeros((t.size, self.n_coeffs))
+        B[np.arange(t.size)[:, None], _NC * k[:, None] + j[None, :]] = vals
+        return B
+
+    def sampler(self, t: ArrayLike, derivatives: Sequence[int] = (0, 1, 2),
+                side: Side = "right") -> Sampler:
+        """Precompute the maps from coefficients to derivatives at fixed times, see :class:`Sampler`."""
+        return Sampler(self, t, derivatives, side)
+
+    # ------------------------------------------------------------------ continuity
+    def continuity_matrix(self) -> np.ndarray:
+        """Continuity equalities at the interior knots.
+
+        Returns
+        -------
+        np.ndarray, shape ((continuity+1)*(N-1), n_coeffs)
+            ``A`` with ``A @ C == 0`` iff derivatives 0..continuity are continuous at every
+            interior knot.  Row ``(i-1)*(continuity+1) + r`` is the jump (left minus right limit)
+            of the r-th real-time derivative at knot ``t_i`` [unit of q / s^r].
+        """
+        n_ord = self.continuity + 1
+        A = np.zeros((n_ord * (self.n_sections - 1), self.n_coeffs))
+        for i in range(1, self.n_sections):
+            hl, hr = self._h[i - 1], self._h[i]
+            for r in range(n_ord):
+                row = (i - 1) * n_ord + r
+                for j in range(r, _NC):  # left section at tau = 1
+                    A[row, _NC * (i - 1) + j] = _falling(j, r) / hl ** r
+                A[row, _NC * i + r] = -factorial(r) / hr ** r  # right section at tau = 0
+        return A
+
+    def nullspace(self) -> np.ndarray:
+        """Orthonormal basis ``Z`` of the continuous splines (cached).
+
+        Returns
+        -------
+        np.ndarray, shape (n_coeffs, n_free)
+            ``n_free = 5*N - (continuity+1)*(N-1)``; every ``C = Z @ W`` (``W`` of shape
+            ``(n_free, n_dims)``) satisfies the continuity equalities, and every continuous ``C``
+            is of that form.  Note ``Z`` is dense: each column touches many sections.
+        """
+        if self._nullspace is None:
+            A = self.continuity_matrix()
+            if A.shape[0] == 0:
+                Z = np.eye(self.n_coeffs)
+            else:
+                # Row scaling does not change the null space but equalises 1/h^r magnitudes.
+                A = A / np.linalg.norm(A, axis=1, keepdims=True)
+                Z = scipy.linalg.null_space(A)
+            Z.setflags(write=False)
+            self._nullspace = Z
+        return self._nullspace
+
+    # ------------------------------------------------------------------ evaluation and fitting
+    def _check_coeffs(self, coeffs: Any) -> Any:
+        if _is_casadi(coeffs):
+            shape = coeffs.shape
+        else:
+            coeffs = np.asarray(coeffs, dtype=float)
+            if coeffs.ndim == 1 and self.n_dims == 1:
+                coeffs = coeffs[:, None]
+            shape = coeffs.shape
+        if tuple(shape) != (self.n_coeffs, self.n_dims):
+            raise ValueError(f"coeffs must have shape (n_coeffs, n_dims) = "
+                             f"({self.n_coeffs}, {self.n_dims}), got {tuple(shape)}")
+        return coeffs
+
+    def evaluate(self, coeffs: Any, t: ArrayLike, derivative: int = 0, side: Side = "right") -> Any:
+        """``derivative``-th real-time derivative at times ``t``.
+
+        Parameters
+        ----------
+        coeffs : np.ndarray or casadi SX/MX/DM, shape (n_coeffs, n_dims)
+            (A 1-D numpy array is accepted when ``n_dims == 1``.)
+        t, derivative, side
+            As in :meth:`basis`.
+
+        Returns
+        -------
+        Same kind as ``coeffs``, shape (m, n_dims) [unit of q / s^r].
+        """
+        return _apply(self.basis(t, derivative, side), self._check_coeffs(coeffs))
+
+    def fit(self, t: ArrayLike, values: ArrayLike, *, dvalues: ArrayLike | None = None,
+            velocity_weight: float = 1.0) -> np.ndarray:
+        """Least-squares coefficients of a continuous spline through samples (initial guesses).
+
+        Minimises ``||q(t) - values||^2 + velocity_weight^2 * ||dq/dt(t) - dvalues||^2`` over
+        ``C = Z @ W`` so the continuity holds exactly.  Underdetermined fits return the
+        minimum-norm coefficients.
+
+        Parameters
+        ----------
+        t : array_like, shape (m,)
+            Sample times [s] in ``[t_0, t_N]``.
+        values : array_like, shape (m, n_dims) (or (m,) when ``n_dims == 1``)
+            Samples of q.
+        dvalues : array_like, shape (m, n_dims), optional
+            Samples of dq/dt at the same times [unit of q / s].
+        velocity_weight : float
+            Weight [s] of the velocity residuals relative to the position residuals.
+
+        Returns
+        -------
+        np.ndarray, shape (n_coeffs, n_dims)
+        """
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+
+        def samples(v: ArrayLike, name: str) -> np.ndarray:
+            v = np.asarray(v, dtype=float)
+            if v.ndim == 1 and self.n_dims == 1:
+                v = v[:, None]
+            if v.shape != (t.size, self.n_dims):
+                raise ValueError(f"{name} must have shape (len(t), n_dims) = ({t.size}, {self.n_dims}), "
+                                 f"got {v.shape}")
+            return v
+
+        Z = self.nullspace()
+        M, rhs = [self.basis(t, 0) @ Z], [samples(values, "values")]
+        if dvalues is not None:
+            M.append(velocity_weight * (self.basis(t, 1) @ Z))
+            rhs.append(velocity_weight * samples(dvalues, "dvalues"))
+        W = np.linalg.lstsq(np.vstack(M), np.vstack(rhs), rcond=None)[0]
+        return Z @ W
+
+    # ------------------------------------------------------------------ serialisation
+    def to_dict(self, coeffs: Any) -> dict[str, Any]:
+        """JSON-serialisable description (plain lists and numbers) of this spline with ``coeffs``.
+
+        ``coeffs`` must be numeric (numpy or casadi DM), shape (n_coeffs, n_dims).  Floats are
+        stored as Python floats, which ``json`` round-trips exactly.
+        """
+        if isinstance(coeffs, (ca.SX, ca.MX)):
+            raise TypeError("coeffs must be numeric (numpy or casadi DM) to serialise, got a symbolic "
+                            f"{type(coeffs).__name__}")
+        C = np.asarray(self._check_coeffs(coeffs), dtype=float)
+        return {"type": "QuarticSpline", "version": 1, "knots": self.knots.tolist(),
+                "n_dims": self.n_dims, "continuity": self.continuity, "coeffs": C.tolist()}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> tuple[QuarticSpline, np.ndarray]:
+        """Inverse of :meth:`to_dict`: ``(spline, coeffs)`` with coeffs of shape (n_coeffs, n_dims)."""
+        if d.get("type") != "QuarticSpline":
+            raise ValueError(f"d['type'] must be 'QuarticSpline', got {d.get('type')!r}")
+        spline = cls(d["knots"], n_dims=d["n_dims"], continuity=d["continuity"])
+        C = spline._check_coeffs(np.array(d["coeffs"], dtype=float))
+        return spline, C
+
+
+def _apply(B: np.ndarray, coeffs: Any) -> Any:
+    """``B @ coeffs`` for numpy or casadi ``coeffs``; casadi sees B as a sparse constant."""
+    if _is_casadi(coeffs):
+        return ca.DM(scipy.sparse.csc_matrix(B)) @ coeffs
+    return B @ coeffs
+
+
+class Sampler:
+    """Linear maps from coefficients to derivatives at fixed times, built once.
+
+    Attributes
+    ----------
+    spline : QuarticSpline
+    t : np.ndarray, shape (m,)
+        Sample times [s].
+    B : dict[int, np.ndarray]
+        ``B[r]`` of shape (m, n_coeffs) maps ``C`` to the r-th derivative, for each requested r.
+    """
+
+    def __init__(self, spline: QuarticSpline, t: ArrayLike, derivatives: Sequence[int] = (0, 1, 2),
+                 side: Side = "right") -> None:
+        self.spline = spline
+        self.t: np.ndarray = np.atleast_1d(np.asarray(t, dtype=float)).copy()
+        self.derivatives: tuple[int, ...] = tuple(_check_derivative(r) for r in derivatives)
+        self.B: dict[int, np.ndarray] = {r: spline.basis(self.t, r, side) for r in self.derivatives}
+        self._B_ca: dict[int, ca.DM] = {}
+
+    def evaluate(self, coeffs: Any, derivative: int = 0) -> Any:
+        """r-th derivative at ``self.t``, shape (m, n_dims), same kind as ``coeffs``."""
+        if derivative not in self.B:
+            raise ValueError(f"derivative must be one of the precomputed {self.derivatives}, got {derivative!r}")
+        coeffs = self.spline._check_coeffs(coeffs)
+        if not _is_casadi(coeffs):
+            return self.B[derivative] @ coeffs
+        if derivative not in self._B_ca:
+            self._B_ca[derivative] = ca.DM(scipy.sparse.csc_matrix(self.B[derivative]))
+        return self._B_ca[derivative] @ coeffs
+
+    def values(self, coeffs: Any) -> tuple[Any, ...]:
+        """All precomputed derivatives, in order (by default ``(q, dq, ddq)``), each (m, n_dims)."""
+        return tuple(self.evaluate(coeffs, r) for r in self.derivatives)
+
+
+def gauss_legendre(knots: Sequence[float], n_per_section: int) -> tuple[np.ndarray, np.ndarray]:
+    """Composite Gauss-Legendre quadrature over ``[t_0, t_N]``.
+
+    Parameters
+    ----------
+    knots : sequence of float, shape (N+1,)
+        Strictly increasing section boundaries [s].
+    n_per_section : int
+        Nodes per section, >= 1; exact for polynomials of degree ``2 * n_per_section - 1`` on
+        each section.
+
+    Returns
+    -------
+    t : np.ndarray, shape (N * n_per_section,)
+        Nodes [s], increasing, strictly inside the sections.
+    w : np.ndarray, shape (N * n_per_section,)
+        Weights [s]: ``sum(w * f(t))`` approximates the integral of f over ``[t_0, t_N]``.
+    """
+    k = _check_knots(knots)
+    if int(n_per_section) != n_per_section or n_per_section < 1:
+        raise ValueError(f"n_per_section must be a positive integer, got {n_per_section!r}")
+    x, wx = np.polynomial.legendre.leggauss(int(n_per_section))
+    h = np.diff(k)[:, None]
+    t = k[:-1, None] + 0.5 * h * (x[None, :] + 1.0)
+    w = 0.5 * h * wx[None, :]
+    return t.ravel(), w.ravel()
