@@ -1,0 +1,121 @@
+"""Gait parameters: a typed, validated set, with presets and overrides from TOML or ``name=value``.
+
+Every field carries its unit and allowed range; a value outside it raises ``ParameterError`` naming
+the field, the value and the range before anything is solved.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from unigait.errors import ParameterError
+
+
+class CyclicParams(BaseModel):
+    """One cyclic walking step (paper Sect. 2): SSP (toe-off -> apex -> heel strike) then DSP
+    (heel roll -> both flat -> toe roll), ending in the mirror image of its start one step ahead."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+    speed: float = Field(0.4, gt=0.0, le=1.0, description="walking speed [m/s]")
+    step_length: float = Field(0.2, gt=0.0, le=0.4, description="L_step, foothold to foothold along x [m]")
+    step_height: float = Field(0.04, ge=0.0, le=0.15, description="H_step, swing ankle rise at the apex [m]")
+    double_support: float = Field(0.3, gt=0.05, lt=0.8, description="share of the step in double support [-]")
+    apex_timing: float = Field(0.5, gt=0.1, lt=0.9, description="swing apex as share of single support [-]")
+    ds_heel: float = Field(0.3, gt=0.0, lt=1.0, description="heel-roll share of double support [-]")
+    ds_flat: float = Field(0.4, gt=0.0, lt=1.0, description="both-feet-flat share of double support [-]")
+    toe_off_angle: float = Field(0.1, ge=0.0, le=0.6, description="q_b, rear sole pitch at toe-off [rad]")
+    heel_strike_angle: float = Field(0.1, ge=0.0, le=0.6, description="q_f, front sole pitch at heel strike [rad]")
+    squat: float = Field(0.025, ge=0.005, le=0.15, description="Delta_z, minimum pelvis drop below straight legs [m]")
+    foot_distance: float = Field(0.13, ge=0.09, le=0.4, description="L_width, lateral distance of the sole centres [m]")
+    zmp_margin: float = Field(0.01, ge=0.0, le=0.04, description="ZMP and CoP safety margin inside the soles [m]")
+    friction: float = Field(0.6, gt=0.05, le=2.0, description="Coulomb friction coefficient of the soles [-]")
+    lateral_coordination: bool = Field(True, description="paper Eq. 9: hip and ankle roll equal in single support")
+    wrench_weight: float = Field(1.0, ge=0.0, le=1e3, description="weight of squared contact wrench in the cost [1/(N^2)]")
+    sections: int = Field(2, ge=1, le=8, description="spline sections per sub-phase [-]")
+    nodes: int = Field(4, ge=2, le=12, description="constraint nodes per section [-]")
+
+    @property
+    def ds_toe(self) -> float:
+        """Toe-roll share of double support [-]: what heel roll and flat leave."""
+        return 1.0 - self.ds_heel - self.ds_flat
+
+    @property
+    def period(self) -> float:
+        """Duration of one step [s] = step_length / speed."""
+        return self.step_length / self.speed
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "CyclicParams":
+        if self.ds_toe <= 0.02:
+            raise ValueError(
+                f"ds_heel + ds_flat = {self.ds_heel + self.ds_flat:.3f} must leave at least 0.02 "
+                "of double support for the toe roll (ds_heel + ds_flat < 0.98)"
+            )
+        if self.period > 4.0 or self.period < 0.2:
+            raise ValueError(
+                f"step_length / speed = {self.period:.3f} s per step; allowed 0.2 to 4 s "
+                f"(step_length {self.step_length} m, speed {self.speed} m/s)"
+            )
+        return self
+
+
+PRESETS: dict[str, dict[str, Any]] = {
+    # paper Sect. 5: static 0.15 m/s, dynamic 0.4 m/s.  Step lengths for kid13 (0.15-0.2 m).
+    "static": {"speed": 0.15, "step_length": 0.15, "double_support": 0.3},
+    "dynamic": {"speed": 0.4, "step_length": 0.2, "double_support": 0.3},
+}
+
+
+def _fail(err: ValidationError, where: str) -> ParameterError:
+    lines = []
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"]) or "parameters"
+        val = f" (got {e['input']!r})" if "input" in e and not isinstance(e["input"], dict) else ""
+        lines.append(f"{where}{loc}: {e['msg']}{val}")
+    return ParameterError("\n".join(lines))
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: TOML syntax (numbers, true/false, strings)."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def make_params(
+    preset: str | None = "dynamic",
+    *,
+    gait_file: str | Path | None = None,
+    overrides: dict[str, Any] | None = None,
+) -> CyclicParams:
+    """Preset, then the TOML gait file, then ``overrides``: each later one wins."""
+    values: dict[str, Any] = {}
+    if preset is not None:
+        if preset not in PRESETS:
+            raise ParameterError(f"preset {preset!r} unknown; choose one of {', '.join(PRESETS)}")
+        values.update(PRESETS[preset])
+    if gait_file is not None:
+        path = Path(gait_file)
+        if not path.is_file():
+            raise ParameterError(f"gait file not found: {path}")
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise ParameterError(f"{path}: not valid TOML ({exc})") from None
+        values.update(data)
+    values.update(overrides or {})
+    unknown = sorted(set(values) - set(CyclicParams.model_fields))
+    if unknown:
+        raise ParameterError(
+            f"unknown gait parameter(s) {', '.join(unknown)}; known: {', '.join(CyclicParams.model_fields)}"
+        )
+    try:
+        return CyclicParams.model_validate(values)
+    except ValidationError as exc:
+        raise _fail(exc, "") from None
