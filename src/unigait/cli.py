@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from unigait import __version__
 from unigait.errors import UnigaitError
@@ -17,6 +18,51 @@ def _robot_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _overrides(items: list[str]) -> dict:
+    from unigait.errors import ParameterError
+    from unigait.gait.params import parse_value
+
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ParameterError(f"--set {item!r}: expected name=value, e.g. --set speed=0.3")
+        k, v = item.split("=", 1)
+        out[k.strip()] = parse_value(v.strip())
+    return out
+
+
+def _plan_cyclic(args: argparse.Namespace) -> int:
+    from unigait.gait.params import make_params
+    from unigait.robot import load_robot
+
+    params = make_params(args.preset, gait_file=args.gait, overrides=_overrides(args.set))
+    robot = load_robot(args.robot)
+
+    from unigait.plan import plan
+    from unigait.problem.cyclic import CyclicProblem
+    from unigait.verify import format_report, verify_plan
+
+    print(f"planning a cyclic step of {robot.name}: {params.speed} m/s, step {params.step_length} m, "
+          f"{params.period:.3f} s", flush=True)
+    problem = CyclicProblem(robot, params)
+    if args.verbose:
+        print(problem.nlp.describe())
+    res = plan(robot, problem, Path(args.out), verbose=not args.quiet, verify_fn=verify_plan,
+               gait={"kind": "cyclic", "preset": args.preset, "parameters": params.model_dump()})
+    print(format_report(res.verification))
+    print(res.summary)
+    print(f"plan written to {res.out}/")
+    return 0
+
+
+def _verify(args: argparse.Namespace) -> int:
+    from unigait.verify import format_report, verify_plan
+
+    report = verify_plan(Path(args.dir))
+    print(format_report(report))
+    return 0 if report["pass"] else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="unigait", description="3D gait planning for biped humanoid robots")
     p.add_argument("--version", action="version", version=f"unigait {__version__}")
@@ -26,6 +72,22 @@ def build_parser() -> argparse.ArgumentParser:
     show = robot.add_parser("show", help="print bodies, joints by role with limits, soles, mass, leg length")
     show.add_argument("robot", nargs="?", default="kid13", help="bundled robot name or spec file (default kid13)")
     show.set_defaults(func=_robot_show)
+
+    plan = sub.add_parser("plan", help="plan a gait").add_subparsers(dest="gait_kind", required=True)
+    cyc = plan.add_parser("cyclic", help="one cyclic walking step (repeats by mirroring)")
+    cyc.add_argument("--preset", default="dynamic", choices=["static", "dynamic"],
+                     help="paper Sect. 5: static 0.15 m/s or dynamic 0.4 m/s (default dynamic)")
+    cyc.add_argument("--gait", metavar="FILE.toml", help="gait parameters from a TOML file (override the preset)")
+    cyc.add_argument("--set", action="append", metavar="NAME=VALUE", help="override one parameter (repeatable)")
+    cyc.add_argument("--robot", default="kid13", help="bundled robot name or spec file (default kid13)")
+    cyc.add_argument("--out", default="out/cyclic", help="output directory (default out/cyclic)")
+    cyc.add_argument("--quiet", action="store_true", help="no solver iteration table")
+    cyc.add_argument("--verbose", action="store_true", help="print the problem's constraint blocks first")
+    cyc.set_defaults(func=_plan_cyclic)
+
+    ver = sub.add_parser("verify", help="re-check a plan directory with Pinocchio")
+    ver.add_argument("dir", help="plan directory")
+    ver.set_defaults(func=_verify)
     return p
 
 

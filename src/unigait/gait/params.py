@@ -36,8 +36,9 @@ class CyclicParams(BaseModel):
     friction: float = Field(0.6, gt=0.05, le=2.0, description="Coulomb friction coefficient of the soles [-]")
     lateral_coordination: bool = Field(True, description="paper Eq. 9: hip and ankle roll equal in single support")
     wrench_weight: float = Field(1.0, ge=0.0, le=1e3, description="weight of squared contact wrench in the cost [1/(N^2)]")
-    sections: int = Field(2, ge=1, le=8, description="spline sections per sub-phase [-]")
-    nodes: int = Field(4, ge=2, le=12, description="constraint nodes per section [-]")
+    sections: int = Field(3, ge=1, le=8, description="spline sections per single-support sub-phase [-]")
+    ds_sections: int = Field(2, ge=2, le=8, description="spline sections per double-support sub-phase [-]")
+    nodes: int = Field(3, ge=1, le=8, description="Gauss-Legendre nodes per section (cost and constraints) [-]")
 
     @property
     def ds_toe(self) -> float:

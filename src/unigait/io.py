@@ -1,0 +1,186 @@
+"""The plan directory: writers and readers of its files (the output contract in the README).
+
+    DIR/plan.json        metadata: versions, robot, parameters, events, phases, footholds, solver, verification
+    DIR/trajectory.csv   1 kHz samples plus a row at every event time
+    DIR/solution.json    spline knots and coefficients (re-evaluates exactly)
+    DIR/robot.urdf, DIR/robot.toml   the robot, copied, so the directory stands alone
+
+Everything is written into a temporary sibling directory and moved into place at the end, so an
+interrupted or failed run never leaves something that looks like a plan.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import re
+import shutil
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from unigait import __version__
+from unigait.errors import UnigaitError
+from unigait.robot import Robot
+from unigait.robot.spec import SIDES
+
+FORMAT = "unigait-plan"
+FORMAT_VERSION = 1
+SAMPLE_RATE = 1000.0  # [Hz]
+WRENCH = ("fx", "fy", "fz", "mx", "my", "mz")
+
+
+class PlanFileError(UnigaitError):
+    """A plan directory or one of its files that is missing, truncated or not unigait's."""
+
+
+def csv_columns(joint_names) -> list[str]:
+    cols = ["t", "phase", "base_x", "base_y", "base_z", "base_qx", "base_qy", "base_qz", "base_qw"]
+    for n in joint_names:
+        cols += [f"q_{n}", f"dq_{n}", f"ddq_{n}", f"tau_{n}"]
+    cols += ["zmp_x", "zmp_y", "com_x", "com_y", "com_z"]
+    for side in SIDES:
+        cols += [f"{side}_{k}" for k in WRENCH]
+    return cols
+
+
+def sample_times(t0: float, t1: float, events: dict[str, float]) -> np.ndarray:
+    """1 kHz grid over [t0, t1] plus every event time (duplicates within 1 us merged)."""
+    n = int(np.floor((t1 - t0) * SAMPLE_RATE + 1e-9))
+    t = np.concatenate([t0 + np.arange(n + 1) / SAMPLE_RATE, list(events.values()), [t1]])
+    t = np.sort(t)
+    keep = np.concatenate([[True], np.diff(t) > 1e-6])
+    return t[keep]
+
+
+def write_trajectory(path: Path, joint_names, samples) -> None:
+    cols = csv_columns(joint_names)
+    n = len(joint_names)
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for k in range(len(samples.t)):
+            row = [f"{samples.t[k]:.6f}", samples.phase[k]]
+            row += [f"{v:.9g}" for v in samples.base_p[k]] + [f"{v:.9g}" for v in samples.base_quat[k]]
+            for i in range(n):
+                row += [f"{samples.q[k, i]:.9g}", f"{samples.dq[k, i]:.9g}", f"{samples.ddq[k, i]:.9g}",
+                        f"{samples.tau[k, i]:.9g}"]
+            row += [f"{v:.9g}" for v in samples.zmp[k]] + [f"{v:.9g}" for v in samples.com[k]]
+            for side in SIDES:
+                row += [f"{v:.9g}" for v in samples.wrench[side][k]]
+            w.writerow(row)
+
+
+def read_trajectory(path: Path, joint_names) -> dict[str, np.ndarray]:
+    """Columns by name (numeric arrays; 'phase' a list of str).  PlanFileError if the header is
+    wrong, a row is short or a value is not a number."""
+    if not path.is_file():
+        raise PlanFileError(f"{path}: trajectory file missing")
+    cols = csv_columns(joint_names)
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows or rows[0] != cols:
+        raise PlanFileError(f"{path}: header does not match the plan's joints (expected {len(cols)} columns)")
+    body = rows[1:]
+    if not body:
+        raise PlanFileError(f"{path}: no samples")
+    for i, r in enumerate(body):
+        if len(r) != len(cols):
+            raise PlanFileError(f"{path}: row {i + 2} has {len(r)} of {len(cols)} columns (truncated?)")
+    data: dict[str, np.ndarray] = {}
+    for j, c in enumerate(cols):
+        if c == "phase":
+            data[c] = [r[j] for r in body]
+            continue
+        try:
+            data[c] = np.array([float(r[j]) for r in body])
+        except ValueError:
+            raise PlanFileError(f"{path}: column {c!r} holds a value that is not a number") from None
+    return data
+
+
+def copy_robot(robot: Robot, dest: Path) -> dict:
+    """robot.urdf and robot.toml (its urdf key pointing at the copy)."""
+    shutil.copyfile(robot.urdf.path, dest / "robot.urdf")
+    text = robot.spec_path.read_text()
+    text, n = re.subn(r'^(\s*urdf\s*=\s*)".*?"', r'\1"robot.urdf"', text, count=1, flags=re.M)
+    if n != 1:
+        raise PlanFileError(f"{robot.spec_path}: cannot find its urdf = \"...\" line to rewrite")
+    (dest / "robot.toml").write_text(text)
+    return {"urdf": "robot.urdf", "spec": "robot.toml"}
+
+
+def robot_section(robot: Robot) -> dict:
+    return {
+        "name": robot.name,
+        "joint_names": list(robot.joint_names),
+        "total_mass": robot.total_mass,
+        "mirror_index": robot.mirror_index.tolist(),
+        "mirror_sign": robot.mirror_sign.tolist(),
+        "feet": {
+            side: {
+                "link": robot.legs[side].foot_link,
+                "joints": list(robot.legs[side].joints),
+                "sole": {"center": robot.legs[side].sole.center.tolist(), "R": robot.legs[side].sole.R.tolist(),
+                         "length": robot.legs[side].sole.length, "width": robot.legs[side].sole.width},
+            }
+            for side in SIDES
+        },
+    }
+
+
+def write_json(path: Path, data: dict) -> None:
+    path.write_text(json.dumps(data, indent=1, default=_json_default) + "\n")
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        return o.item()
+    raise TypeError(f"not JSON serialisable: {type(o)}")
+
+
+def read_plan(directory: Path) -> dict:
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise PlanFileError(f"{directory}: not a directory")
+    path = directory / "plan.json"
+    if not path.is_file():
+        raise PlanFileError(f"{directory}: not a plan directory (no plan.json)")
+    try:
+        plan = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise PlanFileError(f"{path}: not valid JSON ({exc})") from None
+    if plan.get("format") != FORMAT:
+        raise PlanFileError(f"{path}: not a unigait plan (format {plan.get('format')!r})")
+    return plan
+
+
+@contextmanager
+def staged_directory(out: Path):
+    """Yield a fresh temporary directory next to ``out``; on success it replaces ``out``
+    atomically (an old plan there is removed only after the new one is in place)."""
+    out = Path(out).resolve()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    old = None
+    if out.exists():
+        old = out.parent / f".{out.name}.old-{os.getpid()}"
+        out.rename(old)
+    tmp.rename(out)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+__all__ = ["FORMAT", "FORMAT_VERSION", "PlanFileError", "csv_columns", "sample_times", "write_trajectory",
+           "read_trajectory", "copy_robot", "robot_section", "write_json", "read_plan", "staged_directory",
+           "__version__"]

@@ -1,0 +1,106 @@
+"""Plan a gait end to end: build the problem, solve it, write the plan directory, verify it.
+
+A plan is only written when the solve converged *and* the independent verifier passed; both run
+on a staged copy that replaces the output directory only at the end.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from unigait import __version__
+from unigait import io
+from unigait.errors import UnigaitError
+from unigait.robot import Robot
+from unigait.solution import Solution
+from unigait.solve import SolveResult, solve
+
+
+class VerificationError(UnigaitError):
+    def __init__(self, report: dict):
+        self.report = report
+        bad = [c for c in report["checks"] if not c["pass"]]
+        lines = ["the independent verification failed:"]
+        for c in bad[:8]:
+            lines.append(f"  {c['name']:<32s} worst {c['worst']:.3g} {c['unit']} at t = {c['t']:.3f} s "
+                         f"(tolerance {c['tolerance']:.3g})")
+        super().__init__("\n".join(lines))
+
+
+@dataclass
+class PlanResult:
+    out: Path
+    result: SolveResult
+    solution: Solution
+    verification: dict
+    summary: str
+
+
+def plan_json(robot: Robot, problem, result: SolveResult, *, gait: dict) -> dict:
+    s = problem.schedule
+    return {
+        "format": io.FORMAT,
+        "format_version": io.FORMAT_VERSION,
+        "unigait_version": __version__,
+        "robot": {**io.robot_section(robot), "urdf": "robot.urdf", "spec": "robot.toml"},
+        "gait": gait,
+        **s.to_dict(),
+        "solver": {"status": result.status, "iterations": result.iterations, "wall_time_s": result.wall_time,
+                   "objective": result.objective, "max_constraint_violation": result.max_violation},
+        "units": "SI; angles in rad; wrenches in the world frame about each sole centre",
+    }
+
+
+def write_plan(directory: Path, robot: Robot, problem, solution: Solution, result: SolveResult, gait: dict) -> dict:
+    """Write every file of a plan into ``directory`` (which exists).  Returns plan.json's dict."""
+    s = problem.schedule
+    io.copy_robot(robot, directory)
+    t = io.sample_times(s.t0, s.t1, s.events)
+    io.write_trajectory(directory / "trajectory.csv", robot.joint_names, solution.sample(t))
+    io.write_json(directory / "solution.json", solution.to_dict())
+    meta = plan_json(robot, problem, result, gait=gait)
+    io.write_json(directory / "plan.json", meta)
+    return meta
+
+
+def summarize(meta: dict, samples, verification: dict | None) -> str:
+    names = meta["robot"]["joint_names"]
+    peak = np.max(np.abs(samples.tau), axis=0)
+    sv = meta["solver"]
+    lines = [
+        f"status      {sv['status']}  ({sv['iterations']} iterations, {sv['wall_time_s']:.2f} s)",
+        f"cost        {sv['objective']:.4g}  (integral of tau^T tau + weighted u^T u)",
+        "peak |tau|  " + ", ".join(f"{n} {v:.2f}" for n, v in zip(names, peak)) + "  [N m]",
+    ]
+    if verification is not None:
+        zmp = next((c for c in verification["checks"] if c["name"] == "zmp in support polygon"), None)
+        if zmp is not None:
+            lines.append(f"zmp margin  {-zmp['worst'] * 1000:.1f} mm inside the support polygon (worst)")
+        lines.append(f"verify      {'passed' if verification['pass'] else 'FAILED'}")
+    return "\n".join(lines)
+
+
+def plan(robot: Robot, problem, out: Path, *, gait: dict, verbose: bool = True, x0=None,
+         verify_fn=None) -> PlanResult:
+    """Solve ``problem`` and write the verified plan to ``out``."""
+    if x0 is None:
+        x0 = problem.initial_guess()
+    result = solve(problem.nlp, x0, verbose=verbose)
+    solution = Solution(problem.tr, result.x)
+    with io.staged_directory(out) as tmp:
+        meta = write_plan(tmp, robot, problem, solution, result, gait)
+        verification = None
+        if verify_fn is not None:
+            t0 = time.perf_counter()
+            verification = verify_fn(tmp)
+            verification["wall_time_s"] = time.perf_counter() - t0
+            meta["verification"] = verification
+            io.write_json(tmp / "plan.json", meta)
+            if not verification["pass"]:
+                raise VerificationError(verification)
+    samples = solution.sample(np.linspace(problem.schedule.t0, problem.schedule.t1, 201))
+    return PlanResult(Path(out), result, solution, verification or {}, summarize(meta, samples, verification))

@@ -1,0 +1,78 @@
+"""Initial guesses from boundary postures: target poses of the base and the moving foot along the
+motion, inverse kinematics at samples of it, and least-squares spline fits (continuity exact)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from unigait.gait.schedule import Contact, Foothold, Phase, Schedule
+from unigait.problem.ik import PoseIK
+from unigait.problem.nodes import other
+from unigait.problem.transcription import Transcription
+
+
+def smoothstep(u: np.ndarray | float) -> np.ndarray | float:
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3 - 2 * u)
+
+
+def rot_y(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def pitched_about_edge(hold: Foothold, edge_local: np.ndarray, pitch: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sole pose pitched by ``pitch`` [rad] (toe down positive) about the edge point ``edge_local``
+    (sole frame) kept where it lies when the sole is flat at ``hold``."""
+    R = hold.rotation() @ rot_y(pitch)
+    e = hold.to_world(edge_local[None, :])[0]
+    return R, e - R @ edge_local
+
+
+def rolling_sole(phase: Phase, side: str, u: float, pitch0: float, pitch1: float, half: float):
+    """Sole pose of a foot rolling on its heel (HEEL) or toe (TOE) edge, pitch blended over u in [0, 1]."""
+    c = phase.contact[side]
+    edge = np.array([-half if c is Contact.HEEL else half, 0.0, 0.0])
+    return pitched_about_edge(phase.footholds[side], edge, pitch0 + (pitch1 - pitch0) * smoothstep(u))
+
+
+def fit_joint_guess(tr: Transcription, targets, q_start: np.ndarray, per_section: int = 6) -> np.ndarray:
+    """IK at ``per_section`` samples per section of targets(t) -> (anchor, anchor xyyaw, base, sole)
+    and a spline fit.  Returns joint coefficients (n_coeffs, n)."""
+    ik = PoseIK(tr.fns.model)
+    r = tr.robot
+    ts = np.unique(np.concatenate([np.linspace(a, b, per_section + 1) for a, b in zip(tr.knots[:-1], tr.knots[1:])]))
+    qs, q = [], q_start
+    for t in ts:
+        anchor_side, anchor, base, sole = targets(t)
+        q = ik.solve(anchor_side, anchor, base, sole, q, lower=r.lower, upper=r.upper)
+        qs.append(q)
+    return tr.spline.fit(ts, np.array(qs))
+
+
+def bent_posture(tr: Transcription) -> np.ndarray:
+    """A knees-bent start for the IK iterations: hips and ankles flexed, knees bent."""
+    r = tr.robot
+    q = np.zeros(r.n)
+    for side in ("left", "right"):
+        q[r.index(side, "hip_pitch")] = -0.3
+        q[r.index(side, "knee")] = 0.6
+        q[r.index(side, "ankle_pitch")] = -0.3
+    return np.clip(q, r.lower, r.upper)
+
+
+def wrench_guess(tr: Transcription, schedule: Schedule) -> list[np.ndarray]:
+    """Each wrench interval's foot takes the weight over linearly (smoothstep), CoP at its centre;
+    the landing foot of a run starts unloaded.  Coefficients (n_coeffs, 6) in units of m g."""
+    out = []
+    for iv, s in zip(tr.intervals, tr.wsplines):
+        t = np.linspace(iv.t0, iv.t1, 4 * s.n_sections + 1)
+        share = smoothstep((t - iv.t0) / (iv.t1 - iv.t0))
+        vals = np.zeros((len(t), 6))
+        vals[:, 2] = share
+        out.append(s.fit(t, vals))
+    return out
+
+
+__all__ = ["fit_joint_guess", "bent_posture", "wrench_guess", "pitched_about_edge", "rolling_sole",
+           "smoothstep", "rot_y", "other"]

@@ -1,0 +1,66 @@
+"""Inverse kinematics for initial guesses: joint angles that put the base and the non-anchor sole
+at given world poses while the anchor sole lies flat at its foothold (12 equations, 12 unknowns,
+damped Newton)."""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from unigait.errors import UnigaitError
+from unigait.model.anchor import anchor_base_pose, flat_sole_pose
+from unigait.model.model import SymbolicModel
+from unigait.model.spatial import vee
+from unigait.problem.nodes import other
+from unigait.robot.spec import SIDES
+
+
+class IKError(UnigaitError):
+    """A target the legs cannot reach."""
+
+
+class PoseIK:
+    """Solve  base pose = target,  other sole pose = target,  given the anchor foothold."""
+
+    def __init__(self, model: SymbolicModel):
+        self.model = model
+
+    @cached_property
+    def residual(self) -> dict[str, ca.Function]:
+        out = {}
+        m = self.model
+        for side in SIDES:
+            q = ca.SX.sym("q", m.n)
+            anchor = ca.SX.sym("anchor", 3)
+            Rb_t, pb_t = ca.SX.sym("Rb", 3, 3), ca.SX.sym("pb", 3)
+            Ro_t, po_t = ca.SX.sym("Ro", 3, 3), ca.SX.sym("po", 3)
+            R_s, p_s = flat_sole_pose(anchor[0], anchor[1], anchor[2])
+            R_b, p_b = anchor_base_pose(m, side, R_s, p_s, q)
+            R_o, p_o = m.sole_frame(other(side), m.body_poses(R_b, p_b, q))
+            r = ca.vertcat(p_b - pb_t, vee(Rb_t.T @ R_b), p_o - po_t, vee(Ro_t.T @ R_o))
+            out[side] = ca.Function(f"ik_{side}", [q, anchor, Rb_t, pb_t, Ro_t, po_t], [r, ca.jacobian(r, q)])
+        return out
+
+    def solve(self, anchor_side: str, anchor: np.ndarray, base: tuple, sole: tuple,
+              q0: np.ndarray, *, lower=None, upper=None, tol: float = 1e-10, iters: int = 60) -> np.ndarray:
+        """Joint angles (n,) [rad].  base, sole: (R (3, 3), p (3,)) world targets; q0: start."""
+        f = self.residual[anchor_side]
+        q = np.array(q0, dtype=float)
+        for _ in range(iters):
+            r, J = f(q, anchor, base[0], base[1], sole[0], sole[1])
+            r, J = np.array(r).ravel(), np.array(J)
+            if np.linalg.norm(r) < tol:
+                return q
+            step = np.linalg.solve(J.T @ J + 1e-8 * np.eye(len(q)), J.T @ r)
+            scale = min(1.0, 0.5 / max(1e-12, np.max(np.abs(step))))
+            q = q - scale * step
+            if lower is not None:
+                q = np.clip(q, lower, upper)
+        if np.linalg.norm(r) > 1e-6:
+            raise IKError(
+                f"inverse kinematics did not reach the target (residual {np.linalg.norm(r):.2e}); "
+                "the step or the swing height may be beyond the legs' reach"
+            )
+        return q

@@ -1,0 +1,123 @@
+"""A nonlinear program whose every constraint row has a name, a time and a phase, so a solve, an
+infeasible result and the printed problem can all say "zmp, ds_heel, t = 0.41 s, 3 mm outside"."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+
+@dataclass
+class Block:
+    name: list[str]  # per row
+    expr: ca.MX
+    lb: np.ndarray
+    ub: np.ndarray
+    t: np.ndarray
+    phase: list[str]
+    unit: list[str]
+
+
+class Rows:
+    """Constraint rows of one instant, as symbolic (SX) expressions, before they are mapped over
+    the nodes of a phase."""
+
+    def __init__(self) -> None:
+        self.exprs: list = []
+        self.lb: list[np.ndarray] = []
+        self.ub: list[np.ndarray] = []
+        self.names: list[str] = []
+        self.units: list[str] = []
+
+    def add(self, name: str, expr, lb, ub, unit: str = "") -> None:
+        expr = ca.vec(expr)
+        k = expr.shape[0]
+        self.exprs.append(expr)
+        self.lb.append(np.broadcast_to(np.asarray(lb, dtype=float), (k,)))
+        self.ub.append(np.broadcast_to(np.asarray(ub, dtype=float), (k,)))
+        self.names += [name] * k
+        self.units += [unit] * k
+
+    def equal(self, name: str, expr, value=0.0, unit: str = "") -> None:
+        self.add(name, expr, value, value, unit)
+
+    def stacked(self):
+        """(expr (k,), lb (k,), ub (k,))."""
+        return ca.vertcat(*self.exprs), np.concatenate(self.lb), np.concatenate(self.ub)
+
+
+class NLP:
+    """Decision vector x, cost f, named constraint blocks lb <= g(x) <= ub."""
+
+    def __init__(self, x: ca.MX):
+        self.x = x
+        self.f = ca.MX(0)
+        self.blocks: list[Block] = []
+
+    def add(self, name: str, expr, lb, ub, *, t, phase, unit: str = "") -> None:
+        """Constraint rows lb <= expr <= ub; expr is (k,) or (k, m) (flattened column-major), t and
+        phase are per row or one for all."""
+        expr = ca.vec(ca.MX(expr)) if not isinstance(expr, ca.MX) else ca.vec(expr)
+        k = expr.shape[0]
+        if k == 0:
+            return
+        lb = np.broadcast_to(np.asarray(lb, dtype=float), (k,)).copy()
+        ub = np.broadcast_to(np.asarray(ub, dtype=float), (k,)).copy()
+        t = np.broadcast_to(np.asarray(t, dtype=float), (k,)).copy()
+        phase = [phase] * k if isinstance(phase, str) else list(phase)
+        names = [name] * k if isinstance(name, str) else list(name)
+        units = [unit] * k if isinstance(unit, str) else list(unit)
+        self.blocks.append(Block(names, expr, lb, ub, t, phase, units))
+
+    def equal(self, name: str, expr, value=0.0, **kw) -> None:
+        self.add(name, expr, value, value, **kw)
+
+    def add_mapped(self, rows: Rows, values: ca.MX, times: np.ndarray, phase: str) -> None:
+        """Rows of one instant evaluated at len(times) nodes: values (k, N), one column per node."""
+        N = len(times)
+        _, lb, ub = rows.stacked()
+        self.add(rows.names * N, ca.vec(values), np.tile(lb, N), np.tile(ub, N),
+                 t=np.repeat(times, len(lb)), phase=phase, unit=rows.units * N)
+
+    def minimize(self, f) -> None:
+        self.f = self.f + f
+
+    @property
+    def g(self) -> ca.MX:
+        return ca.vertcat(*[b.expr for b in self.blocks])
+
+    @property
+    def lbg(self) -> np.ndarray:
+        return np.concatenate([b.lb for b in self.blocks])
+
+    @property
+    def ubg(self) -> np.ndarray:
+        return np.concatenate([b.ub for b in self.blocks])
+
+    def violations(self, g: np.ndarray) -> list[dict]:
+        """Every row's violation (>= 0) with its name, time and phase, worst first."""
+        out, i = [], 0
+        for b in self.blocks:
+            k = len(b.lb)
+            gv = g[i : i + k]
+            viol = np.maximum(b.lb - gv, 0) + np.maximum(gv - b.ub, 0)
+            for j in np.nonzero(viol > 0)[0]:
+                out.append({"name": b.name[j], "t": float(b.t[j]), "phase": b.phase[j],
+                            "value": float(gv[j]), "lb": float(b.lb[j]), "ub": float(b.ub[j]),
+                            "violation": float(viol[j]), "unit": b.unit[j]})
+            i += k
+        return sorted(out, key=lambda r: -r["violation"])
+
+    def describe(self) -> str:
+        """Sizes and the constraint blocks: name, rows, equality or inequality."""
+        lines = [f"variables {self.x.shape[0]}, constraints {sum(len(b.lb) for b in self.blocks)}"]
+        names: dict[str, list[int]] = {}
+        for b in self.blocks:
+            for name, lo, hi in zip(b.name, b.lb, b.ub):
+                c = names.setdefault(name, [0, 0])
+                c[0 if lo == hi else 1] += 1
+        for name, (eq, ineq) in names.items():
+            lines.append(f"  {name:<28s} {eq:5d} equalities {ineq:5d} inequalities")
+        return "\n".join(lines)

@@ -1,0 +1,117 @@
+"""Per-node functions: everything the constraints and the cost need at one instant, as one CasADi
+function of the joint state, mapped over all nodes of a problem (one graph, not one per node).
+
+A node function is keyed by (anchor, given): the anchor is the flat foot that fixes the base, the
+given foot is the one whose contact wrench is a decision variable; the other foot carries what the
+dynamics leave (the total contact wrench, fixed by the six unactuated rows, minus the given one).
+Inputs:
+    q, dq, ddq (n,)   joint angles [rad], rates [rad/s], accelerations [rad/s^2]
+    w_given (6,)      wrench [N, N m] on the ``given`` foot, world axes, about its sole centre
+    anchor (3,)       x, y [m], yaw [rad] of the anchor sole centre on the ground
+Outputs (column vectors):
+    tau (n,) joint torques [N m];  F (3,), M (3,) total contact wrench (M about the world origin);
+    zmp (2,) [m];  com (3,) [m];  base_p (3,), base_R (9,) base pose (R column-major);
+    sole_p_<side> (3,), sole_R_<side> (9,) sole frames;  w_left, w_right (6,) each foot's wrench
+    about its sole centre, world axes.
+``motion`` adds, for each side, the sole frame's twist (6,) (velocity of the sole centre, angular
+velocity; world axes) and its time derivative (6,), and the ankle (foot link origin) position and
+velocity (3,) each.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import casadi as ca
+
+from unigait.model.anchor import anchor_base_motion, flat_sole_pose
+from unigait.model.contact import shift_moment, total_contact_wrench, zmp
+from unigait.model.model import SymbolicModel
+from unigait.model.spatial import vee
+from unigait.robot.spec import SIDES
+
+NODE_OUT = ("tau", "F", "M", "zmp", "com", "base_p", "base_R",
+            "sole_p_left", "sole_R_left", "sole_p_right", "sole_R_right", "w_left", "w_right")
+MOTION_OUT = ("twist_left", "dtwist_left", "twist_right", "dtwist_right",
+              "ankle_p_left", "ankle_v_left", "ankle_p_right", "ankle_v_right")
+
+
+def other(side: str) -> str:
+    return "right" if side == "left" else "left"
+
+
+class NodeFunctions:
+    """The per-node CasADi functions of one robot, for either anchor foot."""
+
+    def __init__(self, model: SymbolicModel):
+        self.model = model
+        self.n = model.n
+        self._nodes: dict[tuple[str, str], ca.Function] = {}
+
+    def _symbols(self):
+        n = self.n
+        return (ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("ddq", n),
+                ca.SX.sym("w_given", 6), ca.SX.sym("anchor", 3))
+
+    def _kinematics(self, anchor_side, q, dq, ddq, anchor):
+        R_s, p_s = flat_sole_pose(anchor[0], anchor[1], anchor[2])
+        R_b, p_b, v, a = anchor_base_motion(self.model, anchor_side, R_s, p_s, q, dq, ddq)
+        return R_b, p_b, v, a
+
+    def _node_expr(self, anchor_side: str, given: str, q, dq, ddq, w_given, anchor):
+        m = self.model
+        R_b, p_b, v, a = self._kinematics(anchor_side, q, dq, ddq, anchor)
+        poses = m.body_poses(R_b, p_b, q)
+        frames = {s: m.sole_frame(s, poses) for s in SIDES}
+        gen = m.rnea(R_b, q, v, a)
+        F, M = total_contact_wrench(R_b, p_b, gen[:6])
+        # the given foot's wrench about the world origin; the rest, about the other sole centre
+        rest = other(given)
+        p_g, p_r = frames[given][1], frames[rest][1]
+        f_g, m_g_origin = w_given[:3], w_given[3:] + ca.cross(p_g, w_given[:3])
+        f_r = F - f_g
+        w = {given: w_given, rest: ca.vertcat(f_r, shift_moment(f_r, M - m_g_origin, p_r))}
+        contact = m.contact_generalized_force(given, R_b, q, w[given]) + m.contact_generalized_force(
+            rest, R_b, q, w[rest]
+        )
+        tau = (gen - contact)[6:]
+        out = [tau, F, M, zmp(F, M), m.com(R_b, p_b, q), p_b, ca.reshape(R_b, 9, 1)]
+        for s in SIDES:
+            out += [frames[s][1], ca.reshape(frames[s][0], 9, 1)]
+        out += [w["left"], w["right"]]
+        return out
+
+    def node(self, anchor_side: str, given: str) -> ca.Function:
+        """The node function of (anchor, given) (see module docstring), built once."""
+        key = (anchor_side, given)
+        if key not in self._nodes:
+            syms = self._symbols()
+            self._nodes[key] = ca.Function(
+                f"node_{anchor_side}_{given}", list(syms), self._node_expr(anchor_side, given, *syms),
+                ["q", "dq", "ddq", "w_given", "anchor"], list(NODE_OUT),
+            )
+        return self._nodes[key]
+
+    def _build_motion(self, anchor_side: str) -> ca.Function:
+        m = self.model
+        q, dq, ddq, _, anchor = self._symbols()
+        R_b, p_b, _, _ = self._kinematics(anchor_side, q, dq, ddq, anchor)
+        poses = m.body_poses(R_b, p_b, q)
+        x, dx = ca.vertcat(q, dq), ca.vertcat(dq, ddq)
+        out = []
+        ankles = []
+        for s in SIDES:
+            R, p = m.sole_frame(s, poses)
+            dp = ca.jtimes(p, q, dq)
+            dR = ca.reshape(ca.jtimes(ca.reshape(R, 9, 1), q, dq), 3, 3)
+            twist = ca.vertcat(dp, vee(dR @ R.T))
+            out += [twist, ca.jtimes(twist, x, dx)]
+            pa = poses[m.body_index(m.robot.legs[s].foot_link)][1]
+            ankles += [pa, ca.jtimes(pa, q, dq)]
+        return ca.Function(f"motion_{anchor_side}", [q, dq, ddq, anchor], out + ankles,
+                           ["q", "dq", "ddq", "anchor"], list(MOTION_OUT))
+
+    @cached_property
+    def motion(self) -> dict[str, ca.Function]:
+        """anchor side -> motion function (sole twists and their rates, ankle positions)."""
+        return {s: self._build_motion(s) for s in SIDES}

@@ -1,0 +1,187 @@
+"""Constraint terms shared by every gait: each written for one instant, stacked over nodes.
+
+Physical constraints (paper Eqs. 7-11): squat, swing sole above the ground, lateral coordination,
+joint angle, velocity and torque limits.  Contacts (Fig. 3): the non-anchor foot's heel edge, flat
+sole or toe edge held at its foothold.  Wrenches: normal force >= 0, friction pyramid, each foot's
+centre of pressure in its contact region.  ZMP in the support polygon (Eqs. 12-14).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from unigait.gait.schedule import Contact, Foothold, Phase
+from unigait.problem.nlp import NLP, Rows
+from unigait.problem.transcription import Transcription
+from unigait.robot import Robot
+from unigait.robot.tree import forward_kinematics
+
+
+def sole_R(out: dict, side: str):
+    """Sole rotation (3, 3) from a node's outputs."""
+    return ca.reshape(out[f"sole_R_{side}"], 3, 3)
+
+
+def edge_point(robot: Robot, side: str, contact: Contact) -> np.ndarray:
+    """Midpoint (3,) of the heel or toe edge in the sole frame [m]."""
+    half = robot.legs[side].sole.length / 2
+    return np.array([-half if contact is Contact.HEEL else half, 0.0, 0.0])
+
+
+def standing_base_height(robot: Robot) -> float:
+    """Height [m] of the base origin above flat soles with straight legs (all joints zero)."""
+    poses = forward_kinematics(robot.tree, np.zeros(robot.n))
+    leg = robot.legs["left"]
+    R, p = poses[robot.tree.index(leg.foot_link)]
+    return float(-(p + R @ leg.sole.center)[2])
+
+
+def ankle_height(robot: Robot, side: str) -> float:
+    """H_foot [m]: the ankle (foot link origin) above its flat sole."""
+    sole = robot.legs[side].sole
+    return float((sole.R.T @ (-sole.center))[2])
+
+
+def contact_residual(robot: Robot, out: dict, side: str, contact: Contact, hold: Foothold):
+    """Equalities holding ``side``'s sole at ``hold``: 6 rows when flat, 5 on an edge (the foot is
+    free to pitch about the edge)."""
+    R = sole_R(out, side)
+    p = out[f"sole_p_{side}"]
+    Rh = ca.DM(hold.rotation())
+    xh, yh = Rh[:, 0], Rh[:, 1]
+    if contact is Contact.FLAT:
+        target = ca.DM([hold.x, hold.y, 0.0])
+        return ca.vertcat(p - target, R[2, 0], R[2, 1], ca.dot(R[:, 0], yh))
+    e_local = edge_point(robot, side, contact)
+    e = p + R @ ca.DM(e_local)
+    target = ca.DM(hold.to_world(e_local[None, :])[0])
+    d = R[:, 1]  # edge direction
+    return ca.vertcat(e - target, d[2], ca.dot(d, xh))
+
+
+def rolling_velocity(robot: Robot, twist: ca.MX, R: ca.MX, side: str, contact: Contact) -> ca.MX:
+    """Rows that vanish when a sole's twist (6,) is a pure rotation about its heel/toe edge."""
+    e = R @ ca.DM(edge_point(robot, side, contact))
+    v_e = twist[:3] + ca.cross(twist[3:], e)
+    return ca.vertcat(v_e, ca.dot(twist[3:], R[:, 0]), ca.dot(twist[3:], R[:, 2]))
+
+
+def lateral_pairs(robot: Robot) -> list[tuple[int, int, float]]:
+    """Paper Eq. 9 as rows q_i = s q_j (j = left hip roll), signs derived from the joint axes at the
+    zero posture: each ankle roll cancels its hip roll (sole parallel to the torso) and both hip
+    rolls tilt their legs alike (swing sole parallel to the stance sole)."""
+    poses = forward_kinematics(robot.tree, np.zeros(robot.n))
+
+    def axis(side, role):
+        name = robot.legs[side].joints[["hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch",
+                                        "ankle_roll"].index(role)]
+        b = next(i for i, bb in enumerate(robot.tree.bodies) if bb.joint == name)
+        return poses[b][0] @ robot.tree.bodies[b].axis
+
+    hl, al, hr, ar = axis("left", "hip_roll"), axis("left", "ankle_roll"), axis("right", "hip_roll"), axis("right", "ankle_roll")
+    j = robot.index("left", "hip_roll")
+    s_hr = float(np.dot(hl, hr))
+    return [
+        (robot.index("left", "ankle_roll"), j, -float(np.dot(hl, al))),
+        (robot.index("right", "hip_roll"), j, s_hr),
+        (robot.index("right", "ankle_roll"), j, -float(np.dot(hr, ar)) * s_hr),
+    ]
+
+
+def add_limits(nlp: NLP, tr: Transcription, per_section: int = 8) -> None:
+    """Joint angle and velocity limits (Eq. 10) on a dense grid: linear in the coefficients."""
+    r = tr.robot
+    t = np.unique(np.concatenate([np.linspace(a, b, per_section + 1) for a, b in zip(tr.knots[:-1], tr.knots[1:])]))
+    ph = [tr.schedule.phases.index(tr.schedule.phase_at(x)) for x in t]
+    names = [tr.schedule.phases[p].name for p in ph]
+    q, dq = tr.joints(t, 0), tr.joints(t, 1)
+    nlp.add("joint angle limit", q, np.tile(r.lower, (len(t), 1)).ravel("F"), np.tile(r.upper, (len(t), 1)).ravel("F"),
+            t=np.tile(t, r.n), phase=names * r.n, unit="rad")
+    nlp.add("joint velocity limit", dq, np.tile(-r.velocity, (len(t), 1)).ravel("F"),
+            np.tile(r.velocity, (len(t), 1)).ravel("F"), t=np.tile(t, r.n), phase=names * r.n, unit="rad/s")
+
+
+def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "interior", *, squat: float,
+              zmp_margin: float, friction: float, swing_clearance: float = 0.0,
+              unloaded: tuple[str, ...] = ()) -> None:
+    """Every time-sampled constraint of one instant in phase ``ph`` (see the module docstring).
+    out: the node outputs (SX) at that instant; q: its joint angles (SX, (n,)); where: "start",
+    "interior" or "end" of the phase, or "contact" (a node that carries only the contact
+    equalities: they are imposed at as many instants as the splines can honour, more would make
+    them nearly linearly dependent).  At a phase's start and end, ground clearance of a sole
+    that the boundary constraints put on the ground is left out, and so are the wrench rows of
+    the feet in ``unloaded`` (their wrench is fixed to zero there): both would only repeat, as
+    active inequalities, what equalities already say."""
+    if where == "contact":
+        for side, c in ph.contact.items():
+            if c is not Contact.NONE and side != ph.anchor:
+                rows.equal(f"contact {c.value}", contact_residual(r, out, side, c, ph.footholds[side]), unit="m")
+        return
+    rows.add("torque limit", out["tau"], -r.effort, r.effort, unit="N m")
+    rows.add("squat", out["base_p"][2], -np.inf, standing_base_height(r) - squat, unit="m")
+    F, M = out["F"], out["M"]
+    A, b = ph.polygon.A, ph.polygon.b
+    rows.add("zmp in support polygon", ca.DM(A) @ ca.vertcat(-M[1], M[0]) - ca.DM(b) * F[2], -np.inf, 0.0,
+             unit="N m")
+    for side, c in ph.contact.items():
+        hold = ph.footholds[side]
+        corners = ca.DM(r.legs[side].sole.corners_local().T)
+        R, p = sole_R(out, side), out[f"sole_p_{side}"]
+        world = ca.repmat(p, 1, 4) + R @ corners
+        if c is Contact.NONE:
+            if where == "interior":
+                rows.add("swing sole above ground", world[2, :].T, swing_clearance, np.inf, unit="m")
+            continue
+        if side != ph.anchor and where != "interior":
+            rows.equal(f"contact {c.value}", contact_residual(r, out, side, c, hold), unit="m")
+            if c is not Contact.FLAT and where == "interior":
+                free = [1, 2] if c is Contact.HEEL else [0, 3]  # the corners off the ground edge
+                rows.add("rolling sole above ground", world[2, free].T, 0.0, np.inf, unit="m")
+        if side not in unloaded:
+            add_wrench_rows(rows, r, out[f"w_{side}"], R, side, c, hold, zmp_margin, friction)
+
+
+def add_lateral_coordination(nlp: NLP, tr: Transcription, phases: list[str]) -> None:
+    """Paper Eq. 9 exactly, over the whole of the named (single-support) phases: the spline of
+    q_i - s q_j vanishes identically.  With continuity built in, that is all 5 coefficients of the
+    first section and the top (continuity + 1 .. 4) coefficients of every later one, so no row
+    repeats another."""
+    ph_idx = [i for i, ph in enumerate(tr.schedule.phases) if ph.name in phases]
+    secs = [k for k, p in enumerate(tr.section_phase) if p in ph_idx]
+    if not secs:
+        return
+    c = tr.spline.continuity
+    for i, j, s in lateral_pairs(tr.robot):
+        h = tr.C[:, i] - s * tr.C[:, j]
+        for n, k in enumerate(secs):
+            first = n == 0 or secs[n - 1] != k - 1
+            rows = range(5) if first else range(c + 1, 5)
+            ph = tr.schedule.phases[tr.section_phase[k]]
+            nlp.equal("lateral coordination", ca.vertcat(*[h[5 * k + m] for m in rows]), t=tr.knots[k],
+                      phase=ph.name, unit="rad")
+
+
+def add_wrench_rows(rows: Rows, r: Robot, w, R, side: str, c: Contact, hold: Foothold,
+                    margin: float, mu: float) -> None:
+    """Normal force >= 0, friction pyramid and centre of pressure in the contact region, in the
+    foothold's ground frame."""
+    Rh = ca.DM(hold.rotation())
+    f = Rh.T @ w[:3]
+    m = w[3:]
+    sole = r.legs[side].sole
+    rows.add("normal force", f[2], 0.0, np.inf, unit="N")
+    rows.add("friction", ca.vertcat(f[0] - mu * f[2], -f[0] - mu * f[2], f[1] - mu * f[2], -f[1] - mu * f[2]),
+             -np.inf, 0.0, unit="N")
+    if c is Contact.FLAT:
+        ml = Rh.T @ m
+        a, bb = sole.length / 2 - margin, sole.width / 2 - margin
+        rows.add("centre of pressure", ca.vertcat(ml[1] - a * f[2], -ml[1] - a * f[2], ml[0] - bb * f[2],
+                                                  -ml[0] - bb * f[2]), -np.inf, 0.0, unit="N m")
+    else:
+        e = R @ ca.DM(edge_point(r, side, c))
+        me = Rh.T @ (m - ca.cross(e, w[:3]))  # moment about the edge midpoint, ground frame
+        bb = sole.width / 2 - margin
+        rows.equal("edge moment", me[1], unit="N m")
+        rows.add("centre of pressure", ca.vertcat(me[0] - bb * f[2], -me[0] - bb * f[2]), -np.inf, 0.0,
+                 unit="N m")

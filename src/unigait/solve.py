@@ -1,0 +1,78 @@
+"""Solve a built NLP with IPOPT (exact derivatives through CasADi).
+
+A solve that does not converge raises ``SolveError`` carrying IPOPT's status and the worst violated
+constraints by name, time and phase; nothing unconverged is returned as if it were a plan.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from unigait.errors import UnigaitError
+from unigait.problem.nlp import NLP
+
+#: Feasibility accepted for a converged solve (constraint rows, their own units).
+FEAS_TOL = 1e-6
+
+DEFAULT_IPOPT = {
+    "tol": 1e-6,
+    "constr_viol_tol": 1e-8,
+    "acceptable_tol": 1e-4,
+    "acceptable_constr_viol_tol": 1e-7,
+    "max_iter": 1000,
+    "mu_strategy": "adaptive",
+    "linear_solver": "mumps",
+}
+
+
+class SolveError(UnigaitError):
+    def __init__(self, status: str, worst: list[dict], iterations: int):
+        self.status, self.worst, self.iterations = status, worst, iterations
+        lines = [f"the solver did not converge: {status} after {iterations} iterations; worst violations:"]
+        for w in worst[:5]:
+            lines.append(f"  {w['name']:<28s} {w['phase']:<10s} t = {w['t']:.3f} s  "
+                         f"violated by {w['violation']:.3g} {w['unit']}")
+        super().__init__("\n".join(lines))
+
+
+@dataclass
+class SolveResult:
+    x: np.ndarray
+    status: str
+    iterations: int
+    wall_time: float
+    objective: float
+    max_violation: float
+    stats: dict = field(default_factory=dict)
+
+
+def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None = None) -> SolveResult:
+    """Run IPOPT from x0.  verbose: IPOPT's iteration table (iter, objective, inf_pr, ...) live."""
+    opts = dict(DEFAULT_IPOPT)
+    opts.update(ipopt or {})
+    opts["print_level"] = 5 if verbose else 0
+    opts["sb"] = "yes"
+    # expand: the MX graph (mapped per-node functions) becomes one SX graph; its exact Hessian is
+    # then ~4x faster to evaluate than the MX one (measured on the cyclic presets)
+    solver = ca.nlpsol("unigait", "ipopt", {"x": nlp.x, "f": nlp.f, "g": nlp.g},
+                       {"ipopt": opts, "print_time": False, "expand": True})
+    lbg, ubg = nlp.lbg, nlp.ubg
+    t0 = time.perf_counter()
+    sol = solver(x0=x0, lbg=lbg, ubg=ubg)
+    wall = time.perf_counter() - t0
+    stats = solver.stats()
+    x = np.array(sol["x"]).ravel()
+    g = np.array(sol["g"]).ravel()
+    worst = nlp.violations(g)
+    maxv = worst[0]["violation"] if worst else 0.0
+    status = stats.get("return_status", "unknown")
+    iters = int(stats.get("iter_count", -1))
+    ok = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and maxv <= FEAS_TOL * 100
+    if not ok:
+        raise SolveError(status, worst, iters)
+    return SolveResult(x, status, iters, wall, float(sol["f"]), maxv,
+                       {k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))})
