@@ -12,6 +12,7 @@ from unigait.gait.schedule import Contact, Foothold, cyclic_schedule
 from unigait.errors import ParameterError
 from unigait.problem import terms
 from unigait.problem.guess import pitched_about_edge
+from unigait.problem.cyclic import CyclicProblem
 from unigait.problem.nlp import Rows
 
 
@@ -128,3 +129,13 @@ def test_reach_checks_name_the_parameter(kid13):
     with pytest.raises(ParameterError, match=r"step_height = 0.14 m is more than the knee allows"):
         check_cyclic_reach(kid13, 0.15, 0.14, 0.1)
     check_cyclic_reach(kid13, 0.2, 0.04, 0.025)
+
+
+def test_problem_is_inspectable_before_solving(kid13):
+    pb = CyclicProblem(kid13, make_params("static", overrides={"sections": 2}))
+    text = pb.nlp.describe()
+    for name in ("periodicity (mirror)", "zmp in support polygon", "contact heel", "contact toe",
+                 "lateral coordination", "torque limit", "swing sole above ground", "apex height"):
+        assert name in text
+    x0 = pb.initial_guess()
+    assert x0.shape == (pb.nlp.x.shape[0],) and np.all(np.isfinite(x0))

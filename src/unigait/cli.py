@@ -47,7 +47,8 @@ def _plan_cyclic(args: argparse.Namespace) -> int:
     problem = CyclicProblem(robot, params)
     if args.verbose:
         print(problem.nlp.describe())
-    res = plan(robot, problem, Path(args.out), verbose=not args.quiet, verify_fn=verify_plan,
+    ipopt = {"max_iter": args.max_iter} if args.max_iter else None
+    res = plan(robot, problem, Path(args.out), verbose=not args.quiet, verify_fn=verify_plan, ipopt=ipopt,
                gait={"kind": "cyclic", "preset": args.preset, "parameters": params.model_dump()})
     print(format_report(res.verification))
     print(res.summary)
@@ -82,6 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     cyc.add_argument("--robot", default="kid13", help="bundled robot name or spec file (default kid13)")
     cyc.add_argument("--out", default="out/cyclic", help="output directory (default out/cyclic)")
     cyc.add_argument("--quiet", action="store_true", help="no solver iteration table")
+    cyc.add_argument("--max-iter", type=int, default=None, help="IPOPT iteration limit (default 1000)")
     cyc.add_argument("--verbose", action="store_true", help="print the problem's constraint blocks first")
     cyc.set_defaults(func=_plan_cyclic)
 

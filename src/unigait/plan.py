@@ -85,11 +85,11 @@ def summarize(meta: dict, samples, verification: dict | None) -> str:
 
 
 def plan(robot: Robot, problem, out: Path, *, gait: dict, verbose: bool = True, x0=None,
-         verify_fn=None) -> PlanResult:
+         verify_fn=None, ipopt: dict | None = None) -> PlanResult:
     """Solve ``problem`` and write the verified plan to ``out``."""
     if x0 is None:
         x0 = problem.initial_guess()
-    result = solve(problem.nlp, x0, verbose=verbose)
+    result = solve(problem.nlp, x0, verbose=verbose, ipopt=ipopt)
     solution = Solution(problem.tr, result.x)
     with io.staged_directory(out) as tmp:
         meta = write_plan(tmp, robot, problem, solution, result, gait)

@@ -12,7 +12,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from unigait.errors import ParameterError
+from unigait.errors import ParameterError, read_toml, validation_message
 
 
 class CyclicParams(BaseModel):
@@ -35,7 +35,8 @@ class CyclicParams(BaseModel):
     zmp_margin: float = Field(0.01, ge=0.0, le=0.04, description="ZMP and CoP safety margin inside the soles [m]")
     friction: float = Field(0.6, gt=0.05, le=2.0, description="Coulomb friction coefficient of the soles [-]")
     lateral_coordination: bool = Field(True, description="paper Eq. 9: hip and ankle roll equal in single support")
-    wrench_weight: float = Field(1.0, ge=0.0, le=1e3, description="weight of squared contact wrench in the cost [1/(N^2)]")
+    wrench_weight: float = Field(0.01, ge=0.0, le=1e3, description="weight of both feet's squared contact wrenches in double support, in the cost [N^2 m^2 / N^2]")
+    foot_gap: float = Field(0.02, ge=0.0, le=0.2, description="least lateral gap between the swing and the stance sole [m]")
     sections: int = Field(3, ge=1, le=8, description="spline sections per single-support sub-phase [-]")
     ds_sections: int = Field(2, ge=2, le=8, description="spline sections per double-support sub-phase [-]")
     nodes: int = Field(3, ge=1, le=8, description="Gauss-Legendre nodes per section (cost and constraints) [-]")
@@ -72,15 +73,6 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
-def _fail(err: ValidationError, where: str) -> ParameterError:
-    lines = []
-    for e in err.errors():
-        loc = ".".join(str(p) for p in e["loc"]) or "parameters"
-        val = f" (got {e['input']!r})" if "input" in e and not isinstance(e["input"], dict) else ""
-        lines.append(f"{where}{loc}: {e['msg']}{val}")
-    return ParameterError("\n".join(lines))
-
-
 def parse_value(text: str) -> Any:
     """A ``--set`` value: TOML syntax (numbers, true/false, strings)."""
     try:
@@ -102,14 +94,7 @@ def make_params(
             raise ParameterError(f"preset {preset!r} unknown; choose one of {', '.join(PRESETS)}")
         values.update(PRESETS[preset])
     if gait_file is not None:
-        path = Path(gait_file)
-        if not path.is_file():
-            raise ParameterError(f"gait file not found: {path}")
-        try:
-            data = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            raise ParameterError(f"{path}: not valid TOML ({exc})") from None
-        values.update(data)
+        values.update(read_toml(gait_file, "gait file", ParameterError))
     values.update(overrides or {})
     unknown = sorted(set(values) - set(CyclicParams.model_fields))
     if unknown:
@@ -119,4 +104,4 @@ def make_params(
     try:
         return CyclicParams.model_validate(values)
     except ValidationError as exc:
-        raise _fail(exc, "") from None
+        raise ParameterError(validation_message(exc)) from None

@@ -14,7 +14,6 @@ than forming M(q) and h(q, v); the mass matrix, where wanted, is its Jacobian in
 from __future__ import annotations
 
 import casadi as ca
-import numpy as np
 
 from unigait.constants import GRAVITY
 from unigait.model.spatial import axis_rotation

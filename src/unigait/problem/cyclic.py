@@ -19,6 +19,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from unigait.errors import ParameterError
 from unigait.gait.params import CyclicParams
 from unigait.gait.reach import check_cyclic_reach
 from unigait.gait.schedule import Contact, Schedule, cyclic_schedule
@@ -39,6 +40,12 @@ class CyclicProblem:
     def __init__(self, robot: Robot, params: CyclicParams, *, nodefns: NodeFunctions | None = None):
         self.robot, self.params = robot, params
         check_cyclic_reach(robot, params.step_length, params.step_height, params.squat)
+        need = robot.legs["left"].sole.width + params.foot_gap
+        if params.foot_distance < need:
+            raise ParameterError(
+                f"foot_distance = {params.foot_distance} m leaves less than foot_gap = {params.foot_gap} m "
+                f"between the soles ({robot.legs['left'].sole.width} m wide): use foot_distance >= {need:.3f} m"
+            )
         self.fns = nodefns or NodeFunctions(SymbolicModel(robot))
         self.schedule: Schedule = cyclic_schedule(robot, params)
         s = self.schedule
@@ -69,15 +76,17 @@ class CyclicProblem:
             if where == "end":
                 unloaded = (s.stance,)  # leaves unloaded
             terms.path_rows(rows, r, ph, out, q, where, squat=p.squat, zmp_margin=p.zmp_margin,
-                            friction=p.friction, unloaded=unloaded)
+                            friction=p.friction, foot_gap=p.foot_gap, unloaded=unloaded)
 
         def integrand(ph, out, iv):
-            # Eq. 16/19: tau^T tau, plus wrench_weight * u^T u with u the wrench of the foot that
-            # closes the chain in double support
+            # Eq. 16/19: tau^T tau plus wrench_weight * u^T u in double support.  The paper's u is
+            # the wrench of the foot that closes the chain, unweighted; with forces of ~100 N that
+            # term dominates, keeps the landing foot unloaded and moves the weight in the last
+            # milliseconds.  Both feet's wrenches, weighted, share the load smoothly instead.
             L = ca.dot(out["tau"], out["tau"])
             if iv is not None:
-                w = out[f"w_{tr.intervals[iv].side}"]
-                L = L + p.wrench_weight * ca.dot(w, w)
+                for side in ("left", "right"):
+                    L = L + p.wrench_weight * ca.dot(out[f"w_{side}"], out[f"w_{side}"])
             return L
 
         nlp.minimize(tr.map_phases(nlp, rows_of, integrand))

@@ -89,7 +89,7 @@ def lateral_pairs(robot: Robot) -> list[tuple[int, int, float]]:
     ]
 
 
-def add_limits(nlp: NLP, tr: Transcription, per_section: int = 8) -> None:
+def add_limits(nlp: NLP, tr: Transcription, per_section: int = 16) -> None:
     """Joint angle and velocity limits (Eq. 10) on a dense grid: linear in the coefficients."""
     r = tr.robot
     t = np.unique(np.concatenate([np.linspace(a, b, per_section + 1) for a, b in zip(tr.knots[:-1], tr.knots[1:])]))
@@ -103,11 +103,12 @@ def add_limits(nlp: NLP, tr: Transcription, per_section: int = 8) -> None:
 
 
 def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "interior", *, squat: float,
-              zmp_margin: float, friction: float, swing_clearance: float = 0.0,
+              zmp_margin: float, friction: float, swing_clearance: float = 0.0, foot_gap: float = 0.02,
               unloaded: tuple[str, ...] = ()) -> None:
     """Every time-sampled constraint of one instant in phase ``ph`` (see the module docstring).
     out: the node outputs (SX) at that instant; q: its joint angles (SX, (n,)); where: "start",
-    "interior" or "end" of the phase, or "contact" (a node that carries only the contact
+    "interior" or "end" of the phase, "check" (a node midway between quadrature nodes, carrying
+    the inequalities only, so torque, wrench and ZMP limits also hold between the nodes), or "contact" (a node that carries only the contact
     equalities: they are imposed at as many instants as the splines can honour, more would make
     them nearly linearly dependent).  At a phase's start and end, ground clearance of a sole
     that the boundary constraints put on the ground is left out, and so are the wrench rows of
@@ -130,16 +131,31 @@ def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "inter
         R, p = sole_R(out, side), out[f"sole_p_{side}"]
         world = ca.repmat(p, 1, 4) + R @ corners
         if c is Contact.NONE:
-            if where == "interior":
+            if where in ("interior", "check"):
                 rows.add("swing sole above ground", world[2, :].T, swing_clearance, np.inf, unit="m")
+                stance = next(s_ for s_, c_ in ph.contact.items() if c_ is not Contact.NONE)
+                add_lateral_clearance(rows, r, out, side, stance, ph.footholds[stance], foot_gap)
             continue
-        if side != ph.anchor and where != "interior":
+        if side != ph.anchor and where in ("start", "end"):
             rows.equal(f"contact {c.value}", contact_residual(r, out, side, c, hold), unit="m")
-            if c is not Contact.FLAT and where == "interior":
-                free = [1, 2] if c is Contact.HEEL else [0, 3]  # the corners off the ground edge
-                rows.add("rolling sole above ground", world[2, free].T, 0.0, np.inf, unit="m")
+        if side != ph.anchor and c is not Contact.FLAT and where in ("interior", "check"):
+            free = [1, 2] if c is Contact.HEEL else [0, 3]  # the corners off the ground edge
+            rows.add("rolling sole above ground", world[2, free].T, 0.0, np.inf, unit="m")
         if side not in unloaded:
             add_wrench_rows(rows, r, out[f"w_{side}"], R, side, c, hold, zmp_margin, friction)
+
+
+def add_lateral_clearance(rows: Rows, r: Robot, out: dict, swing: str, stance: str, hold: Foothold,
+                          gap: float) -> None:
+    """The swing sole stays on its own side of the stance sole: every swing corner at least ``gap``
+    [m] beyond the stance sole's inner edge, across the stance foothold's heading (the legs must
+    not pass through each other; the paper's planar view does not need this, a 3D plan does)."""
+    R, p = sole_R(out, swing), out[f"sole_p_{swing}"]
+    corners = ca.repmat(p, 1, 4) + R @ ca.DM(r.legs[swing].sole.corners_local().T)
+    y_h = ca.DM(hold.rotation()[:, 1])
+    side = 1.0 if swing == "left" else -1.0  # +: the swing foot is to the left of the stance foot
+    across = side * (y_h.T @ (corners - ca.repmat(ca.DM([hold.x, hold.y, 0.0]), 1, 4)))
+    rows.add("swing foot lateral clearance", across.T, r.legs[stance].sole.width / 2 + gap, np.inf, unit="m")
 
 
 def add_lateral_coordination(nlp: NLP, tr: Transcription, phases: list[str]) -> None:

@@ -3,7 +3,7 @@
 Decision vector x = [joint spline coefficients (n_coeffs * n), wrench spline coefficients]:
   * every joint is one quartic spline over the phase boundaries, each phase cut into sections;
     continuity (C2 by default) is imposed as sparse linear equalities;
-  * each double-support interval has a quartic spline (C1) of one foot's contact wrench, in units
+  * each double-support interval has a quartic spline (C2) of one foot's contact wrench, in units
     of the robot's weight m g; the other foot carries what the dynamics leave.
 Nodes: every section's start and its Gauss-Legendre points (which also carry the cost weights),
 and the end of the motion.  The node functions are mapped over all nodes of one (anchor, given)
@@ -80,7 +80,7 @@ class Transcription:
         self.wsplines = []
         for iv in self.intervals:
             ks = self.knots[(self.knots >= iv.t0 - 1e-12) & (self.knots <= iv.t1 + 1e-12)]
-            self.wsplines.append(QuarticSpline(ks, 6, continuity=1))
+            self.wsplines.append(QuarticSpline(ks, 6, continuity=2))
         sizes = [self.spline.n_coeffs * self.n] + [s.n_coeffs * 6 for s in self.wsplines]
         self.offsets = np.concatenate([[0], np.cumsum(sizes)])
         self.x = ca.MX.sym("x", int(self.offsets[-1]))
@@ -173,7 +173,7 @@ class Transcription:
                     cols[name][j] = val[:, c]
         return {k: ca.horzcat(*v) for k, v in cols.items()}
 
-    def map_phases(self, nlp, rows_of, integrand_of) -> ca.MX:
+    def map_phases(self, nlp, rows_of, integrand_of, check: bool = True) -> ca.MX:
         """Per phase, SX functions of one node's (q, dq, ddq, w) giving its constraint rows and cost
         integrand, mapped over the phase's nodes; rows go to ``nlp``, the quadrature of the
         integrand is returned.  The phase's first node ("start"), its interior nodes and the
@@ -183,13 +183,12 @@ class Transcription:
         integrand_of(phase, out, interval index or None) returns an SX scalar."""
         cost = ca.MX(0)
         last = len(self.schedule.phases) - 1
+        tg = np.array([nd.t for nd in self.nodes if nd.weight > 0])
         for i, ph in enumerate(self.schedule.phases):
             idx = [j for j, nd in enumerate(self.nodes) if nd.phase == i]
-            groups = {"start": idx[:1], "interior": [j for j in idx[1:] if self.nodes[j].weight > 0 or
-                                                     j != len(self.nodes) - 1]}
-            if i == last:
-                groups["interior"] = [j for j in idx[1:] if j != len(self.nodes) - 1]
-                groups["end"] = [len(self.nodes) - 1]
+            groups = {"start": idx[:1], "interior": idx[1:]}
+            if i == last:  # the motion's final node belongs to the last phase
+                groups["interior"], groups["end"] = idx[1:-1], idx[-1:]
             given, iv = self.given_side(ph, 0.5 * (ph.t0 + ph.t1))
             q, dq, ddq = (ca.SX.sym(k, self.n) for k in ("q", "dq", "ddq"))
             w = ca.SX.sym("w", 6)
@@ -201,6 +200,12 @@ class Transcription:
                     for where, js in groups.items() if js]
             if len(self.contact_times[i]):
                 plan.append(("contact", self.contact_times[i], np.zeros(len(self.contact_times[i]))))
+            if check:
+                # midpoints between a section's ends and its quadrature nodes
+                pts = np.sort(np.concatenate([self.knots, tg]))
+                tc = 0.5 * (pts[:-1] + pts[1:])
+                tc = tc[(tc > ph.t0) & (tc < ph.t1)]
+                plan.append(("check", tc, np.zeros(len(tc))))
             for where, ts, weights in plan:
                 rows = Rows()
                 rows_of(rows, ph, out, q, where)

@@ -19,12 +19,11 @@ Example (the spec of the bundled ``kid13``)::
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from unigait.errors import RobotSpecError
+from unigait.errors import RobotSpecError, read_toml, validation_message
 
 ROLES = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
 SIDES = ("left", "right")
@@ -70,24 +69,10 @@ class RobotSpec(BaseModel):
     nominal: dict[str, float] = Field(default_factory=dict)
 
 
-def _describe(err: ValidationError, path: Path) -> str:
-    lines = []
-    for e in err.errors():
-        loc = ".".join(str(p) for p in e["loc"])
-        lines.append(f"{path}: field '{loc}': {e['msg']}" + (f" (got {e['input']!r})" if "input" in e else ""))
-    return "\n".join(lines)
-
-
 def load_spec(path: str | Path) -> RobotSpec:
     """Read and validate a spec file; errors name the file and the field."""
-    path = Path(path)
-    if not path.is_file():
-        raise RobotSpecError(f"robot spec file not found: {path}")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise RobotSpecError(f"{path}: not valid TOML ({exc})") from None
+    data = read_toml(path, "robot spec file", RobotSpecError)
     try:
         return RobotSpec.model_validate(data)
     except ValidationError as exc:
-        raise RobotSpecError(_describe(exc, path)) from None
+        raise RobotSpecError(validation_message(exc, f"{path}: field ")) from None

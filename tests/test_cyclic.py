@@ -1,0 +1,57 @@
+"""A reduced-size cyclic step solved, written, and passing the independent verifier.
+
+Marked slow: each solve takes minutes on the 2-core CI machine until the compiled fast path lands,
+so these run with ``make test-slow`` (``pytest -m slow``), not in the default suite.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from unigait import io
+from unigait.cli import main
+
+pytestmark = pytest.mark.slow
+
+
+def test_plan_directory_contract(static_plan_dir):
+    files = {p.name for p in static_plan_dir.iterdir()}
+    assert files == {"plan.json", "trajectory.csv", "solution.json", "robot.urdf", "robot.toml"}
+    plan = io.read_plan(static_plan_dir)
+    assert plan["solver"]["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert plan["verification"]["pass"] is True
+    names = plan["robot"]["joint_names"]
+    traj = io.read_trajectory(static_plan_dir / "trajectory.csv", names)
+    t = traj["t"]
+    assert t[0] == 0.0 and t[-1] == pytest.approx(plan["events"]["end"])
+    assert np.all(np.diff(t) > 0) and np.max(np.diff(t)) <= 1e-3 + 1e-9
+    for ev in plan["events"].values():
+        assert np.min(np.abs(t - ev)) < 1e-9  # a row at every event
+    # the stance foot carries everything in single support, the swing foot nothing
+    ssp = np.array([p.startswith("ssp") for p in traj["phase"]])
+    assert np.allclose(traj["right_fz"][ssp], 0) and np.all(traj["left_fz"][ssp] > 0)
+    # solution.json re-evaluates the trajectory exactly
+    from unigait.spline import QuarticSpline
+
+    sol = json.loads((static_plan_dir / "solution.json").read_text())
+    spline, C = QuarticSpline.from_dict(sol["joints"])
+    q = spline.evaluate(C, t)
+    assert np.allclose(q[:, 0], traj[f"q_{names[0]}"], atol=1e-8)
+
+
+def test_verify_cli_passes(static_plan_dir, capsys):
+    assert main(["verify", str(static_plan_dir)]) == 0
+    assert "zmp in support polygon" in capsys.readouterr().out
+
+
+def test_failed_solve_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "never"
+    code = main(["plan", "cyclic", "--preset", "static", "--set", "sections=2",
+                 "--max-iter", "3", "--quiet", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and not out.exists()
+    assert "did not converge: Maximum_Iterations_Exceeded" in err and "t =" in err
+    assert not list(tmp_path.iterdir())  # no partial directory left behind
