@@ -90,6 +90,7 @@ class CyclicProblem:
             return L
 
         nlp.minimize(tr.map_phases(nlp, rows_of, integrand))
+        terms.add_wrench_grid(nlp, tr, margin=p.zmp_margin, mu=p.friction)
         if p.lateral_coordination:
             terms.add_lateral_coordination(nlp, tr, ["ssp_rise", "ssp_fall"])
         self._boundary()
@@ -127,6 +128,13 @@ class CyclicProblem:
         j = col["front_flat"]
         nlp.equal("front foot at rest", mo[f"twist_{sw}"][:, j], unit="m/s", **at("front_flat"))
         nlp.equal("front foot no acceleration", mo[f"dtwist_{sw}"][:, j], unit="m/s^2", **at("front_flat"))
+        # the load is still on the heel edge as the sole lands flat: the wrench is continuous, so
+        # this keeps the centre of pressure on the edge through the end of the heel roll
+        c = cols(no, j)
+        about, lateral = terms.edge_cop_rows(r, c[f"w_{sw}"], terms.sole_R(c, sw), sw, Contact.HEEL,
+                                             s.phases[phases[j]].footholds[sw], p.zmp_margin)
+        nlp.equal("front load on heel at flat", about, unit="N m", **at("front_flat"))
+        nlp.add("front load on heel at flat", lateral, -np.inf, 0.0, unit="N m", **at("front_flat"))
         # Eq. 5: rear heel off (anchor is the front foot from here on)
         j = col["rear_heel_off"]
         R = terms.sole_R(cols(no, j), st)

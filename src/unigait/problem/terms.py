@@ -89,17 +89,23 @@ def lateral_pairs(robot: Robot) -> list[tuple[int, int, float]]:
     ]
 
 
+#: Share of the velocity limit kept free between the grid points of ``add_limits`` (a quartic can
+#: bulge a little between samples; the verifier checks every millisecond).
+VELOCITY_GUARD = 0.01
+
+
 def add_limits(nlp: NLP, tr: Transcription, per_section: int = 16) -> None:
     """Joint angle and velocity limits (Eq. 10) on a dense grid: linear in the coefficients."""
     r = tr.robot
+    vmax = (1.0 - VELOCITY_GUARD) * r.velocity
     t = np.unique(np.concatenate([np.linspace(a, b, per_section + 1) for a, b in zip(tr.knots[:-1], tr.knots[1:])]))
     ph = [tr.schedule.phases.index(tr.schedule.phase_at(x)) for x in t]
     names = [tr.schedule.phases[p].name for p in ph]
     q, dq = tr.joints(t, 0), tr.joints(t, 1)
     nlp.add("joint angle limit", q, np.tile(r.lower, (len(t), 1)).ravel("F"), np.tile(r.upper, (len(t), 1)).ravel("F"),
             t=np.tile(t, r.n), phase=names * r.n, unit="rad")
-    nlp.add("joint velocity limit", dq, np.tile(-r.velocity, (len(t), 1)).ravel("F"),
-            np.tile(r.velocity, (len(t), 1)).ravel("F"), t=np.tile(t, r.n), phase=names * r.n, unit="rad/s")
+    nlp.add("joint velocity limit", dq, np.tile(-vmax, (len(t), 1)).ravel("F"),
+            np.tile(vmax, (len(t), 1)).ravel("F"), t=np.tile(t, r.n), phase=names * r.n, unit="rad/s")
 
 
 def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "interior", *, squat: float,
@@ -107,8 +113,7 @@ def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "inter
               unloaded: tuple[str, ...] = ()) -> None:
     """Every time-sampled constraint of one instant in phase ``ph`` (see the module docstring).
     out: the node outputs (SX) at that instant; q: its joint angles (SX, (n,)); where: "start",
-    "interior" or "end" of the phase, "check" (a node midway between quadrature nodes, carrying
-    the inequalities only, so torque, wrench and ZMP limits also hold between the nodes), or "contact" (a node that carries only the contact
+    "interior" or "end" of the phase, or "contact" (a node that carries only the contact
     equalities: they are imposed at as many instants as the splines can honour, more would make
     them nearly linearly dependent).  At a phase's start and end, ground clearance of a sole
     that the boundary constraints put on the ground is left out, and so are the wrench rows of
@@ -131,14 +136,14 @@ def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "inter
         R, p = sole_R(out, side), out[f"sole_p_{side}"]
         world = ca.repmat(p, 1, 4) + R @ corners
         if c is Contact.NONE:
-            if where in ("interior", "check"):
+            if where == "interior":
                 rows.add("swing sole above ground", world[2, :].T, swing_clearance, np.inf, unit="m")
                 stance = next(s_ for s_, c_ in ph.contact.items() if c_ is not Contact.NONE)
                 add_lateral_clearance(rows, r, out, side, stance, ph.footholds[stance], foot_gap)
             continue
         if side != ph.anchor and where in ("start", "end"):
             rows.equal(f"contact {c.value}", contact_residual(r, out, side, c, hold), unit="m")
-        if side != ph.anchor and c is not Contact.FLAT and where in ("interior", "check"):
+        if side != ph.anchor and c is not Contact.FLAT and where == "interior":
             free = [1, 2] if c is Contact.HEEL else [0, 3]  # the corners off the ground edge
             rows.add("rolling sole above ground", world[2, free].T, 0.0, np.inf, unit="m")
         if side not in unloaded:
@@ -178,6 +183,37 @@ def add_lateral_coordination(nlp: NLP, tr: Transcription, phases: list[str]) -> 
                       phase=ph.name, unit="rad")
 
 
+def add_wrench_grid(nlp: NLP, tr: Transcription, *, margin: float, mu: float, per_section: int = 16) -> None:
+    """The decision-variable foot's wrench is a spline linear in x: where that foot is flat its
+    normal force, friction and centre-of-pressure rows are linear too, so they are imposed on a
+    dense grid (between the nodes, offset from them) at the cost of linear rows only."""
+    for i, iv in enumerate(tr.intervals):
+        for ph in tr.schedule.phases:
+            if ph.contact.get(iv.side) is not Contact.FLAT or ph.t1 <= iv.t0 or ph.t0 >= iv.t1:
+                continue
+            ks = [k for k, pp in enumerate(tr.section_phase) if tr.schedule.phases[pp] is ph]
+            t = np.concatenate([tr.knots[k] + (tr.knots[k + 1] - tr.knots[k]) * (np.arange(per_section) + 0.5)
+                                / per_section for k in ks])
+            W = tr.wrench(i, t)  # (len(t), 6)
+            for j, tj in enumerate(t):
+                rows = Rows()
+                add_wrench_rows(rows, tr.robot, W[j, :].T, None, iv.side, Contact.FLAT, ph.footholds[iv.side],
+                                margin, mu)
+                g, lb, ub = rows.stacked()
+                nlp.add(rows.names, g, lb, ub, t=tj, phase=ph.name, unit=rows.units)
+
+
+def edge_cop_rows(r: Robot, w, R, side: str, c: Contact, hold: Foothold, margin: float):
+    """(moment about the edge line (1,), lateral CoP bounds (2,) <= 0) of a wrench (6,) about the
+    sole centre, for a foot whose load sits on its heel or toe edge."""
+    Rh = ca.DM(hold.rotation())
+    f = Rh.T @ w[:3]
+    e = R @ ca.DM(edge_point(r, side, c))
+    me = Rh.T @ (w[3:] - ca.cross(e, w[:3]))  # moment about the edge midpoint, ground frame
+    bb = r.legs[side].sole.width / 2 - margin
+    return me[1], ca.vertcat(me[0] - bb * f[2], -me[0] - bb * f[2])
+
+
 def add_wrench_rows(rows: Rows, r: Robot, w, R, side: str, c: Contact, hold: Foothold,
                     margin: float, mu: float) -> None:
     """Normal force >= 0, friction pyramid and centre of pressure in the contact region, in the
@@ -195,9 +231,6 @@ def add_wrench_rows(rows: Rows, r: Robot, w, R, side: str, c: Contact, hold: Foo
         rows.add("centre of pressure", ca.vertcat(ml[1] - a * f[2], -ml[1] - a * f[2], ml[0] - bb * f[2],
                                                   -ml[0] - bb * f[2]), -np.inf, 0.0, unit="N m")
     else:
-        e = R @ ca.DM(edge_point(r, side, c))
-        me = Rh.T @ (m - ca.cross(e, w[:3]))  # moment about the edge midpoint, ground frame
-        bb = sole.width / 2 - margin
-        rows.equal("edge moment", me[1], unit="N m")
-        rows.add("centre of pressure", ca.vertcat(me[0] - bb * f[2], -me[0] - bb * f[2]), -np.inf, 0.0,
-                 unit="N m")
+        about_edge, lateral = edge_cop_rows(r, w, R, side, c, hold, margin)
+        rows.equal("edge moment", about_edge, unit="N m")
+        rows.add("centre of pressure", lateral, -np.inf, 0.0, unit="N m")

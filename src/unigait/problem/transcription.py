@@ -173,7 +173,7 @@ class Transcription:
                     cols[name][j] = val[:, c]
         return {k: ca.horzcat(*v) for k, v in cols.items()}
 
-    def map_phases(self, nlp, rows_of, integrand_of, check: bool = True) -> ca.MX:
+    def map_phases(self, nlp, rows_of, integrand_of) -> ca.MX:
         """Per phase, SX functions of one node's (q, dq, ddq, w) giving its constraint rows and cost
         integrand, mapped over the phase's nodes; rows go to ``nlp``, the quadrature of the
         integrand is returned.  The phase's first node ("start"), its interior nodes and the
@@ -183,7 +183,6 @@ class Transcription:
         integrand_of(phase, out, interval index or None) returns an SX scalar."""
         cost = ca.MX(0)
         last = len(self.schedule.phases) - 1
-        tg = np.array([nd.t for nd in self.nodes if nd.weight > 0])
         for i, ph in enumerate(self.schedule.phases):
             idx = [j for j, nd in enumerate(self.nodes) if nd.phase == i]
             groups = {"start": idx[:1], "interior": idx[1:]}
@@ -200,12 +199,6 @@ class Transcription:
                     for where, js in groups.items() if js]
             if len(self.contact_times[i]):
                 plan.append(("contact", self.contact_times[i], np.zeros(len(self.contact_times[i]))))
-            if check:
-                # midpoints between a section's ends and its quadrature nodes
-                pts = np.sort(np.concatenate([self.knots, tg]))
-                tc = 0.5 * (pts[:-1] + pts[1:])
-                tc = tc[(tc > ph.t0) & (tc < ph.t1)]
-                plan.append(("check", tc, np.zeros(len(tc))))
             for where, ts, weights in plan:
                 rows = Rows()
                 rows_of(rows, ph, out, q, where)
