@@ -183,7 +183,7 @@ def add_lateral_coordination(nlp: NLP, tr: Transcription, phases: list[str]) -> 
                       phase=ph.name, unit="rad")
 
 
-def add_wrench_grid(nlp: NLP, tr: Transcription, *, margin: float, mu: float, per_section: int = 16) -> None:
+def add_wrench_grid(nlp: NLP, tr: Transcription, *, margin: float, mu: float, per_section: int = 32) -> None:
     """The decision-variable foot's wrench is a spline linear in x: where that foot is flat its
     normal force, friction and centre-of-pressure rows are linear too, so they are imposed on a
     dense grid (between the nodes, offset from them) at the cost of linear rows only."""
