@@ -14,7 +14,6 @@ import numpy as np
 from unigait.model.spatial import matrix_to_quat
 from unigait.problem.nodes import NODE_OUT
 from unigait.problem.transcription import Transcription
-from unigait.spline import QuarticSpline
 
 
 @dataclass
@@ -53,8 +52,7 @@ class Solution:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         q, dq, ddq = (self.joints(t, d) for d in (0, 1, 2))
         K = len(t)
-        res = {k: np.zeros((K, 0)) for k in NODE_OUT}
-        res = {}
+        res: dict[str, np.ndarray] = {}
         phases = [tr.schedule.phase_at(x) for x in t]
         groups: dict[tuple, list[int]] = {}
         for j, (x, ph) in enumerate(zip(t, phases)):
@@ -90,7 +88,3 @@ class Solution:
                 for iv, s, W in zip(tr.intervals, tr.wsplines, self.W)
             ],
         }
-
-    @staticmethod
-    def splines_from_dict(d: dict) -> tuple[QuarticSpline, np.ndarray]:
-        return QuarticSpline.from_dict(d["joints"])

@@ -25,7 +25,8 @@ from unigait.gait.reach import check_cyclic_reach
 from unigait.gait.schedule import Contact, Schedule, cyclic_schedule
 from unigait.model.model import SymbolicModel
 from unigait.problem import terms
-from unigait.problem.guess import bent_posture, fit_joint_guess, pitched_about_edge, rolling_sole, smoothstep, wrench_guess
+from unigait.problem.guess import (bent_posture, fit_joint_guess, pitched_about_edge, rolling_sole, rot_y,
+                                   smoothstep, wrench_guess)
 from unigait.problem.nlp import NLP
 from unigait.problem.nodes import NodeFunctions
 from unigait.problem.transcription import Transcription
@@ -174,8 +175,6 @@ class CyclicProblem:
                 sm = smoothstep(tau)
                 expo = np.log(0.5) / np.log(p.apex_timing)
                 pitch = p.toe_off_angle + (-p.heel_strike_angle - p.toe_off_angle) * sm
-                from unigait.problem.guess import rot_y
-
                 c = ca_ + (cb - ca_) * sm + np.array([0, 0, p.step_height * np.sin(np.pi * tau**expo)])
                 sole = (front.rotation() @ rot_y(pitch), c)
             elif ph.contact[mover] is Contact.HEEL:

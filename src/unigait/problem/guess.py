@@ -7,7 +7,6 @@ import numpy as np
 
 from unigait.gait.schedule import Contact, Foothold, Phase, Schedule
 from unigait.problem.ik import PoseIK
-from unigait.problem.nodes import other
 from unigait.problem.transcription import Transcription
 
 
@@ -72,7 +71,3 @@ def wrench_guess(tr: Transcription, schedule: Schedule) -> list[np.ndarray]:
         vals[:, 2] = share
         out.append(s.fit(t, vals))
     return out
-
-
-__all__ = ["fit_joint_guess", "bent_posture", "wrench_guess", "pitched_about_edge", "rolling_sole",
-           "smoothstep", "rot_y", "other"]
