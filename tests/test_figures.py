@@ -1,7 +1,7 @@
 """unigait.report.figures on a solved plan directory, checked on the Figure objects (not pixels).
 
 The plan comes from the environment variable UNIGAIT_TEST_PLAN (a plan directory, e.g.
-/tmp/plan_static), else from a ``static_plan_dir`` fixture if conftest provides one; without
+out/static), else from a ``static_plan_dir`` fixture if conftest provides one; without
 either the tests are skipped (solving a plan is far too slow for the unit suite).
 """
 

@@ -22,8 +22,9 @@ def test_kid13_shape(kid13):
     assert 10.0 <= kid13.total_mass <= 15.0
     assert kid13.legs["left"].sole.length == pytest.approx(0.15, abs=0.02)
     assert np.all(kid13.velocity > 0) and np.all(kid13.effort > 0)
-    assert np.all(kid13.lower < 0) or True  # limits exist on every joint:
+    # finite angle limits on every joint, with zero (standing straight) inside them
     assert np.all(np.isfinite(kid13.lower)) and np.all(np.isfinite(kid13.upper))
+    assert np.all(kid13.lower <= 0) and np.all(kid13.upper > 0)
 
 
 def test_mirror_twice_is_identity(kid13, rng):

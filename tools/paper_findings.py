@@ -204,8 +204,8 @@ def compare_figure(plans, path: Path) -> Path:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("static", nargs="?", default="/tmp/plan_static")
-    ap.add_argument("dynamic", nargs="?", default="/tmp/plan_dynamic")
+    ap.add_argument("static", nargs="?", default="out/static")
+    ap.add_argument("dynamic", nargs="?", default="out/dynamic")
     ap.add_argument("--out", default=str(ROOT / "docs" / "figures"))
     a = ap.parse_args(argv)
     out = Path(a.out)

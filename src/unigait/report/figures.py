@@ -8,7 +8,7 @@ re-planned or smoothed.
 Figures are built on the Agg canvas directly (``matplotlib.figure.Figure`` + ``FigureCanvasAgg``),
 so importing this module neither selects nor changes pyplot's backend and nothing is ever shown.
 
-    plan = load_plan("/tmp/plan_static")
+    plan = load_plan("out/static")
     fig = joint_angles(plan)
     save_all(plan, "docs/figures", prefix="static_")
 """
