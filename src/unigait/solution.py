@@ -42,7 +42,8 @@ class Solution:
         self.x = np.asarray(x, dtype=float)
         o = tr.offsets
         self.C = self.x[o[0] : o[1]].reshape(tr.spline.n_coeffs, tr.n, order="F")
-        self.W = [self.x[o[i + 1] : o[i + 2]].reshape(s.n_coeffs, 6, order="F") for i, s in enumerate(tr.wsplines)]
+        self.W = [self.x[o[i + 1] : o[i + 2]].reshape(s.n_coeffs, len(iv.components), order="F")
+                  for i, (s, iv) in enumerate(zip(tr.wsplines, tr.intervals))]
 
     def joints(self, t: np.ndarray, derivative: int = 0) -> np.ndarray:
         return self.tr.spline.evaluate(self.C, np.atleast_1d(t), derivative)
@@ -61,11 +62,14 @@ class Solution:
         for (pi, given, iv), idx in groups.items():
             ph = tr.schedule.phases[pi]
             ts = t[idx]
-            w = (tr.weight * self.tr.wsplines[iv].evaluate(self.W[iv], ts)) if iv is not None else np.zeros((len(ts), 6))
+            w = np.zeros((len(ts), 6))
+            if iv is not None:
+                w[:, tr.intervals[iv].components] = tr.weight * tr.wsplines[iv].evaluate(self.W[iv], ts)
             hold = ph.footholds[ph.anchor]
             anchor = np.tile([[hold.x], [hold.y], [hold.yaw]], (1, len(ts)))
             f = tr.fns.node(ph.anchor, given).map(len(ts))
-            vals = f(q[idx].T, dq[idx].T, ddq[idx].T, w.T, anchor)
+            frame = np.tile(tr.frame(iv)[:, None], (1, len(ts)))
+            vals = f(q[idx].T, dq[idx].T, ddq[idx].T, w.T, anchor, frame)
             for name, v in zip(NODE_OUT, vals):
                 v = np.array(v).T
                 if name not in res:
@@ -83,8 +87,13 @@ class Solution:
             "joints": tr.spline.to_dict(self.C),
             "wrench_unit_N": tr.weight,
             "wrenches": [
-                {"side": iv.side, "t0": iv.t0, "t1": iv.t1, "spline": s.to_dict(W),
-                 "about": "sole centre, world axes; [F (3) N, M (3) N m] / wrench_unit_N"}
-                for iv, s, W in zip(tr.intervals, tr.wsplines, self.W)
+                {"side": iv.side, "phase": iv.phase, "t0": iv.t0, "t1": iv.t1, "contact": iv.contact.value,
+                 "components": [["fx", "fy", "fz", "mx", "my", "mz"][c] for c in iv.components],
+                 "frame": {"yaw": float(tr.frame(i)[0]), "point_in_sole_frame": tr.frame(i)[1:].tolist()},
+                 "spline": s.to_dict(W),
+                 "about": "foothold axes (yaw about world z), about the contact point (sole centre when "
+                          "flat, edge midpoint on heel or toe); [F N, M N m] / wrench_unit_N; absent "
+                          "components are zero"}
+                for i, (iv, s, W) in enumerate(zip(tr.intervals, tr.wsplines, self.W))
             ],
         }

@@ -49,7 +49,8 @@ TOL = {
     "com": 1e-6,  # [m] file CoM vs Pinocchio's
     "N": 1e-3,  # [N] normal force, friction pyramid
     "zero": 1e-6,  # [N, N m] wrench of a foot off the ground
-    "cop": 1e-4, "zmp": 1e-4, "squat": 1e-4,  # [m]
+    "cop": 1e-4, "zmp": 1e-4,  # [m]
+    "squat": 1e-3,  # [m] a position bound between nodes, checked like the contacts and clearances
     "per_q": 1e-6, "per_dq": 1e-5, "per_ddq": 1e-3, "per_base": 1e-6,  # periodicity [rad, rad/s, rad/s^2, m|rad]
     "limit": 1e-3,  # fraction of the narrowest joint's range (angle, velocity, torque)
 }
@@ -244,7 +245,7 @@ def verify_plan(directory) -> dict:
 
     # 4. wrenches in each foothold's ground frame
     mg = float(pin.computeTotalMass(model)) * GRAVITY
-    mu, margin = float(params["friction"]), float(params["zmp_margin"])
+    mu = float(params["friction"])
     Wn = np.stack([W[s] for s in SIDES], axis=1)  # (N, 2, 6)
     add("no wrench on a foot off the ground", "N, N m", TOL["zero"],
         _rmax(np.where(contact == "none", np.abs(Wn).max(axis=2), np.nan)))
@@ -259,8 +260,9 @@ def verify_plan(directory) -> dict:
             m = contact[:, i] == c
             edge_mid[m, i] = o["R"][m, i, :, 0] * sgn * half[s][0]
     m_e = np.einsum("nsji,nsj->nsi", Rh, Wn[..., 3:] - np.cross(edge_mid, Wn[..., :3]))  # about edge midpoint
-    bx = np.array([half[s][0] for s in SIDES]) - margin
-    by = np.array([half[s][1] for s in SIDES]) - margin
+    # a foot's CoP may reach the edge of its contact region; the safety margin is the ZMP's
+    bx = np.array([half[s][0] for s in SIDES])
+    by = np.array([half[s][1] for s in SIDES])
     fz = np.maximum(f[..., 2], 0.0)  # a pulling foot (normal force check) has no CoP: moments count whole
     flat_v = np.maximum(np.abs(m_e[..., 1]) - bx * fz, np.abs(m_e[..., 0]) - by * fz)
     edge_v = np.maximum(np.abs(m_e[..., 1]), np.abs(m_e[..., 0]) - by * fz)

@@ -8,7 +8,8 @@ contacts already impose at those instants:
                  touches: by the mirror it holds at the start);
   swing apex     swing ankle at H_foot + H_step with zero vertical velocity (Eq. 2);
   heel strike    swing sole pitched by -q_f, its heel edge at rest (Eq. 3); front wrench zero;
-  front flat     swing sole at rest, zero acceleration (Eq. 4);
+  front flat     swing sole at rest, zero acceleration (Eq. 4); its wrench C2 through the change
+                 from heel edge to flat, so the load is still on the heel edge as it lands flat;
   rear heel off  rear sole flat, at rest, zero acceleration (Eq. 5), so the base is the same
                  whichever foot anchors it;
   end            rear foot wrench zero (it leaves the ground unloaded).
@@ -70,14 +71,10 @@ class CyclicProblem:
             nlp.equal(name, expr, t=0.0, phase="all")
         terms.add_limits(nlp, tr)
 
-        def rows_of(rows, ph, out, q, where):
-            unloaded = ()
-            if where == "start" and ph.name == "ds_heel":
-                unloaded = (s.swing,)  # lands unloaded
-            if where == "end":
-                unloaded = (s.stance,)  # leaves unloaded
+        def rows_of(rows, ph, out, q, where, given):
+            # the wrench-variable foot's rows are on the dense grid (add_wrench_grid)
             terms.path_rows(rows, r, ph, out, q, where, squat=p.squat, zmp_margin=p.zmp_margin,
-                            friction=p.friction, foot_gap=p.foot_gap, unloaded=unloaded)
+                            friction=p.friction, foot_gap=p.foot_gap, skip_wrench=(given,) if given else ())
 
         def integrand(ph, out, iv):
             # Eq. 16/19: tau^T tau plus wrench_weight * u^T u in double support.  The paper's u is
@@ -91,7 +88,8 @@ class CyclicProblem:
             return L
 
         nlp.minimize(tr.map_phases(nlp, rows_of, integrand))
-        terms.add_wrench_grid(nlp, tr, margin=p.zmp_margin, mu=p.friction)
+        terms.add_wrench_grid(nlp, tr, mu=p.friction)
+        terms.add_wrench_junctions(nlp, tr)
         if p.lateral_coordination:
             terms.add_lateral_coordination(nlp, tr, ["ssp_rise", "ssp_fall"])
         self._boundary()
@@ -123,19 +121,12 @@ class CyclicProblem:
         nlp.equal("heel strike angle", -R[2, 0] + np.sin(p.heel_strike_angle), unit="-", **at("heel_strike"))
         nlp.equal("heel strike at rest", terms.rolling_velocity(r, mo[f"twist_{sw}"][:, j], R, sw, Contact.HEEL),
                   unit="m/s", **at("heel_strike"))
-        w0 = tr.wrench(0, ev["heel_strike"])
+        w0 = tr.wrench(tr.interval_index("ds_heel"), ev["heel_strike"])
         nlp.equal("landing foot unloaded", w0.T / tr.weight, unit="m g", **at("heel_strike"))
         # Eq. 4: front foot flat and at rest
         j = col["front_flat"]
         nlp.equal("front foot at rest", mo[f"twist_{sw}"][:, j], unit="m/s", **at("front_flat"))
         nlp.equal("front foot no acceleration", mo[f"dtwist_{sw}"][:, j], unit="m/s^2", **at("front_flat"))
-        # the load is still on the heel edge as the sole lands flat: the wrench is continuous, so
-        # this keeps the centre of pressure on the edge through the end of the heel roll
-        c = cols(no, j)
-        about, lateral = terms.edge_cop_rows(r, c[f"w_{sw}"], terms.sole_R(c, sw), sw, Contact.HEEL,
-                                             s.phases[phases[j]].footholds[sw], p.zmp_margin)
-        nlp.equal("front load on heel at flat", about, unit="N m", **at("front_flat"))
-        nlp.add("front load on heel at flat", lateral, -np.inf, 0.0, unit="N m", **at("front_flat"))
         # Eq. 5: rear heel off (anchor is the front foot from here on)
         j = col["rear_heel_off"]
         R = terms.sole_R(cols(no, j), st)
@@ -148,7 +139,9 @@ class CyclicProblem:
         nlp.equal("toe-off angle", -R[2, 0] - np.sin(p.toe_off_angle), unit="-", **at("end"))
         nlp.equal("toe-off at rest", terms.rolling_velocity(r, mo[f"twist_{st}"][:, j], R, st, Contact.TOE),
                   unit="m/s", **at("end"))
-        nlp.equal("rear foot unloaded", no[f"w_{st}"][:, j] / tr.weight, unit="m g", **at("end"))
+        i_toe = tr.interval_index("ds_toe")
+        assert tr.intervals[i_toe].side == st  # the rear foot rolls on its toe: its wrench is the variable
+        nlp.equal("rear foot unloaded", tr.wrench(i_toe, T).T / tr.weight, unit="m g", **at("end"))
 
     # ------------------------------------------------------------------ guess
     def initial_guess(self) -> np.ndarray:

@@ -7,6 +7,7 @@ import numpy as np
 
 from unigait.gait.schedule import Contact, Foothold, Phase, Schedule
 from unigait.problem.ik import PoseIK
+from unigait.problem.nodes import other
 from unigait.problem.transcription import Transcription
 
 
@@ -61,13 +62,27 @@ def bent_posture(tr: Transcription) -> np.ndarray:
 
 
 def wrench_guess(tr: Transcription, schedule: Schedule) -> list[np.ndarray]:
-    """Each wrench interval's foot takes the weight over linearly (smoothstep), CoP at its centre;
-    the landing foot of a run starts unloaded.  Coefficients (n_coeffs, 6) in units of m g."""
+    """The landing foot of each double-support run takes the weight over (smoothstep in time); the
+    CoP sits on the contact point, moving to the sole centre after a same-foot change of contact
+    state.  Coefficients (n_coeffs, k) per interval in units of m g (see ``Transcription``)."""
     out = []
-    for iv, s in zip(tr.intervals, tr.wsplines):
+    run_start, landing = None, None
+    for i, (iv, s) in enumerate(zip(tr.intervals, tr.wsplines)):
+        if i == 0 or abs(tr.intervals[i - 1].t1 - iv.t0) > 1e-12:  # a new run of double support
+            run_start = iv.t0
+            run_end = iv.t1
+            for nxt in tr.intervals[i + 1 :]:
+                if abs(nxt.t0 - run_end) > 1e-12:
+                    break
+                run_end = nxt.t1
+            landing = other(next(ph for ph in schedule.phases if ph.name == iv.phase).anchor)
         t = np.linspace(iv.t0, iv.t1, 4 * s.n_sections + 1)
-        share = smoothstep((t - iv.t0) / (iv.t1 - iv.t0))
+        share = smoothstep((t - run_start) / (run_end - run_start))
         vals = np.zeros((len(t), 6))
-        vals[:, 2] = share
-        out.append(s.fit(t, vals))
+        vals[:, 2] = share if iv.side == landing else 1.0 - share
+        if i > 0 and tr.intervals[i - 1].side == iv.side and abs(tr.intervals[i - 1].t1 - iv.t0) < 1e-12:
+            d = tr.contact_point(i - 1) - tr.contact_point(i)
+            u = smoothstep((t - iv.t0) / (iv.t1 - iv.t0))
+            vals[:, 3:] = np.cross(d, vals[:, :3]) * (1.0 - u)[:, None]
+        out.append(s.fit(t, vals[:, iv.components]))
     return out

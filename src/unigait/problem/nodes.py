@@ -6,8 +6,13 @@ given foot is the one whose contact wrench is a decision variable; the other foo
 dynamics leave (the total contact wrench, fixed by the six unactuated rows, minus the given one).
 Inputs:
     q, dq, ddq (n,)   joint angles [rad], rates [rad/s], accelerations [rad/s^2]
-    w_given (6,)      wrench [N, N m] on the ``given`` foot, world axes, about its sole centre
+    w_given (6,)      wrench [N, N m] on the ``given`` foot in its *contact frame*: the axes of its
+                      foothold (yaw about world z), about its contact point (the sole centre when
+                      flat, the heel or toe edge midpoint when rolling); with these axes and this
+                      point, normal force, friction and centre of pressure are linear in it
     anchor (3,)       x, y [m], yaw [rad] of the anchor sole centre on the ground
+    frame (4,)        the given foot's contact frame: foothold yaw [rad], contact point (3,) [m] in
+                      the sole frame
 Outputs (column vectors):
     tau (n,) joint torques [N m];  F (3,), M (3,) total contact wrench (M about the world origin);
     zmp (2,) [m];  com (3,) [m];  base_p (3,), base_R (9,) base pose (R column-major);
@@ -27,7 +32,7 @@ import casadi as ca
 from unigait.model.anchor import anchor_base_motion, flat_sole_pose
 from unigait.model.contact import shift_moment, total_contact_wrench, zmp
 from unigait.model.model import SymbolicModel
-from unigait.model.spatial import vee
+from unigait.model.spatial import rot_z, vee
 from unigait.robot.spec import SIDES
 
 NODE_OUT = ("tau", "F", "M", "zmp", "com", "base_p", "base_R",
@@ -51,14 +56,14 @@ class NodeFunctions:
     def _symbols(self):
         n = self.n
         return (ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("ddq", n),
-                ca.SX.sym("w_given", 6), ca.SX.sym("anchor", 3))
+                ca.SX.sym("w_given", 6), ca.SX.sym("anchor", 3), ca.SX.sym("frame", 4))
 
     def _kinematics(self, anchor_side, q, dq, ddq, anchor):
         R_s, p_s = flat_sole_pose(anchor[0], anchor[1], anchor[2])
         R_b, p_b, v, a = anchor_base_motion(self.model, anchor_side, R_s, p_s, q, dq, ddq)
         return R_b, p_b, v, a
 
-    def _node_expr(self, anchor_side: str, given: str, q, dq, ddq, w_given, anchor):
+    def _node_expr(self, anchor_side: str, given: str, q, dq, ddq, w_local, anchor, frame):
         m = self.model
         R_b, p_b, v, a = self._kinematics(anchor_side, q, dq, ddq, anchor)
         poses = m.body_poses(R_b, p_b, q)
@@ -67,8 +72,11 @@ class NodeFunctions:
         F, M = total_contact_wrench(R_b, p_b, gen[:6])
         # the given foot's wrench about the world origin; the rest, about the other sole centre
         rest = other(given)
-        p_g, p_r = frames[given][1], frames[rest][1]
-        f_g, m_g_origin = w_given[:3], w_given[3:] + ca.cross(p_g, w_given[:3])
+        (R_g, p_g), p_r = frames[given], frames[rest][1]
+        Rz = rot_z(frame[0])
+        f_g = Rz @ w_local[:3]
+        w_given = ca.vertcat(f_g, Rz @ w_local[3:] + ca.cross(R_g @ frame[1:4], f_g))  # about the sole centre
+        m_g_origin = w_given[3:] + ca.cross(p_g, f_g)
         f_r = F - f_g
         w = {given: w_given, rest: ca.vertcat(f_r, shift_moment(f_r, M - m_g_origin, p_r))}
         contact = m.contact_generalized_force(given, R_b, q, w[given]) + m.contact_generalized_force(
@@ -88,13 +96,13 @@ class NodeFunctions:
             syms = self._symbols()
             self._nodes[key] = ca.Function(
                 f"node_{anchor_side}_{given}", list(syms), self._node_expr(anchor_side, given, *syms),
-                ["q", "dq", "ddq", "w_given", "anchor"], list(NODE_OUT),
+                ["q", "dq", "ddq", "w_given", "anchor", "frame"], list(NODE_OUT),
             )
         return self._nodes[key]
 
     def _build_motion(self, anchor_side: str) -> ca.Function:
         m = self.model
-        q, dq, ddq, _, anchor = self._symbols()
+        q, dq, ddq, _, anchor, _ = self._symbols()
         R_b, p_b, _, _ = self._kinematics(anchor_side, q, dq, ddq, anchor)
         poses = m.body_poses(R_b, p_b, q)
         x, dx = ca.vertcat(q, dq), ca.vertcat(dq, ddq)

@@ -110,15 +110,16 @@ def add_limits(nlp: NLP, tr: Transcription, per_section: int = 16) -> None:
 
 def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "interior", *, squat: float,
               zmp_margin: float, friction: float, swing_clearance: float = 0.0, foot_gap: float = 0.02,
-              unloaded: tuple[str, ...] = ()) -> None:
+              skip_wrench: tuple[str, ...] = ()) -> None:
     """Every time-sampled constraint of one instant in phase ``ph`` (see the module docstring).
     out: the node outputs (SX) at that instant; q: its joint angles (SX, (n,)); where: "start",
     "interior" or "end" of the phase, or "contact" (a node that carries only the contact
     equalities: they are imposed at as many instants as the splines can honour, more would make
     them nearly linearly dependent).  At a phase's start and end, ground clearance of a sole
     that the boundary constraints put on the ground is left out, and so are the wrench rows of
-    the feet in ``unloaded`` (their wrench is fixed to zero there): both would only repeat, as
-    active inequalities, what equalities already say."""
+    the feet in ``skip_wrench`` (their wrench is fixed to zero there): both would only repeat, as
+    active inequalities, what equalities already say.  ``skip_wrench``: feet whose wrench rows are
+    imposed elsewhere (the wrench-variable foot, on a dense grid) or whose wrench is fixed."""
     if where == "contact":
         for side, c in ph.contact.items():
             if c is not Contact.NONE and side != ph.anchor:
@@ -146,8 +147,9 @@ def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "inter
         if side != ph.anchor and c is not Contact.FLAT and where == "interior":
             free = [1, 2] if c is Contact.HEEL else [0, 3]  # the corners off the ground edge
             rows.add("rolling sole above ground", world[2, free].T, 0.0, np.inf, unit="m")
-        if side not in unloaded:
-            add_wrench_rows(rows, r, out[f"w_{side}"], R, side, c, hold, zmp_margin, friction)
+        if side not in skip_wrench:
+            # a foot's CoP may reach the edge of its contact region; the safety margin is the ZMP's
+            add_wrench_rows(rows, r, out[f"w_{side}"], R, side, c, hold, 0.0, friction)
 
 
 def add_lateral_clearance(rows: Rows, r: Robot, out: dict, swing: str, stance: str, hold: Foothold,
@@ -183,24 +185,60 @@ def add_lateral_coordination(nlp: NLP, tr: Transcription, phases: list[str]) -> 
                       phase=ph.name, unit="rad")
 
 
-def add_wrench_grid(nlp: NLP, tr: Transcription, *, margin: float, mu: float, per_section: int = 32) -> None:
-    """The decision-variable foot's wrench is a spline linear in x: where that foot is flat its
-    normal force, friction and centre-of-pressure rows are linear too, so they are imposed on a
-    dense grid (between the nodes, offset from them) at the cost of linear rows only."""
+def local_wrench_rows(rows: Rows, r: Robot, w, side: str, c: Contact, margin: float, mu: float) -> None:
+    """Normal force >= 0, friction pyramid and centre of pressure of a wrench (6,) in a foot's
+    contact frame (foothold axes, about the sole centre when flat or the edge midpoint on an edge):
+    all linear in it."""
+    f, m = w[:3], w[3:]
+    sole = r.legs[side].sole
+    a, bb = sole.length / 2 - margin, sole.width / 2 - margin
+    rows.add("normal force", f[2], 0.0, np.inf, unit="N")
+    rows.add("friction", ca.vertcat(f[0] - mu * f[2], -f[0] - mu * f[2], f[1] - mu * f[2], -f[1] - mu * f[2]),
+             -np.inf, 0.0, unit="N")
+    lateral = ca.vertcat(m[0] - bb * f[2], -m[0] - bb * f[2])
+    if c is Contact.FLAT:
+        rows.add("centre of pressure", ca.vertcat(m[1] - a * f[2], -m[1] - a * f[2], lateral), -np.inf, 0.0,
+                 unit="N m")
+    else:  # the moment about the edge line is zero by construction: the CoP lies on the edge
+        rows.add("centre of pressure", lateral, -np.inf, 0.0, unit="N m")
+
+
+def add_wrench_grid(nlp: NLP, tr: Transcription, *, mu: float, per_section: int = 32) -> None:
+    """The decision-variable foot's wrench is a spline in its contact frame, linear in x, and so
+    are its normal force, friction and centre-of-pressure rows: they are imposed on a dense grid
+    (``per_section`` points per section, offset from the knots) at the cost of linear rows only,
+    and at the start of an interval where the wrench variable changes feet (there the wrench is
+    fixed by continuity, not by a zero-load condition).  The CoP may reach the edge of the
+    contact region (no margin: the safety margin is the ZMP's)."""
+    starts = {j for _, j in tr.junctions(same_side=False)}
     for i, iv in enumerate(tr.intervals):
-        for ph in tr.schedule.phases:
-            if ph.contact.get(iv.side) is not Contact.FLAT or ph.t1 <= iv.t0 or ph.t0 >= iv.t1:
-                continue
-            ks = [k for k, pp in enumerate(tr.section_phase) if tr.schedule.phases[pp] is ph]
-            t = np.concatenate([tr.knots[k] + (tr.knots[k + 1] - tr.knots[k]) * (np.arange(per_section) + 0.5)
-                                / per_section for k in ks])
-            W = tr.wrench(i, t)  # (len(t), 6)
-            for j, tj in enumerate(t):
-                rows = Rows()
-                add_wrench_rows(rows, tr.robot, W[j, :].T, None, iv.side, Contact.FLAT, ph.footholds[iv.side],
-                                margin, mu)
-                g, lb, ub = rows.stacked()
-                nlp.add(rows.names, g, lb, ub, t=tj, phase=ph.name, unit=rows.units)
+        ks = [k for k in range(len(tr.knots) - 1) if iv.t0 - 1e-12 <= tr.knots[k] and tr.knots[k + 1] <= iv.t1 + 1e-12]
+        t = np.concatenate([[iv.t0]] * (i in starts) + [
+            tr.knots[k] + (tr.knots[k + 1] - tr.knots[k]) * (np.arange(per_section) + 0.5) / per_section for k in ks])
+        W = tr.wrench(i, t)  # (len(t), 6)
+        rows, w = Rows(), ca.SX.sym("w", 6)
+        local_wrench_rows(rows, tr.robot, w, iv.side, iv.contact, 0.0, mu)
+        G = ca.Function("wrench_rows", [w], [rows.stacked()[0]]).map(len(t))(W.T)
+        nlp.add_mapped(rows, G, t, iv.phase)
+
+
+def add_wrench_junctions(nlp: NLP, tr: Transcription) -> None:
+    """Where the wrench variable changes feet (interval i ends as j starts), the foot of i, now
+    carrying what the dynamics leave, starts with the wrench its spline ended with: both feet's
+    wrenches, and so the torques, are continuous."""
+    for i, j in tr.junctions(same_side=False):
+        t = tr.intervals[j].t0
+        ph = tr.schedule.phases.index(next(p for p in tr.schedule.phases if p.name == tr.intervals[j].phase))
+        out = tr.evaluate_nodes(np.array([t]), [ph])
+        side = tr.intervals[i].side
+        R = ca.reshape(out[f"sole_R_{side}"][:, 0], 3, 3)
+        yaw_e = tr.frame(i)
+        Rz = ca.DM(Foothold(side, 0.0, 0.0, float(yaw_e[0])).rotation())
+        w = tr.wrench(i, t).T
+        f = Rz @ w[:3]
+        spline_world = ca.vertcat(f, Rz @ w[3:] + ca.cross(R @ ca.DM(yaw_e[1:]), f))
+        nlp.equal("wrench continuity (feet swap)", (out[f"w_{side}"][:, 0] - spline_world) / tr.weight,
+                  t=t, phase=tr.intervals[j].phase, unit="m g")
 
 
 def edge_cop_rows(r: Robot, w, R, side: str, c: Contact, hold: Foothold, margin: float):

@@ -3,8 +3,9 @@
 Decision vector x = [joint spline coefficients (n_coeffs * n), wrench spline coefficients]:
   * every joint is one quartic spline over the phase boundaries, each phase cut into sections;
     continuity (C2 by default) is imposed as sparse linear equalities;
-  * each double-support interval has a quartic spline (C2) of one foot's contact wrench, in units
-    of the robot's weight m g; the other foot carries what the dynamics leave.
+  * each double-support phase has a quartic spline (C2) of one foot's contact wrench in that
+    foot's contact frame, in units of the robot's weight m g (forces) and m g x 1 m (moments); the
+    other foot carries what the dynamics leave.
 Nodes: every section's start and its Gauss-Legendre points (which also carry the cost weights),
 and the end of the motion.  The node functions are mapped over all nodes of one (anchor, given)
 group in one call.
@@ -18,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from unigait.constants import GRAVITY
-from unigait.gait.schedule import Phase, Schedule
+from unigait.gait.schedule import Contact, Phase, Schedule
 from unigait.problem.nlp import Rows
 from unigait.problem.nodes import MOTION_OUT, NODE_OUT, NodeFunctions, other
 from unigait.robot import Robot
@@ -27,11 +28,21 @@ from unigait.spline import QuarticSpline, gauss_legendre
 
 @dataclass(frozen=True)
 class WrenchInterval:
-    """A double-support interval [t0, t1] whose ``side`` foot wrench is a decision variable."""
+    """A double-support phase [t0, t1] whose ``side`` foot wrench is a decision variable, in that
+    foot's contact frame (see ``unigait.problem.nodes``): foothold axes, about the sole centre when
+    ``contact`` is flat or the edge midpoint when it rolls on its heel or toe.  On an edge the
+    moment about the edge line is zero by construction (5 components, no m_y)."""
 
     t0: float
     t1: float
     side: str
+    phase: str
+    contact: Contact
+
+    @property
+    def components(self) -> list[int]:
+        """Which of (fx, fy, fz, mx, my, mz) are variables."""
+        return [0, 1, 2, 3, 4, 5] if self.contact is Contact.FLAT else [0, 1, 2, 3, 5]
 
 
 @dataclass(frozen=True)
@@ -41,22 +52,23 @@ class Node:
     weight: float  # quadrature weight [s]; 0 for section starts and the end
 
 
-def wrench_intervals(schedule: Schedule, side_of: dict[str, str] | None = None) -> list[WrenchInterval]:
-    """Maximal runs of phases with both feet in contact; the wrench variable belongs to the foot that
-    is the non-anchor foot when the run starts (the foot that lands), unless ``side_of`` names it."""
-    runs, cur = [], None
+def wrench_intervals(schedule: Schedule) -> list[WrenchInterval]:
+    """One interval per double-support phase.  Its foot: the one rolling on an edge if only one
+    does (its edge moment is then zero exactly, by construction, not only at nodes), else the foot
+    of the previous interval when it continues without a break, else the non-anchor foot."""
+    out: list[WrenchInterval] = []
     for ph in schedule.phases:
-        both = len(ph.in_contact()) == 2
-        if both and cur is None:
-            cur = [ph.t0, ph.t1, (side_of or {}).get(ph.name, other(ph.anchor))]
-        elif both:
-            cur[1] = ph.t1
-        elif cur is not None:
-            runs.append(WrenchInterval(*cur))
-            cur = None
-    if cur is not None:
-        runs.append(WrenchInterval(*cur))
-    return runs
+        if len(ph.in_contact()) < 2:
+            continue
+        edge = [s for s in ph.in_contact() if ph.contact[s] is not Contact.FLAT]
+        if len(edge) == 1:
+            side = edge[0]
+        elif out and abs(out[-1].t1 - ph.t0) < 1e-12:
+            side = out[-1].side
+        else:
+            side = other(ph.anchor)
+        out.append(WrenchInterval(ph.t0, ph.t1, side, ph.name, ph.contact[side]))
+    return out
 
 
 class Transcription:
@@ -64,7 +76,7 @@ class Transcription:
 
     def __init__(self, robot: Robot, schedule: Schedule, nodefns: NodeFunctions, *,
                  sections: dict[str, int], gl_points: int = 3, continuity: int = 2,
-                 intervals: list[WrenchInterval] | None = None, contact_nodes: dict[str, int] | None = None):
+                 contact_nodes: dict[str, int] | None = None):
         self.robot, self.schedule, self.fns = robot, schedule, nodefns
         self.n = robot.n
         self.weight = robot.total_mass * GRAVITY  # wrench unit [N]
@@ -76,18 +88,19 @@ class Transcription:
             self.section_phase += [i] * k
         self.knots = np.array(knots)
         self.spline = QuarticSpline(self.knots, self.n, continuity=continuity)
-        self.intervals = intervals if intervals is not None else wrench_intervals(schedule)
+        self.intervals = wrench_intervals(schedule)
         self.wsplines = []
         for iv in self.intervals:
             ks = self.knots[(self.knots >= iv.t0 - 1e-12) & (self.knots <= iv.t1 + 1e-12)]
-            self.wsplines.append(QuarticSpline(ks, 6, continuity=2))
-        sizes = [self.spline.n_coeffs * self.n] + [s.n_coeffs * 6 for s in self.wsplines]
+            self.wsplines.append(QuarticSpline(ks, len(iv.components), continuity=2))
+        sizes = [self.spline.n_coeffs * self.n] + [s.n_coeffs * len(iv.components)
+                                                   for s, iv in zip(self.wsplines, self.intervals)]
         self.offsets = np.concatenate([[0], np.cumsum(sizes)])
         self.x = ca.MX.sym("x", int(self.offsets[-1]))
         self.C = ca.reshape(self.x[0 : sizes[0]], self.spline.n_coeffs, self.n)
         self.W = [
-            ca.reshape(self.x[int(self.offsets[i + 1]) : int(self.offsets[i + 2])], s.n_coeffs, 6)
-            for i, s in enumerate(self.wsplines)
+            ca.reshape(self.x[int(self.offsets[i + 1]) : int(self.offsets[i + 2])], s.n_coeffs, len(iv.components))
+            for i, (s, iv) in enumerate(zip(self.wsplines, self.intervals))
         ]
         # nodes
         tg, wg = gauss_legendre(self.knots, gl_points)
@@ -117,20 +130,42 @@ class Transcription:
         B = self.spline.basis(np.atleast_1d(t), derivative)
         return ca.mtimes(ca.DM(ca.sparsify(ca.DM(B))), self.C)
 
-    def interval_of(self, t: float) -> int | None:
-        for i, iv in enumerate(self.intervals):
-            if iv.t0 - 1e-12 <= t <= iv.t1 + 1e-12:
-                return i
-        return None
+    def interval_index(self, phase: str) -> int | None:
+        """The wrench interval of the named phase (None in single support)."""
+        return next((i for i, iv in enumerate(self.intervals) if iv.phase == phase), None)
+
+    def expand_components(self, i: int) -> np.ndarray:
+        """(k, 6) matrix putting interval i's k variable components in the 6-vector."""
+        E = np.zeros((len(self.intervals[i].components), 6))
+        E[np.arange(E.shape[0]), self.intervals[i].components] = 1.0
+        return E
 
     def wrench(self, i: int, t, derivative: int = 0) -> ca.MX:
-        """(len(t), 6) wrench [N, N m] of interval i's foot at times t inside the interval."""
+        """(len(t), 6) wrench [N, N m] of interval i's foot at times t inside the interval, in its
+        contact frame (foothold axes, about its contact point)."""
         B = self.wsplines[i].basis(np.atleast_1d(t), derivative)
-        return self.weight * ca.mtimes(ca.DM(ca.sparsify(ca.DM(B))), self.W[i])
+        return self.weight * ca.mtimes(ca.mtimes(ca.DM(ca.sparsify(ca.DM(B))), self.W[i]),
+                                       ca.DM(self.expand_components(i)))
 
-    def given_side(self, phase: Phase, t: float) -> tuple[str, int | None]:
-        """Which foot's wrench is given at t in ``phase``, and from which interval (None: zero)."""
-        i = self.interval_of(t) if len(phase.in_contact()) == 2 else None
+    def contact_point(self, i: int) -> np.ndarray:
+        """Interval i's contact point (3,) in the sole frame [m]."""
+        iv = self.intervals[i]
+        if iv.contact is Contact.FLAT:
+            return np.zeros(3)
+        half = self.robot.legs[iv.side].sole.length / 2
+        return np.array([-half if iv.contact is Contact.HEEL else half, 0.0, 0.0])
+
+    def frame(self, i: int | None) -> np.ndarray:
+        """The node functions' ``frame`` input (4,) for interval i (zeros when no wrench is given)."""
+        if i is None:
+            return np.zeros(4)
+        iv = self.intervals[i]
+        hold = next(ph for ph in self.schedule.phases if ph.name == iv.phase).footholds[iv.side]
+        return np.concatenate([[hold.yaw], self.contact_point(i)])
+
+    def given_side(self, phase: Phase, t: float | None = None) -> tuple[str, int | None]:
+        """Which foot's wrench is given in ``phase``, and its interval (None: single support, zero)."""
+        i = self.interval_index(phase.name)
         if i is None:
             return other(phase.anchor), None
         return self.intervals[i].side, i
@@ -141,7 +176,24 @@ class Transcription:
         for s, W in zip(self.wsplines, self.W):
             if s.n_sections > 1:
                 out.append(("wrench continuity", ca.mtimes(ca.DM(ca.sparsify(ca.DM(s.continuity_matrix()))), W)))
+        for i, j in self.junctions(same_side=True):
+            # the foot changes contact state (e.g. heel roll -> flat) at rest, flat on its foothold:
+            # there both contact frames have the foothold's axes, so the change of reference point
+            # is a constant matrix, and C2 of the wrench is linear in the coefficients
+            d = self.contact_point(i) - self.contact_point(j)
+            T = np.eye(6)
+            T[3:, :3] = np.array([[0, -d[2], d[1]], [d[2], 0, -d[0]], [-d[1], d[0], 0]])
+            t = self.intervals[j].t0
+            rows = [self.wrench(j, t, k) - ca.mtimes(self.wrench(i, t, k), ca.DM(T.T)) for k in range(3)]
+            out.append(("wrench continuity", ca.vertcat(*rows) / self.weight))
         return out
+
+    def junctions(self, *, same_side: bool) -> list[tuple[int, int]]:
+        """Pairs (i, j) of wrench intervals where j starts as i ends, with the same foot
+        (``same_side``) or the other one (then the wrench variable changes feet)."""
+        ivs = self.intervals
+        return [(i, i + 1) for i in range(len(ivs) - 1)
+                if abs(ivs[i].t1 - ivs[i + 1].t0) < 1e-12 and (ivs[i].side == ivs[i + 1].side) == same_side]
 
     # ------------------------------------------------------------- node evaluation
     def evaluate_nodes(self, times: np.ndarray, phases: list[int], *, motion: bool = False) -> dict[str, ca.MX]:
@@ -167,7 +219,8 @@ class Transcription:
                 res = self.fns.motion[anchor].map(len(idx))(q, dq, ddq, anchors)
             else:
                 w = self.wrench(iv, ts).T if iv is not None else ca.MX.zeros(6, len(idx))
-                res = self.fns.node(anchor, given).map(len(idx))(q, dq, ddq, w, anchors)
+                frames = ca.repmat(ca.DM(self.frame(iv)), 1, len(idx))
+                res = self.fns.node(anchor, given).map(len(idx))(q, dq, ddq, w, anchors, frames)
             for name, val in zip(names, res):
                 for c, j in enumerate(idx):
                     cols[name][j] = val[:, c]
@@ -176,10 +229,11 @@ class Transcription:
     def map_phases(self, nlp, rows_of, integrand_of) -> ca.MX:
         """Per phase, SX functions of one node's (q, dq, ddq, w) giving its constraint rows and cost
         integrand, mapped over the phase's nodes; rows go to ``nlp``, the quadrature of the
-        integrand is returned.  The phase's first node ("start"), its interior nodes and the
+        integrand is returned (``given``: the foot whose wrench is a variable there, or None).  The
+        phase's first node ("start"), its interior nodes and the
         motion's last node ("end") get functions of their own, so boundary instants can leave out
         rows that their boundary constraints already fix (which would make the constraints
-        degenerate).  rows_of(rows, phase, out, q, where) fills a ``Rows``;
+        degenerate).  rows_of(rows, phase, out, q, where, given) fills a ``Rows``;
         integrand_of(phase, out, interval index or None) returns an SX scalar."""
         cost = ca.MX(0)
         last = len(self.schedule.phases) - 1
@@ -188,12 +242,13 @@ class Transcription:
             groups = {"start": idx[:1], "interior": idx[1:]}
             if i == last:  # the motion's final node belongs to the last phase
                 groups["interior"], groups["end"] = idx[1:-1], idx[-1:]
-            given, iv = self.given_side(ph, 0.5 * (ph.t0 + ph.t1))
+            given, iv = self.given_side(ph)
             q, dq, ddq = (ca.SX.sym(k, self.n) for k in ("q", "dq", "ddq"))
             w = ca.SX.sym("w", 6)
             hold = ph.footholds[ph.anchor]
             anchor = ca.DM([hold.x, hold.y, hold.yaw])
-            expr = self.fns._node_expr(ph.anchor, given, q, dq, ddq, w if iv is not None else ca.SX.zeros(6), anchor)
+            expr = self.fns._node_expr(ph.anchor, given, q, dq, ddq, w if iv is not None else ca.SX.zeros(6), anchor,
+                                       ca.DM(self.frame(iv)))
             out = dict(zip(NODE_OUT, expr))
             plan = [(where, self.t_nodes[js], np.array([self.nodes[j].weight for j in js]))
                     for where, js in groups.items() if js]
@@ -201,7 +256,7 @@ class Transcription:
                 plan.append(("contact", self.contact_times[i], np.zeros(len(self.contact_times[i]))))
             for where, ts, weights in plan:
                 rows = Rows()
-                rows_of(rows, ph, out, q, where)
+                rows_of(rows, ph, out, q, where, given if iv is not None else None)
                 g, _, _ = rows.stacked()
                 f = ca.Function(f"phase_{ph.name}_{where}", [q, dq, ddq, w], [g, integrand_of(ph, out, iv)])
                 Q, dQ, ddQ = (self.joints(ts, d).T for d in (0, 1, 2))
