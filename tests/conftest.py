@@ -14,17 +14,19 @@ def rng():
     return np.random.default_rng(20261214)
 
 
-#: A reduced-size static step: fewer spline sections and nodes than the preset, same physics.
-REDUCED = ["--preset", "static", "--set", "sections=2", "--quiet"]
+#: The static preset itself (about a minute on the CI machine).  With fewer sections
+#: (``--set sections=2``) the swing sole dips ~2 mm below the ground between nodes and the
+#: verifier rightly refuses the plan, so CI plans the preset as it ships.
+CI_PLAN = ["--preset", "static", "--quiet"]
 
 
 @pytest.fixture(scope="session")
 def static_plan_dir(tmp_path_factory):
-    """Plan a reduced-size static step once per test session with the real CLI (solve, write,
-    verify), and hand its directory to the tests."""
+    """Plan the static step once per test session with the real CLI (solve, write, verify), and
+    hand its directory to the tests."""
     from unigait.cli import main
 
     out = tmp_path_factory.mktemp("plans") / "static"
-    code = main(["plan", "cyclic", *REDUCED, "--out", str(out)])
-    assert code == 0, "planning the reduced static step failed"
+    code = main(["plan", "cyclic", *CI_PLAN, "--out", str(out)])
+    assert code == 0, "planning the static step failed"
     return out

@@ -1,8 +1,4 @@
-"""A reduced-size cyclic step solved, written, and passing the independent verifier.
-
-Marked slow: each solve takes minutes on the 2-core CI machine until the compiled fast path lands,
-so these run with ``make test-slow`` (``pytest -m slow``), not in the default suite.
-"""
+"""The static cyclic step solved, written, and passing the independent verifier (in CI)."""
 
 from __future__ import annotations
 
@@ -13,8 +9,6 @@ import pytest
 
 from unigait import io
 from unigait.cli import main
-
-pytestmark = pytest.mark.slow
 
 
 def test_plan_directory_contract(static_plan_dir):

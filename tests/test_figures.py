@@ -2,7 +2,7 @@
 
 The plan comes from the environment variable UNIGAIT_TEST_PLAN (a plan directory, e.g.
 out/static), else from a ``static_plan_dir`` fixture if conftest provides one; without
-either the tests are skipped (solving a plan is far too slow for the unit suite).
+either the tests are skipped.
 """
 
 from __future__ import annotations
@@ -14,8 +14,6 @@ import numpy as np
 import pytest
 
 figures = pytest.importorskip("unigait.report.figures")
-
-pytestmark = pytest.mark.slow  # needs a solved plan (minutes to solve until the compiled fast path lands)
 
 _CACHE: dict[Path, object] = {}
 

@@ -300,7 +300,6 @@ CONSISTENCY = ("anchor sole at foothold", "anchor sole tilt", "dynamics residual
                "dynamics residual (joints)", "zmp agrees with dynamics", "com agrees with kinematics")
 
 
-@pytest.mark.slow
 def test_solved_plan_is_consistent(plan_dir):
     """What the optimiser's model must agree on with Pinocchio, whatever the constraints do."""
     report = verify_plan(plan_dir)
@@ -312,13 +311,11 @@ def test_solved_plan_is_consistent(plan_dir):
         assert len(per) == 5 and all(c["pass"] for c in per), format_report(report)
 
 
-@pytest.mark.slow
 def test_solved_plan_passes(plan_dir):
     report = verify_plan(plan_dir)
     assert report["pass"], format_report(report)
 
 
-@pytest.mark.slow
 def test_solved_plan_broken_periodicity(plan_dir):
     plan = json.loads((plan_dir / "plan.json").read_text())
     if plan["gait"]["kind"] != "cyclic":
