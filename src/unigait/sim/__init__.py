@@ -1,0 +1,1 @@
+"""MuJoCo replay of planned gaits: the robot as MJCF (``mjcf``) and the replay (``replay``)."""
