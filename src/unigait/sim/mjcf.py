@@ -8,10 +8,11 @@ copied verbatim and the joint order of ``qpos[7:]`` is ``Robot.joint_names``.
 
 Modelling choices (the numbers are the defaults of :func:`build_mjcf`):
 
-* **Time step 0.5 ms**, ``implicitfast`` integrator.  The joint PD's damping term is part of the
-  actuator (``biastype="affine"``), which ``implicitfast`` integrates implicitly, so the light
-  foot links stay stable under the stiff gains; 0.5 ms keeps the explicit stiffness term and the
-  contact well resolved (MuJoCo wants the contact time constant >= 2 time steps).
+* **Time step 0.5 ms**, semi-implicit ``Euler`` integrator.  The PD damping is explicit; it stays
+  stable while ``kd dt / I < 2`` for the lightest joint (kid13's ankle roll: 1.0 N m s/rad *
+  0.5 ms / 8.9e-4 kg m^2 = 0.58).  ``implicitfast`` (implicit actuator damping) was tried and made
+  the double-support contact forces chatter more (the measured ZMP's RMS error in the static
+  plan's double support 36 mm against 8 mm), as did RK4 (18 mm).
 * **Contacts**: only soles against the floor (sole ``contype=1 conaffinity=0``, floor
   ``contype=0 conaffinity=1``; every other geom is visual only, ``contype=conaffinity=0``), so no
   self-collision.  Each sole is a thin box (4 mm) of the spec's rectangle whose bottom face is the
@@ -21,9 +22,11 @@ Modelling choices (the numbers are the defaults of :func:`build_mjcf`):
   nearly hard (little creep), friction coefficient from the argument (the gait's ``friction``).
   Note the planner bounds each tangential axis separately (a pyramid); a planned force in the
   pyramid's corners can lie outside the true cone, which the replay's slip measure would show.
-* **Contact stiffness**: ``solref="0.004 1"`` (4 ms time constant, critically damped) and
-  ``solimp="0.95 0.99 0.001"``: stiff, non-bouncing, sub-millimetre penetration under the robot's
-  weight.
+* **Contact stiffness**: ``solref="0.004 2"`` (4 ms time constant, damping ratio 2) and
+  ``solimp="0.95 0.99 0.001"``: stiff (tens of micrometres of penetration under the robot's
+  weight) and over-damped, because with two feet flat the position-controlled legs close a stiff
+  loop through the floor and a critically damped contact let the soles micro-bounce (corners
+  losing contact for a millisecond); damping ratio 2 halved that chatter, 3 was no better.
 * **Actuators**: one per planned joint, ``force = ctrl - kp q - kd dq`` clipped to the URDF effort
   limit with ``forcerange`` (the total torque is what the motor limits; ``ctrl`` carries the
   feed-forward torque plus ``kp q_ref + kd dq_ref``).  With ``kp = kd = 0`` it is a plain torque
@@ -54,7 +57,7 @@ from unigait.robot.urdf import rpy_to_matrix
 
 TIMESTEP = 0.0005  # [s]
 SOLE_THICKNESS = 0.004  # [m]
-SOLREF = (0.004, 1.0)  # contact time constant [s], damping ratio
+SOLREF = (0.004, 2.0)  # contact time constant [s], damping ratio
 SOLIMP = (0.95, 0.99, 0.001)  # impedance at zero / full width, width [m]
 IMPRATIO = 10.0
 
@@ -168,9 +171,9 @@ def build_mjcf(robot: Robot, *, friction: float = 0.6, kp: np.ndarray | None = N
         if b.parent < 0:
             lines.append(f'{ind}<body name="{b.name}" pos="0 0 1">')
             lines.append(f'{ind}  <freejoint name="base"/>')
-            lines.append(f'{ind}  <camera name="side" mode="trackcom" pos="0 -1.6 0" xyaxes="1 0 0 0 0 1"/>')
-            lines.append(f'{ind}  <camera name="oblique" mode="trackcom" pos="1.1 -1.1 0.45" '
-                         f'xyaxes="0.7071 0.7071 0 -0.2 0.2 0.96"/>')
+            lines.append(f'{ind}  <camera name="side" mode="trackcom" pos="0 -1.3 -0.05" xyaxes="1 0 0 0 0 1"/>')
+            lines.append(f'{ind}  <camera name="oblique" mode="trackcom" pos="1.0 -1.1 0.2" '
+                         f'xyaxes="0.74 0.673 0 -0.09 0.099 0.991"/>')
         else:
             lines.append(f'{ind}<body name="{b.name}" pos="{_f(b.p0)}" quat="{_f(mat_to_quat(b.R0))}">')
         if b.kind == "revolute":
@@ -214,10 +217,10 @@ def build_mjcf(robot: Robot, *, friction: float = 0.6, kp: np.ndarray | None = N
     return "\n".join([
         f'<mujoco model="{robot.name}">',
         '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
-        (f'  <option timestep="{timestep:.12g}" gravity="0 0 {-GRAVITY:.12g}" integrator="implicitfast" '
+        (f'  <option timestep="{timestep:.12g}" gravity="0 0 {-GRAVITY:.12g}" integrator="Euler" '
         f'cone="elliptic" impratio="{IMPRATIO:.12g}" solver="Newton" iterations="100" tolerance="1e-10"/>'),
         f'  <default><geom solref="{_f(SOLREF)}" solimp="{_f(SOLIMP)}"/></default>',
-        '  <visual><global offwidth="1280" offheight="960"/><quality shadowsize="4096"/></visual>',
+        '  <visual><global offwidth="1280" offheight="960"/><headlight ambient="0.35 0.35 0.35" diffuse="0.4 0.4 0.4"/></visual>',
         "  <asset>",
         ('    <texture name="grid" type="2d" builtin="checker" width="512" height="512" '
         'rgb1="0.82 0.84 0.86" rgb2="0.68 0.70 0.73"/>'),
@@ -227,7 +230,7 @@ def build_mjcf(robot: Robot, *, friction: float = 0.6, kp: np.ndarray | None = N
         "  </asset>",
         "  <worldbody>",
         ('    <light name="sun" directional="true" pos="0 0 4" dir="-0.3 0.4 -1" diffuse="0.8 0.8 0.8" '
-        'castshadow="true"/>'),
+        'castshadow="false"/>'),
         ('    <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="0" conaffinity="1" '
         f'condim="3" friction="{friction:.12g} 0.005 0.0001"/>'),
         *lines,
