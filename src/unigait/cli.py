@@ -64,6 +64,17 @@ def _verify(args: argparse.Namespace) -> int:
     return 0 if report["pass"] else 1
 
 
+def _simulate(args: argparse.Namespace) -> int:
+    from unigait.sim.render import select_backend
+
+    select_backend()  # MUJOCO_GL must be chosen before MuJoCo is imported
+    from unigait.sim.replay import simulate
+
+    report = simulate(Path(args.dir), cycles=args.cycles, video=args.video)
+    print(f"report written to {Path(args.dir) / 'sim.json'}")
+    return 0 if report["stayed_up"] else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="unigait", description="3D gait planning for biped humanoid robots")
     p.add_argument("--version", action="version", version=f"unigait {__version__}")
@@ -90,6 +101,12 @@ def build_parser() -> argparse.ArgumentParser:
     ver = sub.add_parser("verify", help="re-check a plan directory with Pinocchio")
     ver.add_argument("dir", help="plan directory")
     ver.set_defaults(func=_verify)
+
+    sim = sub.add_parser("simulate", help="replay a plan directory in MuJoCo (exit 1 if the robot falls)")
+    sim.add_argument("dir", help="plan directory")
+    sim.add_argument("--cycles", type=int, default=10, help="steps of a cyclic plan to replay (default 10)")
+    sim.add_argument("--video", action="store_true", help="also write DIR/sim.gif and DIR/sim_strip.png")
+    sim.set_defaults(func=_simulate)
     return p
 
 

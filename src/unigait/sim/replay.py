@@ -1,0 +1,575 @@
+"""Replay a plan directory in MuJoCo and measure whether the robot really walks.
+
+The robot (``unigait.sim.mjcf``) starts in the plan's first state: base pose and joint angles from
+trajectory.csv, joint velocities from the file, and the base twist that keeps the first phase's
+anchor sole at rest (the csv holds the base pose only; the anchor's six velocity constraints fix
+the six base velocities, as in the verifier).  Every joint is then driven by
+
+    tau = clip(tau_plan + kp (q_plan - q) + kd (dq_plan - dq), -effort, effort)
+
+with the plan sampled (linearly interpolated) at every 0.5 ms step.  The gains are the robot's,
+the same for every gait (:func:`default_gains`):
+
+    kp_i = effort_i / E_SAT        (the PD alone reaches the joint's torque limit at E_SAT = 0.1 rad)
+    kd_i = 2 sqrt(kp_i I_i)        (critically damped for I_i, the inertia the joint moves when the
+                                    rest of the robot is held: the diagonal of the joint-space
+                                    mass matrix at the zero posture)
+
+A cyclic plan covers one step; step c (c = 0, 1, ...) of the replay is the plan mirrored c times:
+joint vectors through ``Robot.mirror_q``, legs swapped, and the world reflected in its xz-plane and
+shifted c step lengths forward (p -> (x + c L, (-1)^c y, z); quaternion (w, x, y, z) -> (w, -x, y,
+-z) per mirror), which is exactly how the plan's end maps to its start.  A walk or a kick runs
+once and then holds its last posture for 2 s.
+
+Measured (at 1 kHz; lengths in m, angles in rad, torques in N m, times in s from the start):
+
+* stayed up: the torso (base) never more than ``max_drop`` below its planned height and never
+  tilted more than ``max_tilt`` from vertical; else the time and what happened (the run stops);
+* distance walked (base x) against planned, lateral and heading drift at the end;
+* foot slip: for every interval in which a foot should be flat, the largest horizontal motion of
+  its sole centre from where it was when the interval began; and where it stands against the plan;
+* joint tracking error q - q_plan (peak and RMS, per joint), peak torque against the limits;
+* the ZMP of MuJoCo's sole contact forces (when they carry at least 10 % of the weight) against the
+  plan's zmp_x, zmp_y, raw (sample by sample, split into single and double support) and through a
+  10 ms moving average (the stiff soles chatter at the millisecond scale in double support);
+* first-occurrence events that explain a failure: torque saturation, slip, a planned contact that
+  is missing, a swing foot touching the floor, large tracking error.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from unigait.constants import GRAVITY
+from unigait.errors import UnigaitError
+from unigait.io import PlanFileError, read_plan, read_trajectory
+from unigait.robot import Robot, load_robot
+from unigait.robot.spec import SIDES
+from unigait.sim.mjcf import load_model, sole_geom_name, sole_site_name
+
+E_SAT = 0.1  # [rad] PD error at which the feedback alone reaches the torque limit
+HOLD_S = 2.0  # [s] a non-cyclic gait holds its final posture this long
+MAX_DROP = 0.10  # [m] torso below its planned height: fallen
+MAX_TILT = 0.5  # [rad] torso tilt from vertical: fallen (about 29 deg)
+SLIP_EVENT = 0.005  # [m] a flat foot moving this far is reported as an event
+SCUFF_CLEARANCE = 0.003  # [m] a swing foot touching down where the plan has it this high: event
+TRACK_EVENT = 0.1  # [rad] tracking error reported as an event
+ZMP_MIN_LOAD = 0.1  # fraction of the weight the contacts must carry for a measured ZMP
+ZMP_FILTER_SAMPLES = 10  # 1 kHz samples in the moving average of the measured ZMP (10 ms)
+SERIES_HZ = 100.0  # [Hz] rate of the time series written to sim.json
+
+
+class SimulationError(UnigaitError):
+    """A plan that cannot be replayed (e.g. an unknown gait kind or inconsistent files)."""
+
+
+@dataclass(frozen=True)
+class PlanData:
+    """A plan directory's motion.  N rows, n joints (``robot.joint_names`` order).
+
+    t (N,) [s]; base_p (N, 3) [m]; base_quat (N, 4) (w, x, y, z); q, dq, ddq, tau (N, n) [rad,
+    rad/s, rad/s^2, N m]; zmp (N, 2) [m]; contact (N, 2) of 'none'/'flat'/'heel'/'toe' for
+    (left, right); anchor: the first phase's anchor foot; kind: gait kind; step [m]: forward shift
+    per cycle (cyclic only); friction [-]."""
+
+    directory: Path
+    robot: Robot
+    kind: str
+    t: np.ndarray
+    base_p: np.ndarray
+    base_quat: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    tau: np.ndarray
+    zmp: np.ndarray
+    contact: np.ndarray
+    anchor: str
+    step: float
+    friction: float
+
+    @property
+    def period(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+
+def load_plan_data(directory: str | Path) -> PlanData:
+    """Read plan.json, trajectory.csv and the plan's own robot.  PlanFileError names a bad file."""
+    directory = Path(directory)
+    plan = read_plan(directory)
+    spec = directory / "robot.toml"
+    if not spec.is_file():
+        raise PlanFileError(f"{spec}: robot spec missing (a plan directory holds its robot)")
+    robot = load_robot(spec)
+    try:
+        names = list(plan["robot"]["joint_names"])
+        kind = plan["gait"]["kind"]
+        params = plan["gait"]["parameters"]
+        phases = plan["phases"]
+    except (KeyError, TypeError) as exc:
+        raise PlanFileError(f"{directory / 'plan.json'}: missing entry {exc}") from None
+    if names != list(robot.joint_names):
+        raise PlanFileError(f"{directory / 'plan.json'}: joint names {names} differ from {spec}'s "
+                            f"{list(robot.joint_names)}")
+    tr = read_trajectory(directory / "trajectory.csv", names)
+    t = tr["t"]
+    if len(t) < 2 or np.any(np.diff(t) <= 0):
+        raise PlanFileError(f"{directory / 'trajectory.csv'}: times must increase (at least two rows)")
+    by_name = {ph["name"]: ph for ph in phases}
+    unknown = sorted(set(tr["phase"]) - set(by_name))
+    if unknown:
+        raise PlanFileError(f"{directory / 'trajectory.csv'}: phases {unknown} are not in plan.json")
+    contact = np.array([[by_name[p]["contact"][s] for s in SIDES] for p in tr["phase"]])
+    quat = np.column_stack([tr["base_qw"], tr["base_qx"], tr["base_qy"], tr["base_qz"]])
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    cols = lambda p: np.column_stack([tr[f"{p}_{n}"] for n in names])
+    step = 0.0
+    if kind == "cyclic":
+        if "step_length" not in params:
+            raise PlanFileError(f"{directory / 'plan.json'}: a cyclic plan needs gait.parameters.step_length")
+        step = float(params["step_length"])
+    elif kind not in ("walk", "kick", "start", "stop"):
+        raise SimulationError(f"{directory / 'plan.json'}: gait kind {kind!r} is not one the replay knows "
+                              "(cyclic, walk, kick, start, stop)")
+    friction = float(params.get("friction", 0.6))
+    return PlanData(directory, robot, kind, t - t[0], np.column_stack([tr["base_x"], tr["base_y"], tr["base_z"]]),
+                    quat, cols("q"), cols("dq"), cols("ddq"), cols("tau"),
+                    np.column_stack([tr["zmp_x"], tr["zmp_y"]]), contact, phases[0]["anchor"], step, friction)
+
+
+def default_gains(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """Joint PD gains kp (n,) [N m/rad], kd (n,) [N m s/rad] of ``robot`` (see the module docstring)."""
+    import mujoco
+
+    m = load_model(robot, visuals=False)
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    inertia = np.diag(M)[6:]
+    effort = np.where(np.isfinite(robot.effort), robot.effort, 100.0)
+    kp = effort / E_SAT
+    return kp, 2.0 * np.sqrt(kp * inertia)
+
+
+@dataclass
+class Reference:
+    """The plan on the simulation grid.  K rows at times t (K,) [s]; arrays as in PlanData, with
+    the cycles stitched (mirrored, shifted) and ``contact`` per world side."""
+
+    t: np.ndarray
+    base_p: np.ndarray
+    base_quat: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    tau: np.ndarray
+    zmp: np.ndarray
+    contact: np.ndarray
+    cycle: np.ndarray
+    extra: dict = field(default_factory=dict)
+
+
+def _interp(t_plan: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
+    return np.column_stack([np.interp(t, t_plan, x[:, j]) for j in range(x.shape[1])])
+
+
+def reference(plan: PlanData, cycles: int, dt: float) -> Reference:
+    """The planned motion at times k dt over the whole replay (see the module docstring)."""
+    T = plan.period
+    if plan.kind == "cyclic":
+        total = cycles * T
+    else:
+        total = T + HOLD_S
+    t = np.arange(round(total / dt) + 1) * dt
+    if plan.kind == "cyclic":
+        c = np.minimum(np.floor(t / T + 1e-9).astype(int), cycles - 1)
+        tau_ = np.clip(t - c * T, 0.0, T)
+    else:
+        c = np.zeros(len(t), dtype=int)
+        tau_ = np.minimum(t, T)
+    hold = t > T + 1e-9 if plan.kind != "cyclic" else np.zeros(len(t), dtype=bool)
+    P = _interp(plan.t, plan.base_p, tau_)
+    Qb = _interp(plan.t, plan.base_quat, tau_)
+    Qb /= np.linalg.norm(Qb, axis=1, keepdims=True)
+    q, dq, tq = (_interp(plan.t, x, tau_) for x in (plan.q, plan.dq, plan.tau))
+    zmp = _interp(plan.t, plan.zmp, tau_)
+    idx = np.clip(np.searchsorted(plan.t, tau_, side="right") - 1, 0, len(plan.t) - 1)
+    contact = plan.contact[idx].copy()
+    dq[hold] = 0.0
+    odd = c % 2 == 1
+    r = plan.robot
+    q[odd], dq[odd], tq[odd] = r.mirror_q(q[odd]), r.mirror_q(dq[odd]), r.mirror_q(tq[odd])
+    P[:, 0] += c * plan.step
+    P[odd, 1] *= -1
+    zmp[:, 0] += c * plan.step
+    zmp[odd, 1] *= -1
+    Qb[odd] *= np.array([1.0, -1.0, 1.0, -1.0])
+    contact[odd] = contact[odd][:, ::-1]
+    return Reference(t, P, Qb, q, dq, tq, zmp, contact, c)
+
+
+def _initial_base_velocity(m, d, anchor_site: int) -> np.ndarray:
+    """Base qvel (6,) (v_world, omega_body) that keeps the anchor sole site at rest, given d.qpos
+    and the joint part of d.qvel."""
+    import mujoco
+
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    mujoco.mj_jacSite(m, d, jp, jr, anchor_site)
+    J = np.vstack([jp, jr])
+    return -np.linalg.solve(J[:, :6], J[:, 6:] @ d.qvel[6:])
+
+
+def _lowest_corner(m, d, gid: int) -> float:
+    """Height [m] of the lowest corner of box geom ``gid``."""
+    R = d.geom_xmat[gid].reshape(3, 3)
+    return float(d.geom_xpos[gid][2] - np.abs(R[2]) @ m.geom_size[gid])
+
+
+def _tilt(xmat: np.ndarray) -> float:
+    return float(math.acos(max(-1.0, min(1.0, xmat[8]))))
+
+
+def simulate(plan_dir: str | Path, cycles: int = 10, *, gain_scale: float = 1.0, torque_scale: float = 1.0,
+             max_drop: float = MAX_DROP, max_tilt: float = MAX_TILT, video: bool = False,
+             write: bool = True, fps: float = 25.0, verbose: bool = True) -> dict:
+    """Replay the plan in ``plan_dir`` in MuJoCo; return the report (and write DIR/sim.json).
+
+    cycles: steps of a cyclic plan (>= 1).  gain_scale, torque_scale: multiply the PD gains and the
+    feed-forward torques (1 = as designed; 0 makes the replay deliberately infeasible).  max_drop
+    [m], max_tilt [rad]: fall bounds.  video: also render DIR/sim.gif and DIR/sim_strip.png.
+    write: write DIR/sim.json (atomically).  The report's keys are described in the module
+    docstring; ``report["stayed_up"]`` is False when the robot fell."""
+    if video:
+        from unigait.sim.render import select_backend
+
+        select_backend()
+    import mujoco
+
+    if cycles < 1:
+        raise SimulationError(f"cycles must be at least 1, got {cycles}")
+    plan = load_plan_data(plan_dir)
+    robot = plan.robot
+    kp0, kd0 = default_gains(robot)
+    kp, kd = kp0 * gain_scale, kd0 * gain_scale
+    m = load_model(robot, friction=plan.friction, kp=kp, kd=kd)
+    d = mujoco.MjData(m)
+    dt = m.opt.timestep
+    ref = reference(plan, cycles, dt)
+    site = {s: m.site(sole_site_name(s)).id for s in SIDES}
+    sole_geom = {m.geom(sole_geom_name(s)).id: i for i, s in enumerate(SIDES)}
+    sole_gid = [m.geom(sole_geom_name(s)).id for s in SIDES]
+    floor = m.geom("floor").id
+    base_body = 1
+    mg = robot.total_mass * GRAVITY
+
+    d.qpos[:3] = ref.base_p[0]
+    d.qpos[3:7] = ref.base_quat[0]
+    d.qpos[7:] = ref.q[0]
+    d.qvel[6:] = ref.dq[0]
+    d.qvel[:6] = _initial_base_velocity(m, d, site[plan.anchor])
+    mujoco.mj_forward(m, d)
+    # the plan's own kinematics (sole positions), for the foothold comparison
+    d_ref = mujoco.MjData(m)
+
+    renderer = None
+    frames: list[np.ndarray] = []  # oblique view, for the GIF
+    stills: list[np.ndarray] = []  # side view, for the strip
+    if video:
+        from unigait.sim.render import make_renderer
+
+        renderer = make_renderer(m)
+    frame_every = max(1, round(1.0 / (fps * dt)))
+
+    rec_every = max(1, round(0.001 / dt))
+    steps = len(ref.t) - 1
+    log = {k: [] for k in ("t", "q_err", "tau", "zmp", "zmp_ref", "fz", "base", "base_ref", "tilt", "tilt_ref", "sole",
+                           "sole_ref", "ncontact")}
+    events: dict[str, dict] = {}
+    fall = None
+    f6 = np.zeros(6)
+
+    def event(key: str, t: float, what: str) -> None:
+        if key not in events:
+            events[key] = {"t": round(t, 4), "what": what}
+
+    missing_since = [None, None]
+    k = 0
+    for k in range(steps):
+        q_ref, dq_ref = ref.q[k], ref.dq[k]
+        d.ctrl[:] = torque_scale * ref.tau[k] + kp * q_ref + kd * dq_ref
+        q_now = d.qpos[7:].copy()
+        if renderer is not None and k % frame_every == 0:
+            frames.append(_frame(renderer, d, "oblique"))
+            stills.append(_frame(renderer, d, "side"))
+        mujoco.mj_step(m, d)  # after this, kinematics, contacts and forces belong to time t_k
+        if k % rec_every:
+            continue
+        t = ref.t[k]
+        if not np.all(np.isfinite(d.qpos)) or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
+            fall = {"t": t, "what": "the simulation diverged (non-finite state)"}
+            break
+        # contacts
+        F = np.zeros(3)
+        Mo = np.zeros(3)
+        ncon = [0, 0]
+        fz_feet = [0.0, 0.0]
+        for i in range(d.ncon):
+            c = d.contact[i]
+            g1, g2 = c.geom1, c.geom2
+            if floor not in (g1, g2):
+                continue
+            g = g2 if g1 == floor else g1
+            if g not in sole_geom:
+                continue
+            mujoco.mj_contactForce(m, d, i, f6)
+            f = c.frame.reshape(3, 3).T @ f6[:3]  # world force on geom2
+            if g != g2:
+                f = -f
+            F += f
+            Mo += np.cross(c.pos, f)
+            ncon[sole_geom[g]] += 1
+            fz_feet[sole_geom[g]] += f[2]
+        zmp = np.array([-Mo[1] / F[2], Mo[0] / F[2]]) if F[2] > ZMP_MIN_LOAD * mg else np.full(2, np.nan)
+        xmat = d.xmat[base_body]
+        tilt = _tilt(xmat)
+        base = d.xpos[base_body].copy()
+        d_ref.qpos[:3], d_ref.qpos[3:7], d_ref.qpos[7:] = ref.base_p[k], ref.base_quat[k], q_ref
+        mujoco.mj_kinematics(m, d_ref)
+        err = q_now - q_ref
+        log["t"].append(t)
+        log["q_err"].append(err)
+        log["tau"].append(d.actuator_force.copy())
+        log["zmp"].append(zmp)
+        log["zmp_ref"].append(ref.zmp[k])
+        log["fz"].append(fz_feet)
+        log["base"].append(base)
+        log["base_ref"].append(ref.base_p[k])
+        log["tilt"].append(tilt)
+        log["tilt_ref"].append(_tilt(d_ref.xmat[base_body]))
+        log["sole"].append(np.array([d.site_xpos[site[s]] for s in SIDES]))
+        log["sole_ref"].append(np.array([d_ref.site_xpos[site[s]] for s in SIDES]))
+        log["ncontact"].append(ncon)
+        # events
+        sat = np.abs(d.actuator_force) >= 0.999 * robot.effort
+        if np.any(sat):
+            j = int(np.argmax(np.abs(d.actuator_force) / robot.effort))
+            event("torque_saturated", t, f"torque at its limit on {robot.joint_names[j]} "
+                  f"({d.actuator_force[j]:+.1f} of {robot.effort[j]:.0f} N m)")
+        j = int(np.argmax(np.abs(err)))
+        if abs(err[j]) > TRACK_EVENT:
+            event("tracking", t, f"tracking error {err[j]:+.3f} rad on {robot.joint_names[j]}")
+        for i, s in enumerate(SIDES):
+            planned = ref.contact[k, i]
+            if planned != "none" and ncon[i] == 0:
+                missing_since[i] = t if missing_since[i] is None else missing_since[i]
+                if t - missing_since[i] >= 0.02:
+                    event(f"lost_{s}", missing_since[i], f"{s} foot off the floor for 20 ms in planned "
+                          f"{planned} contact")
+            else:
+                missing_since[i] = None
+            if planned == "none" and ncon[i] > 0 and _lowest_corner(m, d_ref, sole_gid[i]) > SCUFF_CLEARANCE:
+                event(f"scuff_{s}", t, f"{s} swing foot touches the floor where the plan has it "
+                      f"{1000 * _lowest_corner(m, d_ref, sole_gid[i]):.0f} mm up")
+        if base[2] < ref.base_p[k, 2] - max_drop:
+            fall = {"t": t, "what": f"torso {ref.base_p[k, 2] - base[2]:.3f} m below its planned height "
+                    f"(bound {max_drop} m)"}
+            break
+        if tilt > max_tilt:
+            fall = {"t": t, "what": f"torso tilted {tilt:.2f} rad from vertical (bound {max_tilt} rad)"}
+            break
+    report = _report(plan, ref, log, events, fall, cycles, kp0, kd0, gain_scale, torque_scale, max_drop, max_tilt,
+                     m, k)
+    if renderer is not None:
+        from unigait.sim.render import write_gif, write_strip
+
+        frames.append(_frame(renderer, d, "oblique"))
+        stills.append(_frame(renderer, d, "side"))
+        gif = plan.directory / "sim.gif"
+        strip = plan.directory / "sim_strip.png"
+        write_gif(frames, gif, fps)
+        write_strip(stills, strip, fps, n=8, span=min(len(frames) / fps, 2 * plan.period))
+        report["video"] = {"gif": gif.name, "strip": strip.name, "frames": len(frames), "fps": fps}
+        renderer.close()
+    if write:
+        _write_json_atomic(plan.directory / "sim.json", report)
+    if verbose:
+        print(format_report(report))
+    return report
+
+
+def _frame(renderer, d, camera: str) -> np.ndarray:
+    renderer.update_scene(d, camera=camera)
+    return renderer.render().copy()
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[start, stop) index ranges where mask (K,) is True."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
+    return list(zip(edges[::2], edges[1::2]))
+
+
+def _report(plan, ref, log, events, fall, cycles, kp, kd, gain_scale, torque_scale, max_drop, max_tilt, m,
+            k_last) -> dict:
+    robot = plan.robot
+    names = list(robot.joint_names)
+    t = np.array(log["t"])
+    if len(t) == 0:
+        raise SimulationError(f"{plan.directory}: the replay ended before its first sample")
+    err = np.array(log["q_err"])
+    tau = np.array(log["tau"])
+    zmp, zmp_ref = np.array(log["zmp"]), np.array(log["zmp_ref"])
+    base, base_ref = np.array(log["base"]), np.array(log["base_ref"])
+    sole, sole_ref = np.array(log["sole"]), np.array(log["sole_ref"])
+    tilt, tilt_ref = np.array(log["tilt"]), np.array(log["tilt_ref"])
+    rows = np.round(t / m.opt.timestep).astype(int)
+    contact = ref.contact[rows]
+
+    # slip and foothold error over planned-flat intervals
+    slip = {"max_m": 0.0, "t": None, "foot": None}
+    hold = {"max_m": 0.0, "t": None, "foot": None}
+    for i, s in enumerate(SIDES):
+        for a, b in _runs(contact[:, i] == "flat"):
+            xy = sole[a:b, i, :2]
+            dev = np.linalg.norm(xy - xy[0], axis=1)
+            j = int(np.argmax(dev))
+            if dev[j] > slip["max_m"]:
+                slip = {"max_m": float(dev[j]), "t": float(t[a + j]), "foot": s}
+            if dev[j] > SLIP_EVENT and "slip" not in events:
+                events["slip"] = {"t": round(float(t[a + int(np.argmax(dev > SLIP_EVENT))]), 4),
+                                  "what": f"{s} foot slid more than {SLIP_EVENT * 1000:.0f} mm while flat"}
+            off = np.linalg.norm(xy - sole_ref[a:b, i, :2], axis=1)
+            j = int(np.argmax(off))
+            if off[j] > hold["max_m"]:
+                hold = {"max_m": float(off[j]), "t": float(t[a + j]), "foot": s}
+    ok = np.all(np.isfinite(zmp), axis=1)
+    dz = np.linalg.norm(zmp - zmp_ref, axis=1)
+    zrep = {"samples": int(ok.sum()), "max_error_m": None, "rms_error_m": None, "t_max": None,
+            "load_threshold": ZMP_MIN_LOAD}
+    if ok.any():
+        jz = int(np.nanargmax(np.where(ok, dz, -1)))
+        zrep.update(max_error_m=float(dz[jz]), t_max=float(t[jz]), rms_error_m=float(np.sqrt(np.mean(dz[ok] ** 2))),
+                    mean_error_xy_m=(zmp[ok] - zmp_ref[ok]).mean(axis=0).tolist())
+        single = np.any(contact == "none", axis=1)
+        for key, sel in (("rms_error_single_support_m", ok & single), ("rms_error_double_support_m", ok & ~single)):
+            zrep[key] = float(np.sqrt(np.mean(dz[sel] ** 2))) if sel.any() else None
+        # a 10 ms moving average (a force plate's bandwidth) takes out the soles' contact chatter
+        win = np.ones(ZMP_FILTER_SAMPLES)
+        zf = np.column_stack([np.convolve(np.where(ok, zmp[:, j], 0.0), win, "same") for j in range(2)])
+        cnt = np.convolve(ok.astype(float), win, "same")
+        full = cnt >= ZMP_FILTER_SAMPLES - 0.5
+        if full.any():
+            df = np.linalg.norm(zf[full] / cnt[full, None] - zmp_ref[full], axis=1)
+            zrep["filtered_10ms"] = {"max_error_m": float(df.max()), "rms_error_m": float(np.sqrt(np.mean(df ** 2)))}
+    peak = np.abs(err).max(axis=0)
+    rms = np.sqrt(np.mean(err ** 2, axis=0))
+    jp = int(np.argmax(peak))
+    tpk = float(t[int(np.argmax(np.abs(err[:, jp])))])
+    tq = np.abs(tau).max(axis=0)
+    ratio = tq / robot.effort
+    jt = int(np.argmax(ratio))
+    sat = np.abs(tau) >= 0.999 * robot.effort
+    end = len(t) - 1
+    walked = float(base[end, 0] - base[0, 0])
+    planned = float(base_ref[end, 0] - base_ref[0, 0])
+    report = {
+        "format": "unigait-sim",
+        "plan": str(plan.directory),
+        "gait_kind": plan.kind,
+        "cycles": cycles if plan.kind == "cyclic" else 1,
+        "duration_planned_s": float(ref.t[-1]),
+        "simulated_s": float(t[-1]),
+        "stayed_up": fall is None,
+        "fall": None if fall is None else {"t": float(fall["t"]), "what": fall["what"]},
+        "bounds": {"max_drop_m": max_drop, "max_tilt_rad": max_tilt},
+        "model": {"engine": "mujoco", "timestep_s": m.opt.timestep, "friction": plan.friction,
+                  "cone": "elliptic", "integrator": "Euler"},
+        "control": {"kp": kp.tolist(), "kd": kd.tolist(), "gain_scale": gain_scale, "torque_scale": torque_scale,
+                    "rule": f"kp = effort / {E_SAT} rad, kd = 2 sqrt(kp * M_ii(zero posture))"},
+        "torso": {"height_error_max_m": float(np.max(np.abs(base[:, 2] - base_ref[:, 2]))),
+                  "tilt_max_rad": float(tilt.max()), "tilt_max_planned_rad": float(tilt_ref.max()),
+                  "tilt_error_max_rad": float(np.max(np.abs(tilt - tilt_ref)))},
+        "distance": {"walked_m": walked, "planned_m": planned,
+                     "ratio": walked / planned if abs(planned) > 1e-9 else None,
+                     "end_error_xy_m": (base[end, :2] - base_ref[end, :2]).tolist()},
+        "slip": slip,
+        "foothold_error": hold,
+        "tracking": {"peak_rad": float(peak[jp]), "peak_joint": names[jp], "peak_t": tpk,
+                     "rms_rad": float(np.sqrt(np.mean(err ** 2))),
+                     "per_joint": {nm: {"peak_rad": float(peak[i]), "rms_rad": float(rms[i])}
+                                   for i, nm in enumerate(names)}},
+        "torque": {"peak_ratio": float(ratio[jt]), "peak_joint": names[jt], "saturated_fraction": float(sat.any(axis=1).mean()),
+                   "per_joint": {nm: {"peak_Nm": float(tq[i]), "limit_Nm": float(robot.effort[i])}
+                                 for i, nm in enumerate(names)}},
+        "zmp": zrep,
+        "events": sorted(events.values(), key=lambda e: e["t"]),
+    }
+    every = max(1, round(1.0 / (SERIES_HZ * 0.001)))
+    sl = slice(0, None, every)
+    nan_none = lambda a: [[None if not np.isfinite(v) else round(float(v), 6) for v in r] for r in a]
+    report["series"] = {"t": [round(float(x), 4) for x in t[sl]], "zmp_measured": nan_none(zmp[sl]),
+                        "zmp_planned": nan_none(zmp_ref[sl]), "base_measured": nan_none(base[sl]),
+                        "base_planned": nan_none(base_ref[sl]),
+                        "fz_measured": nan_none(np.array(log["fz"])[sl])}
+    return report
+
+
+def _write_json_atomic(path: Path, data: dict) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(data, fh, indent=1)
+            fh.write("\n")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def format_report(r: dict) -> str:
+    """The report as a few lines of text."""
+    mm = lambda x: "n/a" if x is None else f"{1000 * x:.1f} mm"
+    lines = [(f"MuJoCo replay of {r['plan']} ({r['gait_kind']}, {r['cycles']} cycle(s), "
+             f"{r['simulated_s']:.2f} of {r['duration_planned_s']:.2f} s simulated)")]
+    if r["stayed_up"]:
+        lines.append("stayed up: yes")
+    else:
+        lines.append(f"stayed up: NO, fell at t = {r['fall']['t']:.3f} s: {r['fall']['what']}")
+    d = r["distance"]
+    ratio = "" if d["ratio"] is None else f" ({100 * d['ratio']:.0f} %)"
+    lines.append(f"distance walked {d['walked_m']:.3f} m of {d['planned_m']:.3f} m planned{ratio}; end off by "
+                 f"({d['end_error_xy_m'][0]:+.3f}, {d['end_error_xy_m'][1]:+.3f}) m")
+    lines.append(f"torso: height error max {mm(r['torso']['height_error_max_m'])}, tilt max "
+                 f"{r['torso']['tilt_max_rad']:.3f} rad (planned {r['torso']['tilt_max_planned_rad']:.3f})")
+    s, h = r["slip"], r["foothold_error"]
+    lines.append(f"foot slip max {mm(s['max_m'])}" + (f" ({s['foot']}, t = {s['t']:.3f} s)" if s["foot"] else "")
+                 + f"; flat foot vs plan max {mm(h['max_m'])}")
+    tr = r["tracking"]
+    lines.append(f"joint tracking: peak {tr['peak_rad']:.4f} rad ({tr['peak_joint']}, t = {tr['peak_t']:.3f} s), "
+                 f"RMS {tr['rms_rad']:.4f} rad")
+    tq = r["torque"]
+    lines.append(f"torque: peak {100 * tq['peak_ratio']:.0f} % of the limit ({tq['peak_joint']}), at a limit "
+                 f"{100 * tq['saturated_fraction']:.1f} % of the time")
+    z = r["zmp"]
+    lines.append(f"ZMP measured vs planned: max {mm(z['max_error_m'])}"
+                 + (f" (t = {z['t_max']:.3f} s)" if z["t_max"] is not None else "")
+                 + f", RMS {mm(z['rms_error_m'])} over {z['samples']} samples"
+                 + (f" (single support {mm(z['rms_error_single_support_m'])}, double "
+                    f"{mm(z['rms_error_double_support_m'])})" if "rms_error_single_support_m" in z else ""))
+    if "filtered_10ms" in z:
+        lines.append(f"ZMP, 10 ms moving average: max {mm(z['filtered_10ms']['max_error_m'])}, RMS "
+                     f"{mm(z['filtered_10ms']['rms_error_m'])}")
+    for e in r["events"]:
+        lines.append(f"  t = {e['t']:.3f} s: {e['what']}")
+    if "video" in r:
+        lines.append(f"video: {r['video']['gif']}, strip: {r['video']['strip']}")
+    return "\n".join(lines)
