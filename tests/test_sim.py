@@ -8,6 +8,8 @@ generalised force is (R^T f_world, n_body) in Pinocchio and (f_world, n_body) in
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -118,3 +120,108 @@ def test_bad_friction_is_named(kid13):
         build_mjcf(kid13, friction=0.0)
     with pytest.raises(RobotSpecError, match="kp"):
         build_mjcf(kid13, kp=np.ones(3))
+
+
+# ----------------------------------------------------------------------------------- replay
+from sim_helpers import write_standing_plan
+
+from unigait.io import PlanFileError
+from unigait.sim.replay import PlanData, SimulationError, reference, simulate
+
+
+@pytest.fixture(scope="module")
+def standing_dir(kid13, tmp_path_factory):
+    return write_standing_plan(kid13, tmp_path_factory.mktemp("plans") / "standing", duration=0.4)
+
+
+def test_standing_replay_stays_up_and_tracks(standing_dir):
+    """The static crouch with its static torques: stays up, the joints hold, and the ZMP measured
+    from MuJoCo's contact forces is the CoM's ground projection (the plan's zmp)."""
+    import json
+
+    from unigait.cli import main
+
+    assert main(["simulate", str(standing_dir), "--cycles", "2"]) == 0
+    r = json.loads((standing_dir / "sim.json").read_text())
+    assert r["stayed_up"] and r["fall"] is None
+    assert r["simulated_s"] == pytest.approx(0.8, abs=2e-3)
+    assert r["tracking"]["peak_rad"] < 1e-3
+    assert r["zmp"]["samples"] > 700 and r["zmp"]["max_error_m"] < 2e-3
+    assert r["slip"]["max_m"] < 1e-4
+    assert abs(r["distance"]["walked_m"]) < 1e-3
+
+
+def test_zero_torque_replay_is_a_fall(standing_dir):
+    """No feed-forward and no feedback: the crouching robot collapses, and the replay says so."""
+    r = simulate(standing_dir, cycles=2, gain_scale=0.0, torque_scale=0.0, write=False, verbose=False)
+    assert not r["stayed_up"]
+    assert 0.0 < r["fall"]["t"] < 0.8
+    assert "torso" in r["fall"]["what"]
+
+
+def test_feedback_alone_holds_the_crouch(standing_dir):
+    """Without feed-forward, the PD gains alone keep the robot up (with a larger error): the gains
+    are what the module docstring says they are, not zero."""
+    r = simulate(standing_dir, cycles=1, torque_scale=0.0, write=False, verbose=False)
+    assert r["stayed_up"]
+    assert 1e-3 < r["tracking"]["peak_rad"] < 0.05
+
+
+def test_reference_stitches_mirrored_cycles(kid13, rng):
+    """Cycle 1 of the replay is cycle 0 mirrored: joints through mirror_q, y and the quaternion's
+    x, z negated (R -> M R M), one step ahead, legs' contacts swapped."""
+    N, n = 11, kid13.n
+    t = np.linspace(0.0, 0.5, N)
+    quat = rng.normal(size=(N, 4))
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    contact = np.array([["flat", "none"]] * N)
+    plan = PlanData(Path("."), kid13, "cyclic", t, rng.normal(size=(N, 3)), quat, rng.normal(size=(N, n)),
+                    rng.normal(size=(N, n)), np.zeros((N, n)), rng.normal(size=(N, n)), rng.normal(size=(N, 2)),
+                    contact, "left", 0.2, 0.6)
+    ref = reference(plan, cycles=3, dt=0.05)
+    i0, i1, i2 = 3, 3 + 10, 3 + 20  # same phase in cycles 0, 1, 2
+    assert np.allclose(ref.q[i1], kid13.mirror_q(ref.q[i0]))
+    assert np.allclose(ref.tau[i1], kid13.mirror_q(ref.tau[i0]))
+    assert np.allclose(ref.q[i2], ref.q[i0])
+    assert np.allclose(ref.base_p[i1], ref.base_p[i0] * [1, -1, 1] + [0.2, 0, 0])
+    assert np.allclose(ref.base_p[i2], ref.base_p[i0] + [0.4, 0, 0])
+    assert np.allclose(ref.zmp[i1], ref.zmp[i0] * [1, -1] + [0.2, 0])
+    M = np.diag([1.0, -1.0, 1.0])
+    R0 = pin.Quaternion(*ref.base_quat[i0]).toRotationMatrix()
+    R1 = pin.Quaternion(*ref.base_quat[i1]).toRotationMatrix()
+    assert np.allclose(R1, M @ R0 @ M)
+    assert list(ref.contact[i1]) == ["none", "flat"] and list(ref.contact[i2]) == ["flat", "none"]
+
+
+def test_replay_errors_name_the_input(tmp_path):
+    with pytest.raises(PlanFileError, match="plan.json"):
+        simulate(tmp_path, cycles=1, write=False, verbose=False)
+    with pytest.raises(SimulationError, match="cycles"):
+        simulate(tmp_path, cycles=0, write=False, verbose=False)
+
+
+@pytest.mark.slow
+def test_static_plan_replay(static_plan_dir):
+    """One cycle of the solved static step: stays up, joints within 0.02 rad of the plan, the feet
+    do not slide, and it is a fall without torques and gains."""
+    r = simulate(static_plan_dir, cycles=1, write=False, verbose=False)
+    assert r["stayed_up"], r["fall"]
+    assert r["tracking"]["peak_rad"] < 0.02
+    assert r["slip"]["max_m"] < 0.005
+    assert r["distance"]["ratio"] == pytest.approx(1.0, abs=0.1)
+    r0 = simulate(static_plan_dir, cycles=1, gain_scale=0.0, torque_scale=0.0, write=False, verbose=False)
+    assert not r0["stayed_up"]
+
+
+@pytest.mark.slow
+def test_static_plan_reference_is_continuous(static_plan_dir):
+    """The stitched reference has no jump where one cycle ends and the mirrored next begins."""
+    from unigait.sim.replay import load_plan_data
+
+    plan = load_plan_data(static_plan_dir)
+    ref = reference(plan, cycles=2, dt=0.0005)
+    k = round(plan.period / 0.0005)
+    for x, tol in ((ref.q, 1e-3), (ref.base_p, 1e-3)):
+        step = np.abs(x[k + 1] - x[k]).max()
+        typical = np.abs(np.diff(x[:k], axis=0)).max()
+        assert step < typical + tol
