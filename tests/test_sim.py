@@ -8,11 +8,13 @@ generalised force is (R^T f_world, n_body) in Pinocchio and (f_world, n_body) in
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede the first mujoco import
 mujoco = pytest.importorskip("mujoco")
 pin = pytest.importorskip("pinocchio")
 
@@ -191,6 +193,24 @@ def test_reference_stitches_mirrored_cycles(kid13, rng):
     R1 = pin.Quaternion(*ref.base_quat[i1]).toRotationMatrix()
     assert np.allclose(R1, M @ R0 @ M)
     assert list(ref.contact[i1]) == ["none", "flat"] and list(ref.contact[i2]) == ["flat", "none"]
+
+
+def test_video_and_strip(kid13, tmp_path):
+    """--video writes an animated GIF (one frame per 40 ms) and a strip of 8 side-view stills."""
+    from PIL import Image
+
+    from unigait.sim.render import WIDTH, RenderError
+
+    d = write_standing_plan(kid13, tmp_path / "standing", duration=0.2)
+    try:
+        r = simulate(d, cycles=1, video=True, verbose=False)
+    except RenderError as exc:
+        pytest.skip(str(exc))
+    gif, strip = Image.open(d / "sim.gif"), Image.open(d / "sim_strip.png")
+    assert gif.n_frames == r["video"]["frames"] == 6  # t = 0, 40, ..., 160 ms and the final state
+    assert strip.size == (8 * (WIDTH // 2), 360)
+    px = np.asarray(strip.convert("L"), dtype=float)
+    assert px.std() > 10, "the strip is blank"
 
 
 def test_replay_errors_name_the_input(tmp_path):
