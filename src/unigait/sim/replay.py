@@ -152,7 +152,10 @@ def default_gains(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     M = np.zeros((m.nv, m.nv))
-    mujoco.mj_fullM(m, d, M)
+    if hasattr(d, "qM"):  # MuJoCo 3.x: mj_fullM(m, dst, qM)
+        mujoco.mj_fullM(m, M, d.qM)
+    else:  # MuJoCo 4: mj_fullM(m, d, dst)
+        mujoco.mj_fullM(m, d, M)
     inertia = np.diag(M)[6:]
     effort = np.where(np.isfinite(robot.effort), robot.effort, 100.0)
     kp = effort / E_SAT
