@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/unigait robot show kid13
+	$(BIN)/unigait plan cyclic --preset dynamic --out out/dynamic
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
