@@ -179,8 +179,8 @@ def test_contact_forces(plan):
 
     fig = figures.contact_forces(plan)
     assert isinstance(fig, Figure)
-    (ax,) = fig.get_axes()
-    assert ax.get_xlabel() == "t [s]" and "[N]" in ax.get_ylabel()
+    ax, ax_t = fig.get_axes()  # normal forces; tangential forces below (sharing the time axis)
+    assert ax_t.get_xlabel() == "t [s]" and "[N]" in ax.get_ylabel()
     for side in ("left", "right"):
         (ln,) = _lines(ax, f"fz:{side}")
         np.testing.assert_allclose(ln.get_ydata(), plan.traj[f"{side}_fz"])
