@@ -64,6 +64,14 @@ def _verify(args: argparse.Namespace) -> int:
     return 0 if report["pass"] else 1
 
 
+def _report(args: argparse.Namespace) -> int:
+    from unigait.report.html import write_report
+
+    out = write_report([args.dir, *([args.dir_b] if args.dir_b else [])], args.out, animation=not args.no_animation)
+    print(f"report written to {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="unigait", description="3D gait planning for biped humanoid robots")
     p.add_argument("--version", action="version", version=f"unigait {__version__}")
@@ -90,6 +98,13 @@ def build_parser() -> argparse.ArgumentParser:
     ver = sub.add_parser("verify", help="re-check a plan directory with Pinocchio")
     ver.add_argument("dir", help="plan directory")
     ver.set_defaults(func=_verify)
+
+    rep = sub.add_parser("report", help="figures, animation and an HTML page of a plan (or two, compared)")
+    rep.add_argument("dir", help="plan directory")
+    rep.add_argument("dir_b", nargs="?", help="a second plan directory, overlaid on the first")
+    rep.add_argument("--out", metavar="FILE", help="HTML file to write (default DIR/report.html)")
+    rep.add_argument("--no-animation", action="store_true", help="leave the GIF out (faster)")
+    rep.set_defaults(func=_report)
     return p
 
 
