@@ -377,6 +377,31 @@ def test_report_page(report_file, plan):
 
 
 @pytest.mark.slow
+def test_report_verification_table(plan_dir, tmp_path):
+    """A plan whose plan.json carries the verifier's report (run here on a copy) gets one table row
+    per check, failing checks marked, and the status badge says which."""
+    from unigait.verify import verify_plan
+
+    d = tmp_path / "verified"
+    shutil.copytree(plan_dir, d, ignore=shutil.ignore_patterns("report.html"))
+    ver = verify_plan(d)
+    meta = json.loads((d / "plan.json").read_text())
+    meta["verification"] = ver
+    uio.write_json(d / "plan.json", meta)
+    assert main(["report", str(d), "--no-animation"]) == 0
+    html = (d / "report.html").read_text()
+    table = re.search(r'<table class="verification">(.*?)</table>', html, re.DOTALL).group(1)
+    rows = re.findall(r"<tr( class=\"fail\")?><td>([^<]*)</td>", table)
+    assert [name for _, name in rows] == [c["name"] for c in ver["checks"]]
+    assert [bool(f) for f, _ in rows] == [not c["pass"] for c in ver["checks"]]
+    badge = re.search(r'id="verification-status-0">([^<]*)<', html).group(1)
+    n_bad = sum(not c["pass"] for c in ver["checks"])
+    assert badge == (f"verification FAILED ({n_bad} of {len(ver['checks'])} checks)" if n_bad
+                     else f"verified ({len(ver['checks'])} checks passed)")
+    assert 'id="not-verified"' not in html
+
+
+@pytest.mark.slow
 def test_report_compares_two_plans(plan_dir, plan_b, tmp_path):
     out = tmp_path / "cmp.html"
     assert main(["report", str(plan_dir), str(plan_b.directory), "--out", str(out), "--no-animation"]) == 0

@@ -98,8 +98,7 @@ def animate(scenes: Sequence[dict[str, Any]], offsets: Sequence[Sequence[float]]
                      s["extent"][4]] for s, o in zip(scenes, offsets)])
     lo = np.array([ext[:, 0].min(), ext[:, 2].min(), 0.0]) - 0.05
     hi = np.array([ext[:, 1].max(), ext[:, 3].max(), ext[:, 4].max()]) + 0.05
-    half = 0.5 * float((hi - lo).max())
-    mid = 0.5 * (lo + hi)
+    span = hi - lo  # equal scale on all axes: the box takes the data's proportions
     writer = PillowWriter(fps=fps)
     fd, tmp = tempfile.mkstemp(suffix=".gif")
     os.close(fd)
@@ -131,10 +130,10 @@ def animate(scenes: Sequence[dict[str, Any]], offsets: Sequence[Sequence[float]]
                     ax.plot(zmp[f:f + 1, 0], zmp[f:f + 1, 1], [0.0], "o", color="tab:purple", ms=4)
                     labels.append(f"{s['name']}: {s['phase'][f]}")
                 ax.add_collection3d(Poly3DCollection(polys, facecolors=colors, edgecolors=colors, linewidths=0.3))
-                ax.set_xlim(mid[0] - half, mid[0] + half)
-                ax.set_ylim(mid[1] - half, mid[1] + half)
-                ax.set_zlim(0.0, 2 * half)
-                ax.set_box_aspect((1, 1, 1))
+                ax.set_xlim(lo[0], hi[0])
+                ax.set_ylim(lo[1], hi[1])
+                ax.set_zlim(lo[2], hi[2])
+                ax.set_box_aspect(tuple(span), zoom=1.1)
                 ax.view_init(elev=elev, azim=azim)
                 ax.set_xlabel("x [m]", fontsize=8, labelpad=-8)
                 ax.set_ylabel("y [m]", fontsize=8, labelpad=-8)

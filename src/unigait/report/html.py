@@ -276,8 +276,8 @@ def render_report(plans: list[figs.Plan], *, animation: bool = True, fps: float 
         raise ReportError(f"a report shows one plan or compares two, not {len(plans)}")
     names = figs.plan_labels(plans)
     scenes = [build_scene(p, fps=fps) for p in plans]
-    for sc, nm in zip(scenes, names):
-        sc["name"] = nm
+    for k, (sc, nm) in enumerate(zip(scenes, names)):
+        sc["name"] = nm if len(plans) == 1 else f"{'AB'[k]}: {nm}"
     offsets = scene_offsets(scenes)
     title = "unigait report: " + " vs ".join(names)
     now = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
