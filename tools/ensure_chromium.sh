@@ -13,6 +13,7 @@ if [ "$(id -u)" -ne 0 ] || ! command -v apt-get >/dev/null 2>&1; then
 fi
 echo "ensure_chromium: installing Debian's chromium package" >&2
 export DEBIAN_FRONTEND=noninteractive
-apt-get update -qq
-apt-get install -y -qq --no-install-recommends chromium fonts-dejavu-core >/dev/null
-command -v chromium >/dev/null
+if ! { apt-get update -qq && apt-get install -y -qq --no-install-recommends chromium fonts-dejavu-core >/dev/null; }; then
+    # not fatal here: the browser test itself fails under CI when chromium is missing
+    echo "ensure_chromium: installing chromium failed" >&2
+fi
