@@ -1,5 +1,6 @@
 """Cold solves of the cyclic presets, and the same problems solved the paper's way (SQP with
-finite-difference gradients, SciPy SLSQP), side by side in one run.
+finite-difference derivatives: CasADi's sqpmethod with forward differences and a BFGS Hessian),
+side by side in one run.
 
     .venv/bin/python benchmarks/solve.py [--presets static dynamic] [--repeats 5] [--fd-limit 600]
 
@@ -18,8 +19,6 @@ import statistics
 import time
 
 import casadi as ca
-import numpy as np
-from scipy.optimize import minimize
 
 from unigait.gait.params import make_params
 from unigait.problem.cyclic import CyclicProblem
@@ -42,36 +41,78 @@ def ipopt_run(problem, x0) -> dict:
             "fun_share": fun / max(t2 - t1, 1e-12)}
 
 
-def fd_sqp_run(problem, x0, limit: float) -> dict:
-    """SLSQP with 2-point finite-difference gradients of the cost and every constraint."""
+class FiniteDifferences(ca.Callback):
+    """A function CasADi can only evaluate: every derivative it asks for is a forward difference."""
+
+    def __init__(self, name: str, fn: ca.Function):
+        ca.Callback.__init__(self)
+        self.fn = fn
+        self.construct(name, {"enable_fd": True, "fd_method": "forward"})
+
+    def get_n_in(self) -> int:
+        return 1
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.fn.size1_in(0), 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(self.fn.size1_out(0), 1)
+
+    def eval(self, arg):
+        return [self.fn(arg[0])]
+
+
+def _fd_sqp_child(preset: str, over: dict, log: str, queue) -> None:
+    """Child process: CasADi sqpmethod (the paper's SQP) with forward finite-difference gradients
+    and Jacobians (no AD at all) and a BFGS (limited-memory) Hessian, from the same x0."""
+    import contextlib
+    import os
+
+    robot = load_robot("kid13")
+    problem = CyclicProblem(robot, make_params(preset, overrides=over))
+    x0 = problem.initial_guess()
     nlp = problem.nlp
-    f = ca.Function("f", [nlp.x], [nlp.f], {"jit": False}).expand()
-    g = ca.Function("g", [nlp.x], [nlp.g]).expand()
-    lbg, ubg = nlp.lbg, nlp.ubg
-    eq = np.isclose(lbg, ubg)
-    lo = ~eq & np.isfinite(lbg)
-    hi = ~eq & np.isfinite(ubg)
-    gv = lambda x: np.array(g(x)).ravel()
-    cons = [{"type": "eq", "fun": lambda x: (gv(x) - lbg)[eq]},
-            {"type": "ineq", "fun": lambda x: np.concatenate([(gv(x) - lbg)[lo], (ubg - gv(x))[hi]])}]
+    fg = ca.Function("fg", [nlp.x], [nlp.f, nlp.g]).expand()
+    F = FiniteDifferences("f_fd", ca.Function("f", [nlp.x], [fg(nlp.x)[0]]).expand())
+    G = FiniteDifferences("g_fd", ca.Function("g", [nlp.x], [fg(nlp.x)[1]]).expand())
+    X = ca.MX.sym("x", nlp.x.shape[0])
+    S = ca.nlpsol("fd_sqp", "sqpmethod", {"x": X, "f": F(X), "g": G(X)},
+                  {"hessian_approximation": "limited-memory", "max_iter": 10000, "print_time": False,
+                   "qpsol": "qrqp", "qpsol_options": {"print_iter": False, "print_header": False,
+                                                      "error_on_fail": False},
+                   "print_header": False, "print_status": False})
+    with open(log, "w") as fh, contextlib.redirect_stdout(fh):
+        os.dup2(fh.fileno(), 1)  # sqpmethod prints its iteration lines from C++
+        t0 = time.perf_counter()
+        S(x0=x0, lbg=nlp.lbg, ubg=nlp.ubg)
+        wall = time.perf_counter() - t0
+    st = S.stats()
+    queue.put({"solve": wall, "iters": int(st.get("iter_count", -1)), "status": str(st.get("return_status")),
+               "done": bool(st.get("success", False))})
+
+
+def fd_sqp_run(preset: str, over: dict, limit: float) -> dict:
+    """Run ``_fd_sqp_child`` with a wall-clock limit; past it the run is stopped and its iteration
+    count read from the log."""
+    import multiprocessing as mp
+    import tempfile
+
+    log = tempfile.NamedTemporaryFile(suffix=".log", delete=False).name
+    q = mp.get_context("fork").Queue()
+    proc = mp.get_context("fork").Process(target=_fd_sqp_child, args=(preset, over, log, q))
     t0 = time.perf_counter()
-    state = {"iters": 0}
-
-    class Stop(Exception):
-        pass
-
-    def cb(_x):
-        state["iters"] += 1
-        if time.perf_counter() - t0 > limit:
-            raise Stop
-
-    try:
-        r = minimize(lambda x: float(f(x)), x0, method="SLSQP", constraints=cons, callback=cb,
-                     options={"maxiter": 10000, "ftol": 1e-8})
-        status, done = r.message, bool(r.success)
-    except Stop:
-        status, done = f"stopped at the {limit:.0f} s limit", False
-    return {"solve": time.perf_counter() - t0, "iters": state["iters"], "status": status, "done": done}
+    proc.start()
+    proc.join(limit)
+    if proc.is_alive():
+        proc.terminate()
+        proc.join()
+        lines = [ln for ln in open(log).read().splitlines() if ln.strip()[:1].isdigit()]
+        return {"solve": time.perf_counter() - t0, "iters": len(lines), "done": False,
+                "status": f"stopped at the {limit:.0f} s limit (includes its own set-up)"}
+    return q.get()
 
 
 def main() -> None:
@@ -98,8 +139,8 @@ def main() -> None:
             r["setup"] += build
             runs.append(r)
         med = {k: statistics.median([r[k] for r in runs]) for k in ("setup", "solve", "iters", "fun_share")}
-        fd = fd_sqp_run(problem, x0, args.fd_limit)
-        ratio = fd["solve"] / med["solve"]
+        fd = fd_sqp_run(name, over, args.fd_limit)
+        ratio = fd["solve"] / med["solve"]  # a lower bound when FD-SQP did not finish
         print(f"{name:<8s} {med['setup']:9.2f} s {med['solve']:6.2f} s {med['iters']:6.0f} "
               f"{med['solve'] / med['iters']:8.3f} {med['fun_share']:11.0%} {fd['solve']:8.1f} s "
               f"{fd['iters']:8d} {'>' if not fd['done'] else ' '}{ratio:7.1f}")

@@ -95,6 +95,11 @@ class Phase:
     def duration(self) -> float:
         return self.t1 - self.t0
 
+    @property
+    def kind(self) -> str:
+        """The sub-phase type (``ssp_rise``, ``ds_heel``, ...): the name after its step prefix."""
+        return self.name.rsplit(".", 1)[-1]
+
     def in_contact(self) -> list[str]:
         return [s for s, c in self.contact.items() if c is not Contact.NONE]
 

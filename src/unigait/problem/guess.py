@@ -50,15 +50,14 @@ def fit_joint_guess(tr: Transcription, targets, q_start: np.ndarray, per_section
     return tr.spline.fit(ts, np.array(qs))
 
 
-def bent_posture(tr: Transcription) -> np.ndarray:
+def bent_posture(robot) -> np.ndarray:
     """A knees-bent start for the IK iterations: hips and ankles flexed, knees bent."""
-    r = tr.robot
-    q = np.zeros(r.n)
+    q = np.zeros(robot.n)
     for side in ("left", "right"):
-        q[r.index(side, "hip_pitch")] = -0.3
-        q[r.index(side, "knee")] = 0.6
-        q[r.index(side, "ankle_pitch")] = -0.3
-    return np.clip(q, r.lower, r.upper)
+        q[robot.index(side, "hip_pitch")] = -0.3
+        q[robot.index(side, "knee")] = 0.6
+        q[robot.index(side, "ankle_pitch")] = -0.3
+    return np.clip(q, robot.lower, robot.upper)
 
 
 def wrench_guess(tr: Transcription, schedule: Schedule) -> list[np.ndarray]:

@@ -1,0 +1,97 @@
+"""What every gait's problem shares: the transcription of its schedule, the path constraints
+(continuity, joint limits, torque, squat, clearances, contacts, wrenches, ZMP), lateral
+coordination and the cost (paper Eqs. 7-16).  A gait adds only its boundary constraints and
+its initial guess (paper Sect. 6: "different boundary constraints, the same physical constraints
+and stability constraints")."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from unigait.errors import ParameterError
+from unigait.gait.params import CyclicParams
+from unigait.gait.schedule import Schedule
+from unigait.model.model import SymbolicModel
+from unigait.problem import terms
+from unigait.problem.boundary import Boundary
+from unigait.problem.nlp import NLP
+from unigait.problem.nodes import NodeFunctions
+from unigait.problem.transcription import Transcription
+from unigait.robot import Robot
+
+SSP_KINDS = ("ssp_rise", "ssp_fall")
+
+
+def check_foot_distance(robot: Robot, params: CyclicParams) -> None:
+    need = robot.legs["left"].sole.width + params.foot_gap
+    if params.foot_distance < need:
+        raise ParameterError(
+            f"foot_distance = {params.foot_distance} m leaves less than foot_gap = {params.foot_gap} m "
+            f"between the soles ({robot.legs['left'].sole.width} m wide): use foot_distance >= {need:.3f} m"
+        )
+
+
+class GaitProblem:
+    """Build (not solve) the NLP of ``schedule``; subclasses add ``boundary()`` and a guess."""
+
+    kind = "gait"
+
+    def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, *,
+                 nodefns: NodeFunctions | None = None):
+        self.robot, self.params, self.schedule = robot, params, schedule
+        check_foot_distance(robot, params)
+        self.fns = nodefns or NodeFunctions(SymbolicModel(robot))
+        p = params
+        sections = {ph.name: (p.sections if ph.kind in SSP_KINDS else p.ds_sections) for ph in schedule.phases}
+        # contact equalities inside each double-support sub-phase: as many as a C2 quartic spline
+        # of S sections has free parameters per component (2 S + 3) less the conditions its ends
+        # already put on the contact: a rolling (heel or toe) phase starts or ends where the edge
+        # is placed and at rest (2 conditions) and ends or starts at rest with zero acceleration
+        # (3): 5 in all; a flat phase has 3 + 3 = 6
+        S = p.ds_sections
+        contact_nodes = {ph.name: 2 * S + 3 - (6 if ph.kind in ("ds_flat", "shift") else 5)
+                         for ph in schedule.phases if len(ph.in_contact()) == 2}
+        self.tr = Transcription(robot, schedule, self.fns, sections=sections, gl_points=p.nodes,
+                                contact_nodes=contact_nodes)
+        self.nlp = NLP(self.tr.x)
+        self.bc = Boundary(self.nlp, self.tr)
+        self._build_path()
+        self.boundary()
+
+    def phase(self, name: str):
+        return next(ph for ph in self.schedule.phases if ph.name == name)
+
+    def _build_path(self) -> None:
+        p, r, tr, nlp = self.params, self.robot, self.tr, self.nlp
+        for name, expr in tr.continuity():
+            nlp.equal(name, expr, t=0.0, phase="all")
+        terms.add_limits(nlp, tr)
+
+        def rows_of(rows, ph, out, q, where, given):
+            # the wrench-variable foot's rows are on the dense grid (add_wrench_grid)
+            terms.path_rows(rows, r, ph, out, q, where, squat=p.squat, zmp_margin=p.zmp_margin,
+                            friction=p.friction, foot_gap=p.foot_gap, skip_wrench=(given,) if given else ())
+
+        def integrand(ph, out, iv):
+            # Eq. 16/19: tau^T tau plus wrench_weight * u^T u in double support.  The paper's u is
+            # the wrench of the foot that closes the chain, unweighted; with forces of ~100 N that
+            # term dominates, keeps the landing foot unloaded and moves the weight in the last
+            # milliseconds.  Both feet's wrenches, weighted, share the load smoothly instead.
+            L = ca.dot(out["tau"], out["tau"])
+            if iv is not None:
+                for side in ("left", "right"):
+                    L = L + p.wrench_weight * ca.dot(out[f"w_{side}"], out[f"w_{side}"])
+            return L
+
+        nlp.minimize(tr.map_phases(nlp, rows_of, integrand))
+        terms.add_wrench_grid(nlp, tr, mu=p.friction)
+        terms.add_wrench_junctions(nlp, tr)
+        if p.lateral_coordination:
+            terms.add_lateral_coordination(nlp, tr, [ph.name for ph in self.schedule.phases if ph.kind in SSP_KINDS])
+
+    def boundary(self) -> None:
+        raise NotImplementedError
+
+    def initial_guess(self) -> np.ndarray:
+        raise NotImplementedError

@@ -1,0 +1,85 @@
+"""Boundary constraints at single instants (paper Eqs. 1-6, 21-31), shared by every gait.
+
+Each method adds named equality rows to the NLP at time ``t``, evaluated with the node and motion
+functions of phase ``ph`` (the phase whose anchor places the base at that instant).  A gait's
+problem calls the ones its events need: the cyclic step, start, stop and kick all use the same.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from unigait.gait.schedule import Contact, Phase
+from unigait.problem import terms
+from unigait.problem.nlp import NLP
+from unigait.problem.transcription import Transcription
+
+
+class Boundary:
+    """Rows at instants of one transcription; node values are evaluated once per (t, phase)."""
+
+    def __init__(self, nlp: NLP, tr: Transcription):
+        self.nlp, self.tr, self.robot = nlp, tr, tr.robot
+        self._cache: dict[tuple[float, int], tuple[dict, dict]] = {}
+
+    def at(self, t: float, ph: Phase) -> tuple[dict, dict]:
+        """(node outputs, motion outputs) at t in phase ph: name -> MX column."""
+        i = self.tr.schedule.phases.index(ph)
+        key = (float(t), i)
+        if key not in self._cache:
+            no = self.tr.evaluate_nodes(np.array([t]), [i])
+            mo = self.tr.evaluate_nodes(np.array([t]), [i], motion=True)
+            self._cache[key] = ({k: v[:, 0] for k, v in no.items()}, {k: v[:, 0] for k, v in mo.items()})
+        return self._cache[key]
+
+    def _eq(self, name: str, expr, t: float, ph: Phase, unit: str) -> None:
+        self.nlp.equal(name, expr, t=t, phase=ph.name, unit=unit)
+
+    # ------------------------------------------------------------------ feet
+    def apex(self, side: str, t: float, ph: Phase, height: float) -> None:
+        """Eq. 2: the swing ankle at ``height`` [m] above the ground with zero vertical velocity."""
+        _, mo = self.at(t, ph)
+        self._eq("apex height", mo[f"ankle_p_{side}"][2] - height, t, ph, "m")
+        self._eq("apex vertical velocity", mo[f"ankle_v_{side}"][2], t, ph, "m/s")
+
+    def heel_strike(self, side: str, t: float, ph: Phase, angle: float) -> None:
+        """Eq. 3: the sole pitched by -``angle`` [rad], its heel edge at rest."""
+        no, mo = self.at(t, ph)
+        R = terms.sole_R(no, side)
+        self._eq("heel strike angle", -R[2, 0] + np.sin(angle), t, ph, "-")
+        self._eq("heel strike at rest", terms.rolling_velocity(self.robot, mo[f"twist_{side}"], R, side, Contact.HEEL),
+                 t, ph, "m/s")
+
+    def toe_off(self, side: str, t: float, ph: Phase, angle: float) -> None:
+        """Eq. 1: the sole pitched by ``angle`` [rad] on its toe edge, the edge at rest."""
+        no, mo = self.at(t, ph)
+        R = terms.sole_R(no, side)
+        self._eq("toe-off angle", -R[2, 0] - np.sin(angle), t, ph, "-")
+        self._eq("toe-off at rest", terms.rolling_velocity(self.robot, mo[f"twist_{side}"], R, side, Contact.TOE),
+                 t, ph, "m/s")
+
+    def at_rest(self, side: str, t: float, ph: Phase, who: str) -> None:
+        """Eqs. 4-5: the sole at rest with zero acceleration (``who``: "front", "rear", "lifting"...)."""
+        _, mo = self.at(t, ph)
+        self._eq(f"{who} foot at rest", mo[f"twist_{side}"], t, ph, "m/s")
+        self._eq(f"{who} foot no acceleration", mo[f"dtwist_{side}"], t, ph, "m/s^2")
+
+    def flat(self, side: str, t: float, ph: Phase, who: str) -> None:
+        """The sole's pitch is zero (its other flat-contact rows are the phase's contact rows)."""
+        no, _ = self.at(t, ph)
+        self._eq(f"{who} foot flat", terms.sole_R(no, side)[2, 0], t, ph, "-")
+
+    def unloaded(self, phase: str, t: float, who: str, ph: Phase) -> None:
+        """The wrench variable of ``phase`` is zero at t (the foot lands or leaves unloaded)."""
+        i = self.tr.interval_index(phase)
+        if i is None:
+            raise ValueError(f"phase {phase} has no wrench variable")
+        self._eq(f"{who} foot unloaded", self.tr.wrench(i, t).T / self.tr.weight, t, ph, "m g")
+
+    # ------------------------------------------------------------------ joint state
+    def state(self, t: float, ph: Phase, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, what: str) -> None:
+        """Joint angles, rates and accelerations equal given values (Eqs. 21-24, 25, 31)."""
+        for d, (v, unit) in enumerate(((q, "rad"), (dq, "rad/s"), (ddq, "rad/s^2"))):
+            self._eq(f"{what} ({['angles', 'rates', 'accelerations'][d]})",
+                     self.tr.joints(t, d).T - ca.DM(np.asarray(v, dtype=float)), t, ph, unit)

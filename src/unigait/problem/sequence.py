@@ -1,0 +1,177 @@
+"""Start and stop gaits (paper Sect. 6.1, Eqs. 21-24): a few steps between two fixed joint states.
+
+A ``SequenceProblem`` is a step sequence (``unigait.gait.sequence``) with the joint state fixed at
+its start and end (angles, rates and accelerations: the standing posture at rest, or the cyclic
+gait's state at toe-off, so torque is continuous where the pieces meet) and, at every step, the
+same boundary constraints as the cyclic step: apex, heel strike, front foot flat and at rest, rear
+heel off, toe-off, feet landing and leaving unloaded.  No periodicity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from unigait.gait.params import CyclicParams
+from unigait.gait.schedule import Contact, Foothold, Schedule
+from unigait.problem import terms
+from unigait.problem.base import GaitProblem
+from unigait.problem.guess import (bent_posture, fit_joint_guess, pitched_about_edge, rolling_sole, rot_y,
+                                   smoothstep, wrench_guess)
+from unigait.problem.ik import PoseIK
+from unigait.problem.nodes import NodeFunctions
+from unigait.robot import Robot
+
+
+@dataclass(frozen=True)
+class JointState:
+    """q, dq, ddq (n,) each [rad, rad/s, rad/s^2]."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+
+    @classmethod
+    def at_rest(cls, q: np.ndarray) -> JointState:
+        z = np.zeros_like(np.asarray(q, dtype=float))
+        return cls(np.asarray(q, dtype=float), z, z.copy())
+
+
+def standing_posture(robot: Robot, fns: NodeFunctions, params: CyclicParams, x: float = 0.0) -> np.ndarray:
+    """q0 [rad]: both soles flat side by side at x, y = +-foot_distance/2, the pelvis ``squat``
+    below its straight-leg height (knees bent, away from the singularity), torso upright, and the
+    CoM over the centre of the two soles (found by moving the pelvis forward or back)."""
+    ik = PoseIK(fns.model)
+    half = params.foot_distance / 2
+    z = terms.standing_base_height(robot) - params.squat
+    node = fns.node("left", "right")
+    bx, q = x, bent_posture(robot)
+    for _ in range(8):
+        q = ik.solve("left", np.array([x, half, 0.0]), (np.eye(3), np.array([bx, 0.0, z])),
+                     (np.eye(3), np.array([x, -half, 0.0])), q, lower=robot.lower, upper=robot.upper)
+        out = node(q, np.zeros(robot.n), np.zeros(robot.n), np.zeros(6), [x, half, 0.0], np.zeros(4))
+        com_x = float(np.array(out[4]).ravel()[0])
+        if abs(com_x - x) < 1e-9:
+            break
+        bx -= com_x - x
+    return q
+
+
+class SequenceProblem(GaitProblem):
+    """Steps of ``schedule`` from joint state ``first`` to ``last`` (see the module docstring)."""
+
+    kind = "sequence"
+
+    def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, first: JointState,
+                 last: JointState, *, heights: dict[int, float], nodefns: NodeFunctions | None = None):
+        self.first, self.last, self.heights = first, last, heights
+        super().__init__(robot, params, schedule, nodefns=nodefns)
+
+    def _steps(self) -> list[int]:
+        return sorted({int(k.split(".")[0][1:]) for k in self.schedule.events if k.startswith("s")})
+
+    def boundary(self) -> None:
+        p, r, s, bc = self.params, self.robot, self.schedule, self.bc
+        ev = s.events
+        phases = {ph.name: ph for ph in s.phases}
+        bc.state(s.t0, s.phases[0], self.first.q, self.first.dq, self.first.ddq, "start state")
+        bc.state(s.t1, s.phases[-1], self.last.q, self.last.dq, self.last.ddq, "end state")
+        for k in self._steps():
+            rise, fall = phases[f"s{k}.ssp_rise"], phases[f"s{k}.ssp_fall"]
+            sw = next(side for side, c in rise.contact.items() if c is Contact.NONE)
+            sp = "right" if sw == "left" else "left"
+            t_lift = ev[f"s{k}.lift"]
+            before = next((ph for ph in s.phases if abs(ph.t1 - t_lift) < 1e-12), None)
+            if before is not None:  # the foot leaves the ground inside this piece
+                if before.kind == "ds_toe":  # Eq. 1
+                    bc.toe_off(sw, t_lift, before, p.toe_off_angle)
+                else:  # lifts flat from standing: at rest, zero acceleration
+                    bc.at_rest(sw, t_lift, before, "lifting")
+                bc.unloaded(before.name, t_lift, "lifting", before)
+            bc.apex(sw, ev[f"s{k}.apex"], fall, terms.ankle_height(r, sw) + self.heights[k])  # Eq. 2
+            t_td = ev[f"s{k}.touchdown"]
+            if f"s{k}.ds_heel" in phases:
+                heel = phases[f"s{k}.ds_heel"]
+                bc.heel_strike(sw, t_td, heel, p.heel_strike_angle)  # Eq. 3
+                bc.unloaded(heel.name, t_td, "landing", heel)
+                flat = phases[f"s{k}.ds_flat"]
+                bc.at_rest(sw, ev[f"s{k}.front_flat"], flat, "front")  # Eq. 4
+            else:  # lands flat, at rest
+                flat = phases[f"s{k}.ds_flat"]
+                bc.at_rest(sw, t_td, flat, "landing")
+                bc.unloaded(flat.name, t_td, "landing", flat)
+            if f"s{k}.ds_toe" in phases:  # Eq. 5: rear heel off
+                toe = phases[f"s{k}.ds_toe"]
+                bc.flat(sp, ev[f"s{k}.rear_heel_off"], toe, "rear")
+                bc.at_rest(sp, ev[f"s{k}.rear_heel_off"], toe, "rear")
+
+    # ------------------------------------------------------------------ guess
+    def initial_guess(self) -> np.ndarray:
+        """IK along a pelvis path through the start and end states' pelvis positions, swaying
+        over each stance foot, and the moving foot's arcs and rolls; then spline fits."""
+        p, r, s, tr = self.params, self.robot, self.schedule, self.tr
+        half = {side: r.legs[side].sole.length / 2 for side in ("left", "right")}
+        z0 = terms.standing_base_height(r) - p.squat - 0.01
+        b0, b1 = self.base_position(self.first, s.phases[0]), self.base_position(self.last, s.phases[-1])
+        keys_t, keys_xy = [s.t0], [b0[:2]]
+        for ph in s.phases:
+            if ph.kind == "ssp_fall":
+                st = ph.footholds[ph.anchor]
+                keys_t.append(ph.t0)
+                keys_xy.append(np.array([st.x, 0.6 * st.y]))
+        keys_t.append(s.t1)
+        keys_xy.append(b1[:2])
+        keys_xy = np.array(keys_xy)
+        from scipy.interpolate import PchipInterpolator
+
+        path = PchipInterpolator(np.array(keys_t), keys_xy, axis=0)
+        hold_of = {}  # swing foot: origin and target footholds and times per step
+        for ph in s.phases:
+            if ph.kind == "ssp_rise":
+                k = ph.name.split(".")[0]
+                sw = next(side for side, c in ph.contact.items() if c is Contact.NONE)
+                nxt = s.phases[s.phases.index(ph) + 2]
+                prev = s.phases[s.phases.index(ph) - 1] if s.phases.index(ph) > 0 else None
+                hold_of[k] = (sw, ph.footholds[sw], nxt.footholds[sw], ph.t0, nxt.t0,
+                              prev is not None and prev.kind == "ds_toe", nxt.kind == "ds_heel")
+
+        def targets(t: float):
+            ph = s.phase_at(t)
+            xy = path(t)
+            base = (np.eye(3), np.array([xy[0], xy[1], z0]))
+            anchor = ph.footholds[ph.anchor]
+            mover = "right" if ph.anchor == "left" else "left"
+            u = (t - ph.t0) / ph.duration
+            c = ph.contact[mover]
+            if c is Contact.NONE:
+                sw, a, b, ta, tb, toe, heel = hold_of[ph.name.split(".")[0]]
+                tau = (t - ta) / (tb - ta)
+                pa = p.toe_off_angle if toe else 0.0
+                pb = -p.heel_strike_angle if heel else 0.0
+                _, ca_ = pitched_about_edge(a, np.array([half[sw], 0, 0]), pa)
+                _, cb = pitched_about_edge(b, np.array([-half[sw], 0, 0]), pb)
+                sm = smoothstep(tau)
+                expo = np.log(0.5) / np.log(p.apex_timing)
+                k = int(ph.name.split(".")[0][1:])
+                cpos = ca_ + (cb - ca_) * sm + np.array([0, 0, self.heights[k] * np.sin(np.pi * tau**expo)])
+                sole = (b.rotation() @ rot_y(pa + (pb - pa) * sm), cpos)
+            elif c is Contact.HEEL:
+                sole = rolling_sole(ph, mover, u, -p.heel_strike_angle, 0.0, half[mover])
+            elif c is Contact.TOE:
+                sole = rolling_sole(ph, mover, u, 0.0, p.toe_off_angle, half[mover])
+            else:
+                h = ph.footholds[mover]
+                sole = (h.rotation(), np.array([h.x, h.y, 0.0]))
+            return ph.anchor, np.array([anchor.x, anchor.y, anchor.yaw]), base, sole
+
+        C = fit_joint_guess(tr, targets, self.first.q)
+        W = wrench_guess(tr, s)
+        return np.concatenate([C.ravel(order="F")] + [w.ravel(order="F") for w in W])
+
+    def base_position(self, state: JointState, ph) -> np.ndarray:
+        """Pelvis position (3,) [m] of a joint state with ``ph``'s anchor foot on its foothold."""
+        hold: Foothold = ph.footholds[ph.anchor]
+        out = self.fns.node(ph.anchor, "right" if ph.anchor == "left" else "left")(
+            state.q, state.dq, state.ddq, np.zeros(6), [hold.x, hold.y, hold.yaw], np.zeros(4))
+        return np.array(out[5]).ravel()
