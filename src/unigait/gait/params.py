@@ -66,10 +66,35 @@ class CyclicParams(BaseModel):
         return self
 
 
+class WalkParams(CyclicParams):
+    """A whole walk (paper Sect. 6.1): standing, a start step and a transition step into the
+    cyclic gait, ``steps`` cyclic steps, a transition step and a stop step back to standing.
+    The cyclic parameters apply to every step; a cyclic step moves the foot 2 x step_length."""
+
+    steps: int = Field(4, ge=1, le=64, description="cyclic steps between the start and the stop gait [-]")
+    start_step: float = Field(0.15, gt=0.0, le=0.3, description="foot travel of the start step [m]")
+    stop_step: float = Field(0.15, gt=0.0, le=0.3, description="foot travel of the stop step [m]")
+    shift_time: float = Field(0.6, ge=0.2, le=3.0, description="weight shift from standing before the first step [s]")
+    settle_time: float = Field(0.6, ge=0.2, le=3.0, description="double support from the last landing to standing still [s]")
+
+    @model_validator(mode="after")
+    def _steps_fit(self) -> "WalkParams":
+        if self.start_step > 2 * self.step_length or self.stop_step > 2 * self.step_length:
+            raise ValueError(
+                f"start_step = {self.start_step} m and stop_step = {self.stop_step} m may not exceed a cyclic "
+                f"step's foot travel 2 x step_length = {2 * self.step_length:.3f} m"
+            )
+        return self
+
+
 PRESETS: dict[str, dict[str, Any]] = {
     # paper Sect. 5: static 0.15 m/s, dynamic 0.4 m/s.  Step lengths for kid13 (0.15-0.2 m).
     "static": {"speed": 0.15, "step_length": 0.15, "double_support": 0.3},
     "dynamic": {"speed": 0.4, "step_length": 0.2, "double_support": 0.3},
+    # paper Sect. 6.1: 0.15 m/s, start and stop steps 0.15 m, transition step 0.3 m of foot travel
+    # (a cyclic step of step_length 0.15 m), swing 4 cm, 30 % double support
+    "paper-walk": {"speed": 0.15, "step_length": 0.15, "step_height": 0.04, "double_support": 0.3,
+                   "start_step": 0.15, "stop_step": 0.15},
 }
 
 
@@ -86,22 +111,24 @@ def make_params(
     *,
     gait_file: str | Path | None = None,
     overrides: dict[str, Any] | None = None,
+    model: type[CyclicParams] = CyclicParams,
 ) -> CyclicParams:
-    """Preset, then the TOML gait file, then ``overrides``: each later one wins."""
+    """Preset, then the TOML gait file, then ``overrides``: each later one wins.  ``model``: the
+    parameter set (CyclicParams, WalkParams); a preset's fields the model lacks are left out."""
     values: dict[str, Any] = {}
     if preset is not None:
         if preset not in PRESETS:
             raise ParameterError(f"preset {preset!r} unknown; choose one of {', '.join(PRESETS)}")
-        values.update(PRESETS[preset])
+        values.update({k: v for k, v in PRESETS[preset].items() if k in model.model_fields})
     if gait_file is not None:
         values.update(read_toml(gait_file, "gait file", ParameterError))
     values.update(overrides or {})
-    unknown = sorted(set(values) - set(CyclicParams.model_fields))
+    unknown = sorted(set(values) - set(model.model_fields))
     if unknown:
         raise ParameterError(
-            f"unknown gait parameter(s) {', '.join(unknown)}; known: {', '.join(CyclicParams.model_fields)}"
+            f"unknown gait parameter(s) {', '.join(unknown)}; known: {', '.join(model.model_fields)}"
         )
     try:
-        return CyclicParams.model_validate(values)
+        return model.model_validate(values)
     except ValidationError as exc:
         raise ParameterError(validation_message(exc)) from None

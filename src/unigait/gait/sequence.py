@@ -41,10 +41,12 @@ def other(side: str) -> str:
 
 
 def sequence_schedule(robot: Robot, p: CyclicParams, steps: list[StepSpec], feet: dict[str, Foothold], *,
-                      shift: float = 0.0, t0: float = 0.0) -> Schedule:
+                      shift: float = 0.0, t0: float = 0.0, then: str | None = None) -> Schedule:
     """Phases, events and footholds of ``steps`` from footholds ``feet`` (both flat at t0), after an
     optional double-support weight shift of ``shift`` [s].  The double-support shares (heel roll,
-    flat, toe roll) are the cyclic parameters', renormalised over the sub-phases a step has."""
+    flat, toe roll) are the cyclic parameters', renormalised over the sub-phases a step has.
+    ``then``: how the step after the sequence lifts ("toe": the last double support ends with a
+    toe roll), None if nothing follows."""
     if not steps:
         raise ParameterError("a step sequence needs at least one step")
     N, F, H, O = Contact.NONE, Contact.FLAT, Contact.HEEL, Contact.TOE
@@ -83,7 +85,7 @@ def sequence_schedule(robot: Robot, p: CyclicParams, steps: list[StepSpec], feet
         holds[sw] = Foothold(sw, st.target_x, feet[sw].y, feet[sw].yaw)
         trail.append(holds[sw])
         shares = {"ds_heel": p.ds_heel if st.land == "heel" else 0.0, "ds_flat": p.ds_flat,
-                  "ds_toe": p.ds_toe if nxt is not None and nxt.lift == "toe" else 0.0}
+                  "ds_toe": p.ds_toe if (nxt.lift if nxt is not None else then) == "toe" else 0.0}
         total = sum(shares.values())
         if st.land == "heel":
             add(f"s{k}.ds_heel", st.ds * shares["ds_heel"] / total, {sp: F, sw: H}, sp, holds)
@@ -95,3 +97,32 @@ def sequence_schedule(robot: Robot, p: CyclicParams, steps: list[StepSpec], feet
     events["end"] = t
     uniq = {(f.side, f.x, f.y): f for f in trail}
     return Schedule(events, tuple(phases), tuple(uniq.values()), other(first.swing), first.swing)
+
+
+def start_schedule(robot: Robot, p, *, first: str = "right") -> Schedule:
+    """Standing at x = 0, a weight shift, the start step (``first`` foot travels ``start_step``,
+    lifting flat) and the transition step (the other foot to start_step + step_length), ending at
+    the cyclic step's toe-off with the other foot the stance foot (paper Fig. 7)."""
+    T = p.period
+    half = p.foot_distance / 2
+    y = {"left": half, "right": -half}
+    feet = {s: Foothold(s, 0.0, y[s]) for s in ("left", "right")}
+    ssp, ds = (1 - p.double_support) * T, p.double_support * T
+    steps = [StepSpec(first, p.start_step, "flat", "heel", ssp, ds, p.step_height),
+             StepSpec(other(first), p.start_step + p.step_length, "toe", "heel", ssp, ds, p.step_height)]
+    return sequence_schedule(robot, p, steps, feet, shift=p.shift_time, then="toe")
+
+
+def stop_schedule(robot: Robot, p, *, stance: str, x: float) -> Schedule:
+    """From the cyclic toe-off with ``stance`` flat at x and the other foot on its toe one
+    step_length behind: the transition step (rear foot to x + stop_step) and the stop step (the
+    other foot beside it, landing flat), then ``settle_time`` of double support to standing."""
+    T = p.period
+    half = p.foot_distance / 2
+    y = {"left": half, "right": -half}
+    rear = other(stance)
+    feet = {stance: Foothold(stance, x, y[stance]), rear: Foothold(rear, x - p.step_length, y[rear])}
+    ssp, ds = (1 - p.double_support) * T, p.double_support * T
+    steps = [StepSpec(rear, x + p.stop_step, "toe", "heel", ssp, ds, p.step_height),
+             StepSpec(stance, x + p.stop_step, "toe", "flat", ssp, p.settle_time, p.step_height)]
+    return sequence_schedule(robot, p, steps, feet)

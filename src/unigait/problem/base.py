@@ -36,6 +36,8 @@ class GaitProblem:
     """Build (not solve) the NLP of ``schedule``; subclasses add ``boundary()`` and a guess."""
 
     kind = "gait"
+    #: (start, end): is the joint state fixed there (by the gait's boundary constraints)?
+    fixed_ends = (False, False)
 
     def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, *,
                  nodefns: NodeFunctions | None = None):
@@ -50,8 +52,14 @@ class GaitProblem:
         # is placed and at rest (2 conditions) and ends or starts at rest with zero acceleration
         # (3): 5 in all; a flat phase has 3 + 3 = 6
         S = p.ds_sections
-        contact_nodes = {ph.name: 2 * S + 3 - (6 if ph.kind in ("ds_flat", "shift") else 5)
-                         for ph in schedule.phases if len(ph.in_contact()) == 2}
+        # (a fixed joint state at the motion's start or end fixes 3 as well)
+        contact_nodes = {}
+        for i, ph in enumerate(schedule.phases):
+            if len(ph.in_contact()) == 2:
+                flat = ph.kind in ("ds_flat", "shift")
+                start = 3 if (flat or ph.kind == "ds_toe" or (i == 0 and self.fixed_ends[0])) else 2
+                end = 3 if (flat or ph.kind == "ds_heel" or (i == len(schedule.phases) - 1 and self.fixed_ends[1])) else 2
+                contact_nodes[ph.name] = 2 * S + 3 - start - end
         self.tr = Transcription(robot, schedule, self.fns, sections=sections, gl_points=p.nodes,
                                 contact_nodes=contact_nodes)
         self.nlp = NLP(self.tr.x)
@@ -68,10 +76,14 @@ class GaitProblem:
             nlp.equal(name, expr, t=0.0, phase="all")
         terms.add_limits(nlp, tr)
 
+        first = self.schedule.phases[0]
+
         def rows_of(rows, ph, out, q, where, given):
             # the wrench-variable foot's rows are on the dense grid (add_wrench_grid)
+            fixed = (where == "start" and ph is first and self.fixed_ends[0]) or (where == "end" and self.fixed_ends[1])
             terms.path_rows(rows, r, ph, out, q, where, squat=p.squat, zmp_margin=p.zmp_margin,
-                            friction=p.friction, foot_gap=p.foot_gap, skip_wrench=(given,) if given else ())
+                            friction=p.friction, foot_gap=p.foot_gap, skip_wrench=(given,) if given else (),
+                            contacts=not fixed)
 
         def integrand(ph, out, iv):
             # Eq. 16/19: tau^T tau plus wrench_weight * u^T u in double support.  The paper's u is

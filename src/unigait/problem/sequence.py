@@ -9,6 +9,7 @@ heel off, toe-off, feet landing and leaving unloaded.  No periodicity.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,6 +63,7 @@ class SequenceProblem(GaitProblem):
     """Steps of ``schedule`` from joint state ``first`` to ``last`` (see the module docstring)."""
 
     kind = "sequence"
+    fixed_ends = (True, True)
 
     def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, first: JointState,
                  last: JointState, *, heights: dict[int, float], nodefns: NodeFunctions | None = None):
@@ -69,7 +71,7 @@ class SequenceProblem(GaitProblem):
         super().__init__(robot, params, schedule, nodefns=nodefns)
 
     def _steps(self) -> list[int]:
-        return sorted({int(k.split(".")[0][1:]) for k in self.schedule.events if k.startswith("s")})
+        return sorted({int(m.group(1)) for k in self.schedule.events if (m := re.match(r"s(\d+)\.", k))})
 
     def boundary(self) -> None:
         p, r, s, bc = self.params, self.robot, self.schedule, self.bc
@@ -77,6 +79,8 @@ class SequenceProblem(GaitProblem):
         phases = {ph.name: ph for ph in s.phases}
         bc.state(s.t0, s.phases[0], self.first.q, self.first.dq, self.first.ddq, "start state")
         bc.state(s.t1, s.phases[-1], self.last.q, self.last.dq, self.last.ddq, "end state")
+        if s.phases[-1].kind == "ds_toe":  # ends at a toe-off: the rear foot leaves unloaded
+            bc.unloaded(s.phases[-1].name, s.t1, "rear", s.phases[-1])
         for k in self._steps():
             rise, fall = phases[f"s{k}.ssp_rise"], phases[f"s{k}.ssp_fall"]
             sw = next(side for side, c in rise.contact.items() if c is Contact.NONE)

@@ -110,7 +110,7 @@ def add_limits(nlp: NLP, tr: Transcription, per_section: int = 16) -> None:
 
 def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "interior", *, squat: float,
               zmp_margin: float, friction: float, swing_clearance: float = 0.0, foot_gap: float = 0.02,
-              skip_wrench: tuple[str, ...] = ()) -> None:
+              skip_wrench: tuple[str, ...] = (), contacts: bool = True) -> None:
     """Every time-sampled constraint of one instant in phase ``ph`` (see the module docstring).
     out: the node outputs (SX) at that instant; q: its joint angles (SX, (n,)); where: "start",
     "interior" or "end" of the phase, or "contact" (a node that carries only the contact
@@ -119,7 +119,9 @@ def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "inter
     that the boundary constraints put on the ground is left out, and so are the wrench rows of
     the feet in ``skip_wrench`` (their wrench is fixed to zero there): both would only repeat, as
     active inequalities, what equalities already say.  ``skip_wrench``: feet whose wrench rows are
-    imposed elsewhere (the wrench-variable foot, on a dense grid) or whose wrench is fixed."""
+    imposed elsewhere (the wrench-variable foot, on a dense grid) or whose wrench is fixed.
+    ``contacts=False`` leaves out the contact equalities of a start or end node whose joint state
+    is fixed (they would repeat it)."""
     if where == "contact":
         for side, c in ph.contact.items():
             if c is not Contact.NONE and side != ph.anchor:
@@ -142,7 +144,7 @@ def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "inter
                 stance = next(s_ for s_, c_ in ph.contact.items() if c_ is not Contact.NONE)
                 add_lateral_clearance(rows, r, out, side, stance, ph.footholds[stance], foot_gap)
             continue
-        if side != ph.anchor and where in ("start", "end"):
+        if side != ph.anchor and where in ("start", "end") and contacts:
             rows.equal(f"contact {c.value}", contact_residual(r, out, side, c, hold), unit="m")
         if side != ph.anchor and c is not Contact.FLAT and where == "interior":
             free = [1, 2] if c is Contact.HEEL else [0, 3]  # the corners off the ground edge

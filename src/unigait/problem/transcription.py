@@ -258,7 +258,7 @@ class Transcription:
                 rows = Rows()
                 rows_of(rows, ph, out, q, where, given if iv is not None else None)
                 g, _, _ = rows.stacked()
-                f = ca.Function(f"phase_{ph.name}_{where}", [q, dq, ddq, w], [g, integrand_of(ph, out, iv)])
+                f = ca.Function(f"phase_{ph.name.replace('.', '_')}_{where}", [q, dq, ddq, w], [g, integrand_of(ph, out, iv)])
                 Q, dQ, ddQ = (self.joints(ts, d).T for d in (0, 1, 2))
                 W = self.wrench(iv, ts).T if iv is not None else ca.MX.zeros(6, len(ts))
                 G, L = f.map(len(ts))(Q, dQ, ddQ, W)
