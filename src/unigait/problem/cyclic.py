@@ -39,7 +39,10 @@ class CyclicProblem:
 
     kind = "cyclic"
 
-    def __init__(self, robot: Robot, params: CyclicParams, *, nodefns: NodeFunctions | None = None):
+    def __init__(self, robot: Robot, params: CyclicParams, *, nodefns: NodeFunctions | None = None,
+                 lifted: bool = True):
+        """lifted: register the node functions' evaluations (``unigait.problem.lifting``) instead
+        of inlining them, so ``unigait.oracle`` can derive the problem fast; the NLP is the same."""
         self.robot, self.params = robot, params
         check_cyclic_reach(robot, params.step_length, params.step_height, params.squat)
         need = robot.legs["left"].sole.width + params.foot_gap
@@ -60,8 +63,8 @@ class CyclicProblem:
         S = params.ds_sections
         contact_nodes = {"ds_heel": 2 * S + 3 - 5, "ds_flat": 2 * S + 3 - 6, "ds_toe": 2 * S + 3 - 5}
         self.tr = Transcription(robot, s, self.fns, sections=sections, gl_points=params.nodes,
-                                contact_nodes=contact_nodes)
-        self.nlp = NLP(self.tr.x)
+                                contact_nodes=contact_nodes, lifted=lifted)
+        self.nlp = NLP(self.tr.x, lifting=self.tr.lifting)
         self._build()
 
     # ------------------------------------------------------------------ build

@@ -49,11 +49,16 @@ class Rows:
 
 
 class NLP:
-    """Decision vector x, cost f, named constraint blocks lb <= g(x) <= ub."""
+    """Decision vector x, cost f, named constraint blocks lb <= g(x) <= ub.
 
-    def __init__(self, x: ca.MX):
+    With a ``lifting`` (``unigait.problem.lifting``), block expressions and the cost may use the
+    lifting's output symbols Y as well as x (``g_lifted``, ``f_lifted``); ``g`` and ``f`` are
+    always expressions of x alone (the core functions substituted for Y)."""
+
+    def __init__(self, x: ca.MX, lifting=None):
         self.x = x
-        self.f = ca.MX(0)
+        self.lifting = lifting
+        self._f = ca.MX(0)
         self.blocks: list[Block] = []
 
     def add(self, name: str, expr, lb, ub, *, t, phase, unit: str = "") -> None:
@@ -82,11 +87,32 @@ class NLP:
                  t=np.repeat(times, len(lb)), phase=phase, unit=rows.units * N)
 
     def minimize(self, f) -> None:
-        self.f = self.f + f
+        self._f = self._f + f
+
+    @property
+    def f_lifted(self) -> ca.MX:
+        """The cost, scalar, of x and the lifting's symbols."""
+        return self._f
+
+    @property
+    def g_lifted(self) -> ca.MX:
+        """Every block's rows stacked (ng,), of x and the lifting's symbols."""
+        return ca.vertcat(*[b.expr for b in self.blocks])
+
+    @property
+    def f(self) -> ca.MX:
+        """The cost as an expression of x."""
+        return self._x_only([self._f])[0]
 
     @property
     def g(self) -> ca.MX:
-        return ca.vertcat(*[b.expr for b in self.blocks])
+        """The constraint rows (ng,) as an expression of x, in block order."""
+        return self._x_only([self.g_lifted])[0]
+
+    def _x_only(self, exprs: list[ca.MX]) -> list[ca.MX]:
+        if self.lifting is None:
+            return exprs
+        return self.lifting.substitute(self.x, exprs)
 
     @property
     def lbg(self) -> np.ndarray:

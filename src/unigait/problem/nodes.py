@@ -52,6 +52,7 @@ class NodeFunctions:
         self.model = model
         self.n = model.n
         self._nodes: dict[tuple[str, str], ca.Function] = {}
+        self._cores: dict[str, ca.Function] = {}
 
     def _symbols(self):
         n = self.n
@@ -123,3 +124,36 @@ class NodeFunctions:
     def motion(self) -> dict[str, ca.Function]:
         """anchor side -> motion function (sole twists and their rates, ankle positions)."""
         return {s: self._build_motion(s) for s in SIDES}
+
+    # ------------------------------------------------------------- cores (for lifting)
+    def node_core(self, anchor_side: str, given: str) -> ca.Function:
+        """``node`` as a core function (see ``unigait.problem.lifting``): z = (q, dq, ddq, w_given)
+        (3 n + 6,), p = (anchor, frame) (7,) -> y = the outputs NODE_OUT stacked (71,)."""
+        key = f"node_{anchor_side}_{given}"
+        if key not in self._cores:
+            n = self.n
+            z, p = ca.SX.sym("z", 3 * n + 6), ca.SX.sym("p", 7)
+            out = self.node(anchor_side, given)(z[:n], z[n:2 * n], z[2 * n:3 * n], z[3 * n:], p[:3], p[3:])
+            self._cores[key] = ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
+        return self._cores[key]
+
+    def motion_core(self, anchor_side: str) -> ca.Function:
+        """``motion`` as a core function: z = (q, dq, ddq) (3 n,), p = anchor (3,) -> y = the
+        outputs MOTION_OUT stacked (36,)."""
+        key = f"motion_{anchor_side}"
+        if key not in self._cores:
+            n = self.n
+            z, p = ca.SX.sym("z", 3 * n), ca.SX.sym("p", 3)
+            out = self.motion[anchor_side](z[:n], z[n:2 * n], z[2 * n:], p)
+            self._cores[key] = ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
+        return self._cores[key]
+
+
+def split_outputs(fn: ca.Function, names: tuple[str, ...], y) -> dict:
+    """A core's stacked output y (ny, N) (SX or MX) split into ``fn``'s named outputs (rows)."""
+    sizes = [fn.size1_out(i) for i in range(fn.n_out())]
+    offsets = [0]
+    for k in sizes:
+        offsets.append(offsets[-1] + k)
+    parts = ca.vertsplit(y, offsets)
+    return dict(zip(names, parts))

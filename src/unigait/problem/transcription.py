@@ -9,6 +9,10 @@ Decision vector x = [joint spline coefficients (n_coeffs * n), wrench spline coe
 Nodes: every section's start and its Gauss-Legendre points (which also carry the cost weights),
 and the end of the motion.  The node functions are mapped over all nodes of one (anchor, given)
 group in one call.
+
+With ``lifted=True`` the node and motion functions are not inlined: every use registers an
+evaluation group with ``self.lifting`` (see ``unigait.problem.lifting``) and the rows see its
+output symbols instead; the NLP is the same.
 """
 
 from __future__ import annotations
@@ -20,8 +24,9 @@ import numpy as np
 
 from unigait.constants import GRAVITY
 from unigait.gait.schedule import Contact, Phase, Schedule
+from unigait.problem.lifting import Lifting
 from unigait.problem.nlp import Rows
-from unigait.problem.nodes import MOTION_OUT, NODE_OUT, NodeFunctions, other
+from unigait.problem.nodes import MOTION_OUT, NODE_OUT, NodeFunctions, other, split_outputs
 from unigait.robot import Robot
 from unigait.spline import QuarticSpline, gauss_legendre
 
@@ -76,8 +81,9 @@ class Transcription:
 
     def __init__(self, robot: Robot, schedule: Schedule, nodefns: NodeFunctions, *,
                  sections: dict[str, int], gl_points: int = 3, continuity: int = 2,
-                 contact_nodes: dict[str, int] | None = None):
+                 contact_nodes: dict[str, int] | None = None, lifted: bool = False):
         self.robot, self.schedule, self.fns = robot, schedule, nodefns
+        self.lifting: Lifting | None = Lifting() if lifted else None
         self.n = robot.n
         self.weight = robot.total_mass * GRAVITY  # wrench unit [N]
         knots = [schedule.t0]
@@ -216,11 +222,22 @@ class Transcription:
                                        self.phase(phases[j]).footholds[anchor].y,
                                        self.phase(phases[j]).footholds[anchor].yaw] for j in idx]).T)
             if motion:
-                res = self.fns.motion[anchor].map(len(idx))(q, dq, ddq, anchors)
+                if self.lifting is not None:
+                    core = self.fns.motion_core(anchor)
+                    Y = self.lifting.lift(core.name(), core, ca.vertcat(q, dq, ddq), np.array(anchors))
+                    res = list(split_outputs(self.fns.motion[anchor], names, Y).values())
+                else:
+                    res = self.fns.motion[anchor].map(len(idx))(q, dq, ddq, anchors)
             else:
                 w = self.wrench(iv, ts).T if iv is not None else ca.MX.zeros(6, len(idx))
                 frames = ca.repmat(ca.DM(self.frame(iv)), 1, len(idx))
-                res = self.fns.node(anchor, given).map(len(idx))(q, dq, ddq, w, anchors, frames)
+                if self.lifting is not None:
+                    core = self.fns.node_core(anchor, given)
+                    Y = self.lifting.lift(core.name(), core, ca.vertcat(q, dq, ddq, w),
+                                          np.vstack([np.array(anchors), np.array(frames)]))
+                    res = list(split_outputs(self.fns.node(anchor, given), names, Y).values())
+                else:
+                    res = self.fns.node(anchor, given).map(len(idx))(q, dq, ddq, w, anchors, frames)
             for name, val in zip(names, res):
                 for c, j in enumerate(idx):
                     cols[name][j] = val[:, c]
@@ -247,9 +264,16 @@ class Transcription:
             w = ca.SX.sym("w", 6)
             hold = ph.footholds[ph.anchor]
             anchor = ca.DM([hold.x, hold.y, hold.yaw])
-            expr = self.fns._node_expr(ph.anchor, given, q, dq, ddq, w if iv is not None else ca.SX.zeros(6), anchor,
-                                       ca.DM(self.frame(iv)))
-            out = dict(zip(NODE_OUT, expr))
+            lifted = self.lifting is not None
+            if lifted:
+                core = self.fns.node_core(ph.anchor, given)
+                y = ca.SX.sym("y", core.size1_out(0))
+                out = split_outputs(self.fns.node(ph.anchor, given), NODE_OUT, y)
+                params = np.concatenate([np.array(anchor).ravel(), self.frame(iv)])
+            else:
+                expr = self.fns._node_expr(ph.anchor, given, q, dq, ddq, w if iv is not None else ca.SX.zeros(6),
+                                           anchor, ca.DM(self.frame(iv)))
+                out = dict(zip(NODE_OUT, expr))
             plan = [(where, self.t_nodes[js], np.array([self.nodes[j].weight for j in js]))
                     for where, js in groups.items() if js]
             if len(self.contact_times[i]):
@@ -258,10 +282,15 @@ class Transcription:
                 rows = Rows()
                 rows_of(rows, ph, out, q, where, given if iv is not None else None)
                 g, _, _ = rows.stacked()
-                f = ca.Function(f"phase_{ph.name}_{where}", [q, dq, ddq, w], [g, integrand_of(ph, out, iv)])
                 Q, dQ, ddQ = (self.joints(ts, d).T for d in (0, 1, 2))
                 W = self.wrench(iv, ts).T if iv is not None else ca.MX.zeros(6, len(ts))
-                G, L = f.map(len(ts))(Q, dQ, ddQ, W)
+                if lifted:
+                    f = ca.Function(f"phase_{ph.name}_{where}", [q, dq, ddq, w, y], [g, integrand_of(ph, out, iv)])
+                    Y = self.lifting.lift(core.name(), core, ca.vertcat(Q, dQ, ddQ, W), params)
+                    G, L = f.map(len(ts))(Q, dQ, ddQ, W, Y)
+                else:
+                    f = ca.Function(f"phase_{ph.name}_{where}", [q, dq, ddq, w], [g, integrand_of(ph, out, iv)])
+                    G, L = f.map(len(ts))(Q, dQ, ddQ, W)
                 nlp.add_mapped(rows, G, ts, ph.name)
                 if np.any(weights):
                     cost = cost + ca.mtimes(L, ca.DM(weights))
