@@ -50,16 +50,34 @@ class SolveResult:
     stats: dict = field(default_factory=dict)
 
 
-def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None = None) -> SolveResult:
-    """Run IPOPT from x0.  verbose: IPOPT's iteration table (iter, objective, inf_pr, ...) live."""
+def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled: bool = True) -> ca.Function:
+    """The IPOPT solver of ``nlp``.  oracle (lifted NLPs only): exact derivatives from the
+    structured oracle (``unigait.oracle``; compiled core functions unless ``compiled`` is False);
+    else CasADi derives the whole NLP, expanded to one SX graph."""
+    if oracle and nlp.lifting is not None and nlp.lifting.groups:
+        from unigait.oracle import Oracle
+
+        orc = Oracle(nlp, compiled=compiled)
+        return ca.nlpsol("unigait", "ipopt", orc.nlpsol_input(),
+                         {"ipopt": ipopt_options, "print_time": False, **orc.nlpsol_options()})
+    # expand: the MX graph (mapped per-node functions) becomes one SX graph; its exact Hessian is
+    # then ~4x faster to evaluate than the MX one (measured on the cyclic presets)
+    return ca.nlpsol("unigait", "ipopt", {"x": nlp.x, "f": nlp.f, "g": nlp.g},
+                     {"ipopt": ipopt_options, "print_time": False, "expand": True})
+
+
+def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None = None,
+          oracle: bool = True) -> SolveResult:
+    """Run IPOPT from x0.  verbose: IPOPT's iteration table (iter, objective, inf_pr, ...) live.
+    oracle: derivatives from ``unigait.oracle`` (False: CasADi on the expanded NLP, slow to set
+    up); ``stats["t_setup"]`` is the set-up wall time [s]."""
     opts = dict(DEFAULT_IPOPT)
     opts.update(ipopt or {})
     opts["print_level"] = 5 if verbose else 0
     opts["sb"] = "yes"
-    # expand: the MX graph (mapped per-node functions) becomes one SX graph; its exact Hessian is
-    # then ~4x faster to evaluate than the MX one (measured on the cyclic presets)
-    solver = ca.nlpsol("unigait", "ipopt", {"x": nlp.x, "f": nlp.f, "g": nlp.g},
-                       {"ipopt": opts, "print_time": False, "expand": True})
+    t_setup = time.perf_counter()
+    solver = make_solver(nlp, opts, oracle=oracle)
+    t_setup = time.perf_counter() - t_setup
     lbg, ubg = nlp.lbg, nlp.ubg
     t0 = time.perf_counter()
     sol = solver(x0=x0, lbg=lbg, ubg=ubg)
@@ -75,4 +93,5 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
     if not ok:
         raise SolveError(status, worst, iters)
     return SolveResult(x, status, iters, wall, float(sol["f"]), maxv,
-                       {k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))})
+                       {"t_setup": t_setup,
+                        **{k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))}})

@@ -1,0 +1,186 @@
+"""Exact first and second derivatives of a lifted NLP (``unigait.problem.lifting``) from compiled
+derivatives of its few core functions.
+
+With Z = S x + c (every core evaluation's inputs stacked), Y = C(Z) (the cores, column by
+column), g(x) = G(x, Y) and f(x) = F(x, Y) (light: no dynamics in them):
+
+    J   = G_x + G_Y T,                       T = blockdiag(J_C(Z_e)) S   (dY/dx)
+    H   = [I; T]^T  d2/d(x,Y)2 (s F + l.G)  [I; T]  +  S^T blockdiag(H_C(Z_e, mu_e)) S,
+    mu  = d/dY (s F + l.G)                   (the multiplier of each core output).
+
+The cores' y, J_C = dy/dz and H_C = d2(mu.y)/dz2 are SX functions compiled to C once per robot
+(``unigait.codegen.cached_function``); the light derivatives come from CasADi on G and F; the
+assembly is an MX graph of constant sparse matrices, so every sparsity is fixed when the oracle
+is built.  ``Oracle.nlpsol_input`` and ``Oracle.nlpsol_options`` hand the same NLP (same x, g
+rows and order, f) to ``ca.nlpsol``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from unigait.codegen import cached_function
+from unigait.problem.nlp import NLP
+
+
+@dataclass
+class CoreDerivatives:
+    """One core function and its derivatives, compiled or in CasADi's VM.
+
+    y: (z (nz,), p (np,)) -> y (ny,);  jac: (z, p) -> dy/dz (ny, nz);
+    hess: (z, p, mu (ny,)) -> d2(mu . y)/dz2 (nz, nz), symmetric (both triangles)."""
+
+    y: ca.Function
+    jac: ca.Function
+    hess: ca.Function
+
+
+def _derivative_builders(core: ca.Function) -> dict:
+    """name -> builder of the core's value, Jacobian and Hessian functions (SX)."""
+    name = core.name()
+    z = ca.SX.sym("z", core.size1_in(0))
+    p = ca.SX.sym("p", core.size1_in(1))
+    mu = ca.SX.sym("mu", core.size1_out(0))
+
+    def value():
+        return ca.Function(f"{name}_y", [z, p], [core(z, p)], ["z", "p"], ["y"])
+
+    def jacobian():
+        return ca.Function(f"{name}_jac", [z, p], [ca.jacobian(core(z, p), z)], ["z", "p"], ["jac"])
+
+    def hessian():
+        H = ca.hessian(ca.dot(mu, core(z, p)), z)[0]
+        return ca.Function(f"{name}_hess", [z, p, mu], [ca.tril2symm(ca.tril(H))], ["z", "p", "mu"], ["hess"])
+
+    return {"y": value, "jac": jacobian, "hess": hessian}
+
+
+def core_derivatives(core: ca.Function, *, compiled: bool = True) -> CoreDerivatives:
+    """The value, Jacobian and Hessian functions of ``core``; compiled (and cached, keyed by the
+    serialised core) unless ``compiled`` is False (CasADi's VM: the same numbers, slower)."""
+    builders = _derivative_builders(core)
+    if not compiled:
+        return CoreDerivatives(**{k: b() for k, b in builders.items()})
+    identity = core.serialize().encode()
+    return CoreDerivatives(**{
+        k: cached_function(f"{core.name()}_{k}", identity + k.encode(), b) for k, b in builders.items()
+    })
+
+
+@dataclass
+class OracleTimes:
+    """Set-up wall times [s] of the oracle's parts."""
+
+    cores: float = 0.0
+    light: float = 0.0
+    assembly: float = 0.0
+    detail: dict = field(default_factory=dict)
+
+
+class Oracle:
+    """Functions for ``ca.nlpsol(..., "ipopt", ...)`` of a lifted NLP (see the module docstring).
+
+    Attributes (MX Functions, all of x (nx,) and an empty parameter p (0,)):
+      grad_f: (x, p) -> (f (1,), grad f (nx,));  jac_g: (x, p) -> (g (ng,), dg/dx (ng, nx));
+      hess_lag: (x, p, lam_f (1,), lam_g (ng,)) -> upper triangle of the Lagrangian's Hessian (nx, nx).
+    """
+
+    def __init__(self, nlp: NLP, *, compiled: bool = True):
+        if nlp.lifting is None or not nlp.lifting.groups:
+            raise ValueError("the oracle needs a lifted NLP (CyclicProblem(..., lifted=True))")
+        self.nlp, self.times = nlp, OracleTimes()
+        lift = nlp.lifting
+        t0 = time.perf_counter()
+        self.cores = {k: core_derivatives(lift.cores[k], compiled=compiled) for k in lift.keys()}
+        t1 = time.perf_counter()
+        self.layout = lift.layout(nlp.x)
+        self._light()
+        t2 = time.perf_counter()
+        self._assemble()
+        t3 = time.perf_counter()
+        self.times = OracleTimes(t1 - t0, t2 - t1, t3 - t2)
+
+    # ---------------------------------------------------------------- light part
+    def _light(self) -> None:
+        """SX functions of (x, Y_all): the rows and cost, their first derivatives, and the
+        Hessian of the light Lagrangian with the multipliers mu of the core outputs."""
+        nlp, lay = self.nlp, self.layout
+        nx, nY = nlp.x.shape[0], lay.nY
+        Yall = ca.MX.sym("Y", nY)
+        args = [ca.reshape(Yall[ca.DM(sl.tolist())], g.Y.shape[0], g.Y.shape[1])
+                for sl, g in zip(lay.group_slices, nlp.lifting.groups)]
+        inner = ca.Function("lifted_rows", [nlp.x, *nlp.lifting.symbols()], [nlp.g_lifted, nlp.f_lifted])
+        light = ca.Function("light", [nlp.x, Yall], inner.call([nlp.x, *args])).expand()
+        x, Y = ca.SX.sym("x", nx), ca.SX.sym("Y", nY)
+        g, f = light(x, Y)
+        ng = g.shape[0]
+        self.ng = ng
+        self.light_first = ca.Function(
+            "light_first", [x, Y],
+            [g, f, ca.jacobian(g, x), ca.jacobian(g, Y), ca.gradient(f, x), ca.gradient(f, Y)])
+        sigma, lam = ca.SX.sym("sigma"), ca.SX.sym("lam", ng)
+        w = ca.vertcat(x, Y)
+        H, grad = ca.hessian(sigma * f + ca.dot(lam, g), w)
+        self.light_second = ca.Function(
+            "light_second", [x, Y, sigma, lam], [H[:nx, :nx], H[:nx, nx:], H[nx:, nx:], grad[nx:]])
+
+    # ---------------------------------------------------------------- assembly
+    def _cores_at(self, Z: ca.MX, per_key):
+        """Per core key, its (Z_k (nz, N_k), P_k (np, N_k)) views of Z_all, passed to per_key."""
+        lay, lift = self.layout, self.nlp.lifting
+        out = []
+        for k in lay.keys:
+            core, N = lift.cores[k], lay.n[k]
+            nz = core.size1_in(0)
+            Zk = ca.reshape(Z[lay.z_offset[k]: lay.z_offset[k] + nz * N], nz, N)
+            out.append(per_key(k, Zk, ca.DM(lift.parameters(k)), N))
+        return out
+
+    def _assemble(self) -> None:
+        lay = self.layout
+        nx = self.nlp.x.shape[0]
+        x, p = ca.MX.sym("x", nx), ca.MX.sym("p", 0)
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.ng)
+        S = ca.DM(lay.S)
+        Z = ca.mtimes(S, x) + ca.DM(lay.c)
+
+        Y = ca.vertcat(*self._cores_at(Z, lambda k, Zk, Pk, N: ca.vec(self.cores[k].y.map(N)(Zk, Pk))))
+
+        def jac_blocks(k, Zk, Pk, N):
+            return ca.horzsplit(self.cores[k].jac.map(N)(Zk, Pk), self.nlp.lifting.cores[k].size1_in(0))
+
+        JC = ca.diagcat(*[b for bs in self._cores_at(Z, jac_blocks) for b in bs])  # (nY, nZ)
+        T = ca.mtimes(JC, S)  # dY/dx (nY, nx)
+        g, f, Gx, GY, fx, fY = self.light_first(x, Y)
+        self.f, self.g = f, g
+        self.x, self.p = x, p
+        self.grad_f = ca.Function("grad_f", [x, p], [f, fx + ca.mtimes(T.T, fY)], ["x", "p"], ["f", "grad"])
+        self.jac_g = ca.Function("jac_g", [x, p], [g, Gx + ca.mtimes(GY, T)], ["x", "p"], ["g", "jac"])
+
+        Hxx, HxY, HYY, mu = self.light_second(x, Y, lam_f, lam_g)
+
+        def hess_blocks(k, Zk, Pk, N):
+            core = self.nlp.lifting.cores[k]
+            ny, nz = core.size1_out(0), core.size1_in(0)
+            mk = ca.reshape(mu[lay.y_offset[k]: lay.y_offset[k] + ny * N], ny, N)
+            return ca.horzsplit(self.cores[k].hess.map(N)(Zk, Pk, mk), nz)
+
+        HC = ca.diagcat(*[b for bs in self._cores_at(Z, hess_blocks) for b in bs])  # (nZ, nZ)
+        A = ca.mtimes(HxY, T)
+        H = Hxx + A + A.T + ca.mtimes(T.T, ca.mtimes(HYY, T)) + ca.mtimes(S.T, ca.mtimes(HC, S))
+        self.hess_lag = ca.Function("hess_lag", [x, p, lam_f, lam_g], [ca.triu(H)],
+                                    ["x", "p", "lam_f", "lam_g"], ["hess"])
+
+    # ---------------------------------------------------------------- nlpsol
+    def nlpsol_input(self) -> dict:
+        """The NLP for ``ca.nlpsol``: x, f and g through the compiled cores (no expand)."""
+        return {"x": self.x, "f": self.f, "g": self.g}
+
+    def nlpsol_options(self) -> dict:
+        """The derivative options of ``ca.nlpsol``."""
+        return {"grad_f": self.grad_f, "jac_g": self.jac_g, "hess_lag": self.hess_lag}
+

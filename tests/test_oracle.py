@@ -1,0 +1,139 @@
+"""The lifted NLP and its structured oracle against CasADi's own derivatives of the inlined NLP.
+
+Fast: the reduced static problem, the oracle's core functions in CasADi's virtual machine (the
+compiled ones compute the same expressions; one slow test compares them)."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from unigait.gait.params import make_params
+from unigait.model.model import SymbolicModel
+from unigait.oracle import Oracle
+from unigait.problem.cyclic import CyclicProblem
+from unigait.problem.nodes import NodeFunctions
+
+PARAMS = {"sections": 2}
+
+
+@pytest.fixture(scope="module")
+def problems(kid13):
+    """(inlined, lifted) builds of the reduced static step, sharing the node functions."""
+    fns = NodeFunctions(SymbolicModel(kid13))
+    prm = make_params("static", overrides=PARAMS)
+    return CyclicProblem(kid13, prm, nodefns=fns, lifted=False), CyclicProblem(kid13, prm, nodefns=fns, lifted=True)
+
+
+@pytest.fixture(scope="module")
+def oracle(problems):
+    return Oracle(problems[1].nlp, compiled=False)
+
+
+@pytest.fixture(scope="module")
+def point(problems):
+    """A random point near the initial guess, random multipliers and cost factor."""
+    rng = np.random.default_rng(20261214)
+    x0 = problems[0].initial_guess()
+    ng = problems[0].nlp.g.shape[0]
+    return x0 + 0.02 * rng.standard_normal(x0.size), rng.standard_normal(ng), 0.7
+
+
+@pytest.fixture(scope="module")
+def reference(problems):
+    """CasADi's own derivatives of the inlined NLP (its AD on the MX graph; expanding it first
+    gives the same numbers but takes 25 s), columnwise: (x, V (nx, 12), lam, sigma) ->
+    (g, f, J V, grad f, H V) with H the Lagrangian's Hessian."""
+    nlp = problems[0].nlp
+    x, nx, ng = nlp.x, nlp.x.shape[0], nlp.g.shape[0]
+    V, lam, s = ca.MX.sym("V", nx, 12), ca.MX.sym("lam", ng), ca.MX.sym("s")
+    g, f = nlp.g, nlp.f
+    grad_l = ca.gradient(s * f + ca.dot(lam, g), x)
+    return ca.Function("ref", [x, V, lam, s], [g, f, ca.jtimes(g, x, V), ca.gradient(f, x),
+                                                ca.jtimes(grad_l, x, V)])
+
+
+def dense(m) -> np.ndarray:
+    return np.array(ca.DM(m).full())
+
+
+def rel(a, b) -> float:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
+
+
+def test_lifted_nlp_is_the_inlined_one(problems, point):
+    old, new = (p.nlp for p in problems)
+    assert [b.name for b in old.blocks] == [b.name for b in new.blocks]
+    assert np.array_equal(old.lbg, new.lbg) and np.array_equal(old.ubg, new.ubg)
+    fo = ca.Function("old", [old.x], [old.g, old.f])
+    fn = ca.Function("new", [new.x], [new.g, new.f])
+    x = point[0]
+    (go, Fo), (gn, Fn) = fo(x), fn(x)
+    assert rel(gn, go) < 1e-10 and abs(float(Fn - Fo)) <= 1e-10 * abs(float(Fo))
+
+
+def test_lifted_inputs_are_the_affine_map(problems, point):
+    nlp = problems[1].nlp
+    lay = nlp.lifting.layout(nlp.x)
+    x = point[0]
+    for k in lay.keys:
+        Zk = ca.horzcat(*[g.Z for g in nlp.lifting.groups if g.key == k])
+        want = dense(ca.Function("z", [nlp.x], [ca.vec(Zk)])(x)).ravel()
+        o = lay.z_offset[k]
+        got = (dense(lay.S) @ x + lay.c)[o: o + want.size]
+        assert rel(got, want) < 1e-13
+
+
+def columns(nx: int) -> np.ndarray:
+    """12 columns of the decision vector: spread over joint and wrench coefficients."""
+    return np.unique(np.linspace(0, nx - 1, 12).astype(int))
+
+
+def test_oracle_values_and_derivatives_equal_casadis(problems, oracle, point, reference):
+    x, lam, sigma = point
+    nx = x.size
+    cols = columns(nx)
+    E = np.zeros((nx, 12))
+    E[cols, np.arange(len(cols))] = 1.0
+    g_ref, f_ref, JE, grad_ref, HE = (dense(v) for v in reference(x, E, lam, sigma))
+    f, grad = (dense(v) for v in oracle.grad_f(x, []))
+    g, J = oracle.jac_g(x, [])
+    Hu = oracle.hess_lag(x, [], sigma, lam)
+    assert Hu.sparsity().is_triu()
+    H = dense(Hu + Hu.T - ca.diag(ca.diag(Hu)))
+    assert rel(dense(g), g_ref) < 1e-12 and rel(f, f_ref) < 1e-12
+    assert rel(grad, grad_ref) < 1e-8
+    assert rel(dense(J)[:, cols], JE[:, : len(cols)]) < 1e-8
+    assert rel(H[:, cols], HE[:, : len(cols)]) < 1e-8
+    # the whole Hessian, by its action on a random direction
+    v = np.random.default_rng(7).standard_normal(nx)
+    V = np.zeros((nx, 12))
+    V[:, 0] = v
+    Hv = dense(reference(x, V, lam, sigma)[4])[:, 0]
+    assert rel(H @ v, Hv) < 1e-8
+
+
+def test_oracle_jacobian_against_finite_differences(oracle, point):
+    x = point[0]
+    J = dense(oracle.jac_g(x, [])[1])
+    g = lambda y: dense(oracle.jac_g(y, [])[0]).ravel()
+    h = 1e-6
+    for j in columns(x.size):
+        e = np.zeros(x.size)
+        e[j] = h
+        fd = (g(x + e) - g(x - e)) / (2 * h)
+        assert np.max(np.abs(fd - J[:, j])) <= 1e-6 * max(1.0, np.max(np.abs(J[:, j])))
+
+
+@pytest.mark.slow
+def test_compiled_oracle_equals_the_virtual_machine(problems, oracle, point):
+    from unigait.codegen import compiler
+
+    if compiler() is None:
+        pytest.skip("no C compiler")
+    fast = Oracle(problems[1].nlp, compiled=True)
+    x, lam, sigma = point
+    assert rel(dense(fast.jac_g(x, [])[1]), dense(oracle.jac_g(x, [])[1])) < 1e-12
+    assert rel(dense(fast.hess_lag(x, [], sigma, lam)), dense(oracle.hess_lag(x, [], sigma, lam))) < 1e-12
