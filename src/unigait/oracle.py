@@ -181,6 +181,10 @@ class Oracle:
         return {"x": self.x, "f": self.f, "g": self.g}
 
     def nlpsol_options(self) -> dict:
-        """The derivative options of ``ca.nlpsol``."""
-        return {"grad_f": self.grad_f, "jac_g": self.jac_g, "hess_lag": self.hess_lag}
+        """The derivative options of ``ca.nlpsol``.  CasADi's own gradient of the Lagrangian
+        ("nlp_grad", for multipliers after the solve) cannot differentiate compiled cores: it is
+        not built; f, g and the multipliers come from IPOPT."""
+        return {"grad_f": self.grad_f, "jac_g": self.jac_g, "hess_lag": self.hess_lag,
+                "no_nlp_grad": True, "calc_lam_p": False, "calc_lam_x": False, "calc_f": False,
+                "calc_g": False}
 
