@@ -72,14 +72,13 @@ def _build_library(fn: ca.Function, cc: str, flags: tuple[str, ...], lib: Path |
     return lib
 
 
-def compile_function(fn: ca.Function, *, flags: tuple[str, ...] | None = None) -> ca.Function:
-    """Return ``fn`` compiled to native code (same name, inputs and outputs).  flags: None for
-    ``default_flags(fn)``."""
+def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = FLAGS) -> ca.Function:
+    """Return ``fn`` compiled to native code (same name, inputs and outputs)."""
     cc = compiler()
     if cc is None:
         warnings.warn(f"no C compiler found: {fn.name()} runs in CasADi's virtual machine (slower)")
         return fn
-    lib = _build_library(fn, cc, flags or default_flags(fn), None)
+    lib = _build_library(fn, cc, flags, None)
     return ca.external(fn.name(), str(lib))
 
 
