@@ -17,11 +17,11 @@ rows and order, f) to ``ca.nlpsol``.
 
 from __future__ import annotations
 
+import inspect
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
-import numpy as np
 
 from unigait.codegen import cached_function
 from unigait.problem.nlp import NLP
@@ -65,7 +65,8 @@ def core_derivatives(core: ca.Function, *, compiled: bool = True) -> CoreDerivat
     builders = _derivative_builders(core)
     if not compiled:
         return CoreDerivatives(**{k: b() for k, b in builders.items()})
-    identity = core.serialize().encode()
+    # the cached libraries are keyed by the core and by how its derivatives are built
+    identity = core.serialize().encode() + inspect.getsource(_derivative_builders).encode()
     return CoreDerivatives(**{
         k: cached_function(f"{core.name()}_{k}", identity + k.encode(), b) for k, b in builders.items()
     })
@@ -78,7 +79,6 @@ class OracleTimes:
     cores: float = 0.0
     light: float = 0.0
     assembly: float = 0.0
-    detail: dict = field(default_factory=dict)
 
 
 class Oracle:

@@ -26,7 +26,13 @@ from unigait.constants import GRAVITY
 from unigait.gait.schedule import Contact, Phase, Schedule
 from unigait.problem.lifting import Lifting
 from unigait.problem.nlp import Rows
-from unigait.problem.nodes import MOTION_OUT, NODE_OUT, NodeFunctions, other, split_outputs
+from unigait.problem.nodes import (
+    MOTION_OUT,
+    NODE_OUT,
+    NodeFunctions,
+    other,
+    split_outputs,
+)
 from unigait.robot import Robot
 from unigait.spline import QuarticSpline, gauss_legendre
 
