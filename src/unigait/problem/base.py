@@ -40,7 +40,9 @@ class GaitProblem:
     fixed_ends = (False, False)
 
     def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, *,
-                 nodefns: NodeFunctions | None = None):
+                 nodefns: NodeFunctions | None = None, lifted: bool = True):
+        """lifted: register the node functions' evaluations (``unigait.problem.lifting``) instead
+        of inlining them, so ``unigait.oracle`` can derive the problem fast; the NLP is the same."""
         self.robot, self.params, self.schedule = robot, params, schedule
         check_foot_distance(robot, params)
         self.fns = nodefns or NodeFunctions(SymbolicModel(robot))
@@ -61,8 +63,8 @@ class GaitProblem:
                 end = 3 if (flat or ph.kind == "ds_heel" or (i == len(schedule.phases) - 1 and self.fixed_ends[1])) else 2
                 contact_nodes[ph.name] = 2 * S + 3 - start - end
         self.tr = Transcription(robot, schedule, self.fns, sections=sections, gl_points=p.nodes,
-                                contact_nodes=contact_nodes)
-        self.nlp = NLP(self.tr.x)
+                                contact_nodes=contact_nodes, lifted=lifted)
+        self.nlp = NLP(self.tr.x, lifting=self.tr.lifting)
         self.bc = Boundary(self.nlp, self.tr)
         self._build_path()
         self.boundary()

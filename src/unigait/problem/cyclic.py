@@ -36,9 +36,10 @@ class CyclicProblem(GaitProblem):
 
     kind = "cyclic"
 
-    def __init__(self, robot: Robot, params: CyclicParams, *, nodefns: NodeFunctions | None = None):
+    def __init__(self, robot: Robot, params: CyclicParams, *, nodefns: NodeFunctions | None = None,
+                 lifted: bool = True):
         check_cyclic_reach(robot, params.step_length, params.step_height, params.squat)
-        super().__init__(robot, params, cyclic_schedule(robot, params), nodefns=nodefns)
+        super().__init__(robot, params, cyclic_schedule(robot, params), nodefns=nodefns, lifted=lifted)
 
     def boundary(self) -> None:
         p, r, tr, nlp, s, bc = self.params, self.robot, self.tr, self.nlp, self.schedule, self.bc

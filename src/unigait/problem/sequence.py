@@ -66,9 +66,10 @@ class SequenceProblem(GaitProblem):
     fixed_ends = (True, True)
 
     def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, first: JointState,
-                 last: JointState, *, heights: dict[int, float], nodefns: NodeFunctions | None = None):
+                 last: JointState, *, heights: dict[int, float], nodefns: NodeFunctions | None = None,
+                 lifted: bool = True):
         self.first, self.last, self.heights = first, last, heights
-        super().__init__(robot, params, schedule, nodefns=nodefns)
+        super().__init__(robot, params, schedule, nodefns=nodefns, lifted=lifted)
 
     def _steps(self) -> list[int]:
         return sorted({int(m.group(1)) for k in self.schedule.events if (m := re.match(r"s(\d+)\.", k))})
