@@ -4,8 +4,8 @@ side by side in one run.
 
     .venv/bin/python benchmarks/solve.py [--presets static dynamic] [--repeats 5] [--fd-limit 600]
 
-For each preset: problem build + IPOPT set-up time (CasADi derives the exact Hessian), IPOPT wall
-time, iterations and time per iteration (medians over the repeats), and IPOPT's own split between
+For each preset: problem build + solver set-up time (the compiled oracle, cached on disk after
+the first run), IPOPT wall time, iterations and time per iteration (medians over the repeats), and IPOPT's own split between
 function evaluations and the rest (linear solver and IPOPT's internals).  The finite-difference SQP
 runs once per preset with a wall-clock limit; if it stops at the limit, the ratio is a lower bound
 and is printed with '>'.
@@ -23,15 +23,15 @@ import casadi as ca
 from unigait.gait.params import make_params
 from unigait.problem.cyclic import CyclicProblem
 from unigait.robot import load_robot
-from unigait.solve import DEFAULT_IPOPT
+from unigait.solve import DEFAULT_IPOPT, make_solver
 
 
 def ipopt_run(problem, x0) -> dict:
+    """unigait's own solve: IPOPT on the compiled structured oracle (``unigait.oracle``)."""
     nlp = problem.nlp
-    t0 = time.perf_counter()
     opts = dict(DEFAULT_IPOPT, print_level=0, sb="yes")
-    S = ca.nlpsol("bench", "ipopt", {"x": nlp.x, "f": nlp.f, "g": nlp.g},
-                  {"ipopt": opts, "print_time": False, "expand": True})
+    t0 = time.perf_counter()
+    S = make_solver(nlp, opts)
     t1 = time.perf_counter()
     S(x0=x0, lbg=nlp.lbg, ubg=nlp.ubg)
     t2 = time.perf_counter()

@@ -21,6 +21,7 @@ from unigait.problem.transcription import Transcription
 from unigait.robot import Robot
 
 SSP_KINDS = ("ssp_rise", "ssp_fall")
+SECTION_SSP, SECTION_DS = 0.12, 0.06  # [s] longest spline section in single / double support
 
 
 def check_foot_distance(robot: Robot, params: CyclicParams) -> None:
@@ -47,13 +48,16 @@ class GaitProblem:
         check_foot_distance(robot, params)
         self.fns = nodefns or NodeFunctions(SymbolicModel(robot))
         p = params
-        sections = {ph.name: (p.sections if ph.kind in SSP_KINDS else p.ds_sections) for ph in schedule.phases}
+        # sections per phase: the parameter, or more where a phase is long (a weight shift, a
+        # settle), so no section is longer than the cyclic presets' (0.12 s single, 0.06 s double)
+        sections = {ph.name: max(p.sections if ph.kind in SSP_KINDS else p.ds_sections,
+                                 int(np.ceil(ph.duration / (SECTION_SSP if ph.kind in SSP_KINDS else SECTION_DS) - 1e-9)))
+                    for ph in schedule.phases}
         # contact equalities inside each double-support sub-phase: as many as a C2 quartic spline
         # of S sections has free parameters per component (2 S + 3) less the conditions its ends
         # already put on the contact: a rolling (heel or toe) phase starts or ends where the edge
         # is placed and at rest (2 conditions) and ends or starts at rest with zero acceleration
         # (3): 5 in all; a flat phase has 3 + 3 = 6
-        S = p.ds_sections
         # (a fixed joint state at the motion's start or end fixes 3 as well)
         contact_nodes = {}
         for i, ph in enumerate(schedule.phases):
@@ -61,13 +65,15 @@ class GaitProblem:
                 flat = ph.kind in ("ds_flat", "shift")
                 start = 3 if (flat or ph.kind == "ds_toe" or (i == 0 and self.fixed_ends[0])) else 2
                 end = 3 if (flat or ph.kind == "ds_heel" or (i == len(schedule.phases) - 1 and self.fixed_ends[1])) else 2
-                contact_nodes[ph.name] = 2 * S + 3 - start - end
+                contact_nodes[ph.name] = 2 * sections[ph.name] + 3 - start - end
         self.tr = Transcription(robot, schedule, self.fns, sections=sections, gl_points=p.nodes,
                                 contact_nodes=contact_nodes, lifted=lifted)
         self.nlp = NLP(self.tr.x, lifting=self.tr.lifting)
         self.bc = Boundary(self.nlp, self.tr)
         self._build_path()
         self.boundary()
+        # after the boundary: the grid leaves out the instants where it fixes a wrench to zero
+        terms.add_wrench_grid(self.nlp, self.tr, mu=p.friction)
 
     def phase(self, name: str):
         return next(ph for ph in self.schedule.phases if ph.name == name)
@@ -85,7 +91,7 @@ class GaitProblem:
             fixed = (where == "start" and ph is first and self.fixed_ends[0]) or (where == "end" and self.fixed_ends[1])
             terms.path_rows(rows, r, ph, out, q, where, squat=p.squat, zmp_margin=p.zmp_margin,
                             friction=p.friction, foot_gap=p.foot_gap, skip_wrench=(given,) if given else (),
-                            contacts=not fixed)
+                            fixed_state=fixed)
 
         def integrand(ph, out, iv):
             # Eq. 16/19: tau^T tau plus wrench_weight * u^T u in double support.  The paper's u is
@@ -99,7 +105,6 @@ class GaitProblem:
             return L
 
         nlp.minimize(tr.map_phases(nlp, rows_of, integrand))
-        terms.add_wrench_grid(nlp, tr, mu=p.friction)
         terms.add_wrench_junctions(nlp, tr)
         if p.lateral_coordination:
             terms.add_lateral_coordination(nlp, tr, [ph.name for ph in self.schedule.phases if ph.kind in SSP_KINDS])

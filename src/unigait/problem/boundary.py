@@ -75,7 +75,15 @@ class Boundary:
         i = self.tr.interval_index(phase)
         if i is None:
             raise ValueError(f"phase {phase} has no wrench variable")
+        self.tr.unloaded.add((i, float(t)))  # the wrench grid leaves this instant out
         self._eq(f"{who} foot unloaded", self.tr.wrench(i, t).T / self.tr.weight, t, ph, "m g")
+
+    def contact(self, side: str, t: float, ph: Phase) -> None:
+        """The foot's contact of phase ``ph`` (flat, heel or toe) holds at t: used where the foot
+        leaves the ground, an instant no node of the next phase covers."""
+        no, _ = self.at(t, ph)
+        c = ph.contact[side]
+        self._eq(f"contact {c.value}", terms.contact_residual(self.robot, no, side, c, ph.footholds[side]), t, ph, "m")
 
     # ------------------------------------------------------------------ joint state
     def state(self, t: float, ph: Phase, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, what: str) -> None:

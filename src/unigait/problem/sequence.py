@@ -93,6 +93,7 @@ class SequenceProblem(GaitProblem):
                     bc.toe_off(sw, t_lift, before, p.toe_off_angle)
                 else:  # lifts flat from standing: at rest, zero acceleration
                     bc.at_rest(sw, t_lift, before, "lifting")
+                bc.contact(sw, t_lift, before)
                 bc.unloaded(before.name, t_lift, "lifting", before)
             bc.apex(sw, ev[f"s{k}.apex"], fall, terms.ankle_height(r, sw) + self.heights[k])  # Eq. 2
             t_td = ev[f"s{k}.touchdown"]

@@ -110,7 +110,7 @@ def add_limits(nlp: NLP, tr: Transcription, per_section: int = 16) -> None:
 
 def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "interior", *, squat: float,
               zmp_margin: float, friction: float, swing_clearance: float = 0.0, foot_gap: float = 0.02,
-              skip_wrench: tuple[str, ...] = (), contacts: bool = True) -> None:
+              skip_wrench: tuple[str, ...] = (), fixed_state: bool = False) -> None:
     """Every time-sampled constraint of one instant in phase ``ph`` (see the module docstring).
     out: the node outputs (SX) at that instant; q: its joint angles (SX, (n,)); where: "start",
     "interior" or "end" of the phase, or "contact" (a node that carries only the contact
@@ -120,18 +120,22 @@ def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "inter
     the feet in ``skip_wrench`` (their wrench is fixed to zero there): both would only repeat, as
     active inequalities, what equalities already say.  ``skip_wrench``: feet whose wrench rows are
     imposed elsewhere (the wrench-variable foot, on a dense grid) or whose wrench is fixed.
-    ``contacts=False`` leaves out the contact equalities of a start or end node whose joint state
-    is fixed (they would repeat it)."""
+    ``fixed_state``: the node's joint state is fixed by boundary constraints (a start or end at a
+    given posture); rows that depend on it alone (contacts, squat, ZMP) are constants there and
+    are left out (an active one would make the constraints degenerate); torque and wrench rows,
+    which depend on how the load is split, stay."""
     if where == "contact":
         for side, c in ph.contact.items():
             if c is not Contact.NONE and side != ph.anchor:
                 rows.equal(f"contact {c.value}", contact_residual(r, out, side, c, ph.footholds[side]), unit="m")
         return
     rows.add("torque limit", out["tau"], -r.effort, r.effort, unit="N m")
-    rows.add("squat", out["base_p"][2], -np.inf, standing_base_height(r) - squat, unit="m")
+    if not fixed_state:
+        rows.add("squat", out["base_p"][2], -np.inf, standing_base_height(r) - squat, unit="m")
     F, M = out["F"], out["M"]
     A, b = ph.polygon.A, ph.polygon.b
-    rows.add("zmp in support polygon", ca.DM(A) @ ca.vertcat(-M[1], M[0]) - ca.DM(b) * F[2], -np.inf, 0.0,
+    if not fixed_state:
+        rows.add("zmp in support polygon", ca.DM(A) @ ca.vertcat(-M[1], M[0]) - ca.DM(b) * F[2], -np.inf, 0.0,
              unit="N m")
     for side, c in ph.contact.items():
         hold = ph.footholds[side]
@@ -144,7 +148,7 @@ def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "inter
                 stance = next(s_ for s_, c_ in ph.contact.items() if c_ is not Contact.NONE)
                 add_lateral_clearance(rows, r, out, side, stance, ph.footholds[stance], foot_gap)
             continue
-        if side != ph.anchor and where in ("start", "end") and contacts:
+        if side != ph.anchor and where in ("start", "end") and not fixed_state:
             rows.equal(f"contact {c.value}", contact_residual(r, out, side, c, hold), unit="m")
         if side != ph.anchor and c is not Contact.FLAT and where == "interior":
             free = [1, 2] if c is Contact.HEEL else [0, 3]  # the corners off the ground edge
@@ -213,9 +217,19 @@ def add_wrench_grid(nlp: NLP, tr: Transcription, *, mu: float, per_section: int 
     fixed by continuity, not by a zero-load condition).  The CoP may reach the edge of the
     contact region (no margin: the safety margin is the ZMP's)."""
     starts = {j for _, j in tr.junctions(same_side=False)}
+    joined = {j for _, j in tr.junctions(same_side=True)} | {i for i, _ in tr.junctions(same_side=True)}
     for i, iv in enumerate(tr.intervals):
         ks = [k for k in range(len(tr.knots) - 1) if iv.t0 - 1e-12 <= tr.knots[k] and tr.knots[k + 1] <= iv.t1 + 1e-12]
-        t = np.concatenate([[iv.t0]] * (i in starts) + [
+        # interval ends: where the variable changes feet, and where a run of double support starts
+        # or ends without a zero-load condition (e.g. standing still); not where the same foot
+        # changes contact state (there both regions' rows would be active at once)
+        ends = []
+        for t_end, first in ((iv.t0, True), (iv.t1, False)):
+            open_end = not any(abs(tr.intervals[j].t1 - iv.t0) < 1e-12 for j in range(len(tr.intervals))) if first \
+                else not any(abs(tr.intervals[j].t0 - iv.t1) < 1e-12 for j in range(len(tr.intervals)))
+            if (first and i in starts) or (open_end and (i, float(t_end)) not in tr.unloaded and i not in joined):
+                ends.append(t_end)
+        t = np.concatenate([ends] + [
             tr.knots[k] + (tr.knots[k + 1] - tr.knots[k]) * (np.arange(per_section) + 0.5) / per_section for k in ks])
         W = tr.wrench(i, t)  # (len(t), 6)
         rows, w = Rows(), ca.SX.sym("w", 6)

@@ -101,6 +101,8 @@ class Transcription:
         self.knots = np.array(knots)
         self.spline = QuarticSpline(self.knots, self.n, continuity=continuity)
         self.intervals = wrench_intervals(schedule)
+        #: (interval, t) where a boundary constraint fixes the wrench variable to zero
+        self.unloaded: set[tuple[int, float]] = set()
         self.wsplines = []
         for iv in self.intervals:
             ks = self.knots[(self.knots >= iv.t0 - 1e-12) & (self.knots <= iv.t1 + 1e-12)]
