@@ -56,6 +56,50 @@ def _plan_cyclic(args: argparse.Namespace) -> int:
     return 0
 
 
+def _plan_sequence(args: argparse.Namespace) -> int:
+    from unigait.gait.params import WalkParams, make_params
+    from unigait.robot import load_robot
+    from unigait.verify import format_report, verify_plan
+    from unigait.walk import plan_walk
+
+    over = _overrides(args.set)
+    if getattr(args, "steps", None) is not None:
+        over["steps"] = args.steps
+    params = make_params(args.preset, gait_file=args.gait, overrides=over, model=WalkParams)
+    robot = load_robot(args.robot)
+    what = {"walk": f"a walk of {params.steps} cyclic steps", "start": "a start gait", "stop": "a stop gait"}
+    print(f"planning {what[args.gait_kind]} of {robot.name}: {params.speed} m/s, cyclic step {params.step_length} m",
+          flush=True)
+    ipopt = {"max_iter": args.max_iter} if args.max_iter else None
+    res = plan_walk(robot, params, Path(args.out), kind=args.gait_kind, verbose=not args.quiet,
+                    verify_fn=verify_plan, ipopt=ipopt, preset=args.preset)
+    print(format_report(res.verification))
+    print(res.summary)
+    print(f"plan written to {res.out}/")
+    return 0
+
+
+def _plan_kick(args: argparse.Namespace) -> int:
+    from unigait.gait.params import KickParams, make_params
+    from unigait.plan import plan
+    from unigait.problem.kick import KickProblem
+    from unigait.robot import load_robot
+    from unigait.verify import format_report, verify_plan
+
+    params = make_params(args.preset, gait_file=args.gait, overrides=_overrides(args.set), model=KickParams)
+    robot = load_robot(args.robot)
+    print(f"planning a kick of {robot.name}: ball at ({params.ball_x}, {params.ball_y}) m, {params.kick_speed} m/s",
+          flush=True)
+    problem = KickProblem(robot, params)
+    ipopt = {"max_iter": args.max_iter} if args.max_iter else None
+    res = plan(robot, problem, Path(args.out), verbose=not args.quiet, verify_fn=verify_plan, ipopt=ipopt,
+               gait={"kind": "kick", "preset": args.preset, "parameters": params.model_dump()})
+    print(format_report(res.verification))
+    print(res.summary)
+    print(f"plan written to {res.out}/")
+    return 0
+
+
 def _verify(args: argparse.Namespace) -> int:
     from unigait.verify import format_report, verify_plan
 
@@ -94,17 +138,36 @@ def build_parser() -> argparse.ArgumentParser:
     show.set_defaults(func=_robot_show)
 
     plan = sub.add_parser("plan", help="plan a gait").add_subparsers(dest="gait_kind", required=True)
+    def common(sp, default_out: str) -> None:
+        sp.add_argument("--gait", metavar="FILE.toml", help="gait parameters from a TOML file (override the preset)")
+        sp.add_argument("--set", action="append", metavar="NAME=VALUE", help="override one parameter (repeatable)")
+        sp.add_argument("--robot", default="kid13", help="bundled robot name or spec file (default kid13)")
+        sp.add_argument("--out", default=default_out, help=f"output directory (default {default_out})")
+        sp.add_argument("--quiet", action="store_true", help="no solver progress")
+        sp.add_argument("--max-iter", type=int, default=None, help="IPOPT iteration limit (default 1000)")
+
     cyc = plan.add_parser("cyclic", help="one cyclic walking step (repeats by mirroring)")
     cyc.add_argument("--preset", default="dynamic", choices=["static", "dynamic"],
                      help="paper Sect. 5: static 0.15 m/s or dynamic 0.4 m/s (default dynamic)")
-    cyc.add_argument("--gait", metavar="FILE.toml", help="gait parameters from a TOML file (override the preset)")
-    cyc.add_argument("--set", action="append", metavar="NAME=VALUE", help="override one parameter (repeatable)")
-    cyc.add_argument("--robot", default="kid13", help="bundled robot name or spec file (default kid13)")
-    cyc.add_argument("--out", default="out/cyclic", help="output directory (default out/cyclic)")
-    cyc.add_argument("--quiet", action="store_true", help="no solver iteration table")
-    cyc.add_argument("--max-iter", type=int, default=None, help="IPOPT iteration limit (default 1000)")
+    common(cyc, "out/cyclic")
     cyc.add_argument("--verbose", action="store_true", help="print the problem's constraint blocks first")
     cyc.set_defaults(func=_plan_cyclic)
+    helps = {"walk": "standing, start gait, N cyclic steps, stop gait, standing (paper Sect. 6.1)",
+             "start": "from standing into the cyclic gait: start step and transition step",
+             "stop": "from the cyclic gait to standing: transition step and stop step"}
+    for kind, text in helps.items():
+        sp = plan.add_parser(kind, help=text)
+        sp.add_argument("--preset", default="paper-walk", choices=["paper-walk", "static", "dynamic"],
+                        help="paper-walk: Sect. 6.1's 0.15 m/s walk (default); static/dynamic: Sect. 5's steps")
+        if kind == "walk":
+            sp.add_argument("--steps", type=int, default=None, help="cyclic steps between start and stop (default 4)")
+        common(sp, f"out/{kind}")
+        sp.set_defaults(func=_plan_sequence)
+    kick = plan.add_parser("kick", help="kick a ball from standing (paper Sect. 6.2)")
+    kick.add_argument("--preset", default="paper-kick", choices=["paper-kick"],
+                      help="paper-kick: ball at (0.02, 0.065) m, 2 m/s (default)")
+    common(kick, "out/kick")
+    kick.set_defaults(func=_plan_kick)
 
     ver = sub.add_parser("verify", help="re-check a plan directory with Pinocchio")
     ver.add_argument("dir", help="plan directory")

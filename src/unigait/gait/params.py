@@ -87,12 +87,33 @@ class WalkParams(CyclicParams):
         return self
 
 
+class KickParams(CyclicParams):
+    """A ball kick from standing (paper Sect. 6.2, Eqs. 25-31).  The ball's position is given in
+    the world frame whose origin is midway between the standing sole centres (x forward, y left,
+    on the ground); the foot touches it with the midpoint of its toe edge.  The kicking foot is the
+    one on the ball's side (y > 0: left).  The walking fields (speed, step_length, ...) are unused."""
+
+    ball_x: float = Field(0.02, ge=-0.1, le=0.3, description="ball position x, world frame above [m]")
+    ball_y: float = Field(0.065, ge=-0.3, le=0.3, description="ball position y, world frame above [m]")
+    kick_speed: float = Field(2.0, gt=0.0, le=5.0, description="v_max, toe speed along x at the ball [m/s]")
+    lift_height: float = Field(0.05, ge=0.01, le=0.15, description="H_max, kicking ankle rise at the lift instant [m]")
+    follow_through: float = Field(0.05, gt=0.0, le=0.2, description="x_max - ball_x: toe travel after the ball [m]")
+    shift_time: float = Field(0.8, ge=0.2, le=3.0, description="weight shift onto the stance foot [s]")
+    lift_time: float = Field(0.5, ge=0.1, le=3.0, description="lift of the kicking foot to H_max [s]")
+    swing_time: float = Field(0.3, ge=0.05, le=2.0, description="swing from H_max to the ball [s]")
+    brake_time: float = Field(0.2, ge=0.05, le=2.0, description="from the ball to x_max, slowing to zero [s]")
+    return_time: float = Field(0.6, ge=0.1, le=3.0, description="back to the stable posture, landing flat [s]")
+    back_time: float = Field(0.8, ge=0.2, le=3.0, description="weight shift back to standing [s]")
+
+
 PRESETS: dict[str, dict[str, Any]] = {
     # paper Sect. 5: static 0.15 m/s, dynamic 0.4 m/s.  Step lengths for kid13 (0.15-0.2 m).
     "static": {"speed": 0.15, "step_length": 0.15, "double_support": 0.3},
     "dynamic": {"speed": 0.4, "step_length": 0.2, "double_support": 0.3},
     # paper Sect. 6.1: 0.15 m/s, start and stop steps 0.15 m, transition step 0.3 m of foot travel
     # (a cyclic step of step_length 0.15 m), swing 4 cm, 30 % double support
+    # paper Sect. 6.2: ball at [0.02, 0.065, 0] m, v_max = 2 m/s
+    "paper-kick": {"ball_x": 0.02, "ball_y": 0.065, "kick_speed": 2.0},
     "paper-walk": {"speed": 0.15, "step_length": 0.15, "step_height": 0.04, "double_support": 0.3,
                    "start_step": 0.15, "stop_step": 0.15},
 }

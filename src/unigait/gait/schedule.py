@@ -146,6 +146,7 @@ class Schedule:
             "footholds": [f.to_dict() for f in self.footholds],
             "stance": self.stance,
             "swing": self.swing,
+            **self.extra,
         }
 
 

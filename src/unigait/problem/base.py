@@ -11,7 +11,7 @@ import numpy as np
 
 from unigait.errors import ParameterError
 from unigait.gait.params import CyclicParams
-from unigait.gait.schedule import Schedule
+from unigait.gait.schedule import Contact, Schedule
 from unigait.model.model import SymbolicModel
 from unigait.problem import terms
 from unigait.problem.boundary import Boundary
@@ -20,7 +20,6 @@ from unigait.problem.nodes import NodeFunctions
 from unigait.problem.transcription import Transcription
 from unigait.robot import Robot
 
-SSP_KINDS = ("ssp_rise", "ssp_fall")
 SECTION_SSP, SECTION_DS = 0.12, 0.06  # [s] longest spline section in single / double support
 
 
@@ -50,8 +49,9 @@ class GaitProblem:
         p = params
         # sections per phase: the parameter, or more where a phase is long (a weight shift, a
         # settle), so no section is longer than the cyclic presets' (0.12 s single, 0.06 s double)
-        sections = {ph.name: max(p.sections if ph.kind in SSP_KINDS else p.ds_sections,
-                                 int(np.ceil(ph.duration / (SECTION_SSP if ph.kind in SSP_KINDS else SECTION_DS) - 1e-9)))
+        single = {ph.name: len(ph.in_contact()) == 1 for ph in schedule.phases}
+        sections = {ph.name: max(p.sections if single[ph.name] else p.ds_sections,
+                                 int(np.ceil(ph.duration / (SECTION_SSP if single[ph.name] else SECTION_DS) - 1e-9)))
                     for ph in schedule.phases}
         # contact equalities inside each double-support sub-phase: as many as a C2 quartic spline
         # of S sections has free parameters per component (2 S + 3) less the conditions its ends
@@ -62,7 +62,7 @@ class GaitProblem:
         contact_nodes = {}
         for i, ph in enumerate(schedule.phases):
             if len(ph.in_contact()) == 2:
-                flat = ph.kind in ("ds_flat", "shift")
+                flat = all(ph.contact[s] is Contact.FLAT for s in ph.in_contact())
                 start = 3 if (flat or ph.kind == "ds_toe" or (i == 0 and self.fixed_ends[0])) else 2
                 end = 3 if (flat or ph.kind == "ds_heel" or (i == len(schedule.phases) - 1 and self.fixed_ends[1])) else 2
                 contact_nodes[ph.name] = 2 * sections[ph.name] + 3 - start - end
@@ -107,7 +107,7 @@ class GaitProblem:
         nlp.minimize(tr.map_phases(nlp, rows_of, integrand))
         terms.add_wrench_junctions(nlp, tr)
         if p.lateral_coordination:
-            terms.add_lateral_coordination(nlp, tr, [ph.name for ph in self.schedule.phases if ph.kind in SSP_KINDS])
+            terms.add_lateral_coordination(nlp, tr, [ph.name for ph in self.schedule.phases if len(ph.in_contact()) == 1])
 
     def boundary(self) -> None:
         raise NotImplementedError

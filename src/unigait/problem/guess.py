@@ -61,11 +61,14 @@ def bent_posture(robot) -> np.ndarray:
 
 
 def wrench_guess(tr: Transcription, schedule: Schedule) -> list[np.ndarray]:
-    """The landing foot of each double-support run takes the weight over (smoothstep in time); the
-    CoP sits on the contact point, moving to the sole centre after a same-foot change of contact
-    state.  Coefficients (n_coeffs, k) per interval in units of m g (see ``Transcription``)."""
+    """The landing foot of each double-support run takes the weight over (smoothstep in time); a
+    foot's share is zero where a boundary constraint unloads it and one half where the motion
+    starts or ends standing.  The CoP sits on the contact point, moving to the sole centre after
+    a same-foot change of contact state.  Coefficients (n_coeffs, k) per interval in units of m g
+    (see ``Transcription``); call after the boundary constraints (they mark the unloaded ends)."""
     out = []
-    run_start, landing = None, None
+    run_start = run_end = 0.0
+    landing = None
     for i, (iv, s) in enumerate(zip(tr.intervals, tr.wsplines)):
         if i == 0 or abs(tr.intervals[i - 1].t1 - iv.t0) > 1e-12:  # a new run of double support
             run_start = iv.t0
@@ -75,10 +78,23 @@ def wrench_guess(tr: Transcription, schedule: Schedule) -> list[np.ndarray]:
                     break
                 run_end = nxt.t1
             landing = other(next(ph for ph in schedule.phases if ph.name == iv.phase).anchor)
+
+        def run_share(t):
+            u = smoothstep((t - run_start) / (run_end - run_start))
+            return u if iv.side == landing else 1.0 - u
+
+        def end_share(t: float) -> float:
+            if (i, float(t)) in tr.unloaded:
+                return 0.0
+            if abs(t - schedule.t0) < 1e-12 or abs(t - schedule.t1) < 1e-12:
+                return 0.5
+            return float(run_share(t))
+
         t = np.linspace(iv.t0, iv.t1, 4 * s.n_sections + 1)
-        share = smoothstep((t - run_start) / (run_end - run_start))
+        u = smoothstep((t - iv.t0) / (iv.t1 - iv.t0))
         vals = np.zeros((len(t), 6))
-        vals[:, 2] = share if iv.side == landing else 1.0 - share
+        vals[:, 2] = (run_share(t) + (end_share(iv.t0) - run_share(iv.t0)) * (1 - u)
+                      + (end_share(iv.t1) - run_share(iv.t1)) * u)
         if i > 0 and tr.intervals[i - 1].side == iv.side and abs(tr.intervals[i - 1].t1 - iv.t0) < 1e-12:
             d = tr.contact_point(i - 1) - tr.contact_point(i)
             u = smoothstep((t - iv.t0) / (iv.t1 - iv.t0))

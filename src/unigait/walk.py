@@ -1,0 +1,217 @@
+"""A whole walk (paper Sect. 6.1, Figs. 7-10): start gait, N cyclic steps, stop gait.
+
+Solved in pieces, each matching the last exactly: the cyclic step is solved once; the start gait
+ends at its toe-off state and the stop gait begins at the state after the N-th step (the cyclic
+step, or its mirror image), both as joint angles, rates and accelerations, so position,
+velocity, acceleration and torque are continuous at every join.  The N cyclic steps are that one
+solution repeated, mirrored on every other step and shifted one step along x: the cost of a walk
+does not grow with N beyond writing its samples.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from unigait import __version__, io
+from unigait.gait.params import WalkParams
+from unigait.gait.schedule import Foothold, Phase, Polygon, Schedule
+from unigait.gait.sequence import other, start_schedule, stop_schedule
+from unigait.model.spatial import matrix_to_quat, quat_to_matrix
+from unigait.problem.cyclic import CyclicProblem
+from unigait.problem.sequence import JointState, SequenceProblem, standing_posture
+from unigait.robot import Robot
+from unigait.solution import Samples, Solution
+from unigait.solve import SolveResult, solve
+
+MIRROR = np.diag([1.0, -1.0, 1.0])
+
+
+# ---------------------------------------------------------------------- transforms
+def mirror_phase(ph: Phase) -> Phase:
+    """The phase with legs swapped and the world reflected in y = 0."""
+    sw = {"left": "right", "right": "left"}
+    holds = {sw[s]: Foothold(sw[s], f.x, -f.y, -f.yaw) for s, f in ph.footholds.items()}
+    A = ph.polygon.A * np.array([1.0, -1.0])
+    poly = Polygon(ph.polygon.vertices * np.array([1.0, -1.0]), A, ph.polygon.b.copy())
+    return Phase(ph.name, ph.t0, ph.t1, {sw[s]: c for s, c in ph.contact.items()}, sw[ph.anchor], holds, poly)
+
+
+def shift_phase(ph: Phase, dt: float, dx: float, prefix: str) -> Phase:
+    """The phase ``dt`` [s] later, ``dx`` [m] ahead, named ``prefix`` + its name."""
+    holds = {s: Foothold(s, f.x + dx, f.y, f.yaw) for s, f in ph.footholds.items()}
+    poly = Polygon(ph.polygon.vertices + np.array([dx, 0.0]), ph.polygon.A, ph.polygon.b + ph.polygon.A[:, 0] * dx)
+    return Phase(prefix + ph.name, ph.t0 + dt, ph.t1 + dt, dict(ph.contact), ph.anchor, holds, poly)
+
+
+def mirror_samples(robot: Robot, S: Samples) -> Samples:
+    """Samples of the mirrored motion: joints by the robot's mirror map, the world in y = 0."""
+    R = np.array([MIRROR @ np.array(quat_to_matrix(q)) @ MIRROR for q in S.base_quat])
+    quat = np.array([matrix_to_quat(r) for r in R])
+    flip = lambda w: np.concatenate([w[:, :3] * [1, -1, 1], w[:, 3:] * [-1, 1, -1]], axis=1)  # noqa: E731
+    m = robot.mirror_q
+    return Samples(S.t, S.phase, m(S.q), m(S.dq), m(S.ddq), m(S.tau), S.base_p * [1, -1, 1], quat,
+                   S.zmp * [1, -1], S.com * [1, -1, 1], {"left": flip(S.wrench["right"]), "right": flip(S.wrench["left"])})
+
+
+def shift_samples(S: Samples, dt: float, dx: float, prefix: str) -> Samples:
+    return Samples(S.t + dt, [prefix + p for p in S.phase], S.q, S.dq, S.ddq, S.tau, S.base_p + [dx, 0, 0],
+                   S.base_quat, S.zmp + [dx, 0], S.com + [dx, 0, 0], {k: v.copy() for k, v in S.wrench.items()})
+
+
+def concat_samples(parts: list[Samples]) -> Samples:
+    """Join pieces; where one ends as the next begins, the later piece's first row is dropped."""
+    keep = [np.ones(len(parts[0].t), bool)] + [p.t > prev.t[-1] + 1e-9 for prev, p in zip(parts, parts[1:])]
+    cat = lambda f: np.concatenate([f(p)[k] for p, k in zip(parts, keep)])  # noqa: E731
+    return Samples(cat(lambda p: p.t), [x for p, k in zip(parts, keep) for x, kk in zip(p.phase, k) if kk],
+                   cat(lambda p: p.q), cat(lambda p: p.dq), cat(lambda p: p.ddq), cat(lambda p: p.tau),
+                   cat(lambda p: p.base_p), cat(lambda p: p.base_quat), cat(lambda p: p.zmp), cat(lambda p: p.com),
+                   {s: cat(lambda p, s=s: p.wrench[s]) for s in ("left", "right")})
+
+
+# ---------------------------------------------------------------------- pieces
+@dataclass
+class Piece:
+    """A solved part of the walk placed in the world: ``dt`` [s] later, ``dx`` [m] ahead, mirrored."""
+
+    name: str
+    solution: Solution
+    schedule: Schedule
+    result: SolveResult | None
+    dt: float = 0.0
+    dx: float = 0.0
+    mirrored: bool = False
+
+    def phases(self) -> list[Phase]:
+        out = []
+        for ph in self.schedule.phases:
+            ph = mirror_phase(ph) if self.mirrored else ph
+            out.append(shift_phase(ph, self.dt, self.dx, f"{self.name}."))
+        return out
+
+    def samples(self, robot: Robot) -> Samples:
+        s = self.schedule
+        S = self.solution.sample(io.sample_times(s.t0, s.t1, s.events))
+        if self.mirrored:
+            S = mirror_samples(robot, S)
+        return shift_samples(S, self.dt, self.dx, f"{self.name}.")
+
+
+def state_at(sol: Solution, t: float) -> JointState:
+    return JointState(*(sol.joints(np.array([t]), d)[0] for d in range(3)))
+
+
+def solve_piece(problem, *, verbose: bool, ipopt: dict | None, label: str) -> tuple[Solution, SolveResult]:
+    if verbose:
+        print(f"-- {label}: {problem.nlp.x.shape[0]} variables", flush=True)
+    res = solve(problem.nlp, problem.initial_guess(), verbose=False, ipopt=ipopt)
+    if verbose:
+        print(f"   {res.status}, {res.iterations} iterations, {res.wall_time:.1f} s", flush=True)
+    return Solution(problem.tr, res.x), res
+
+
+def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dict | None = None,
+                parts: tuple[str, ...] = ("start", "cyclic", "stop")) -> list[Piece]:
+    """Solve the cyclic step, then the start and stop gaits that join it; the walk's pieces in
+    order.  ``parts`` may leave out the start or the stop (``plan start`` / ``plan stop``)."""
+    cyc = CyclicProblem(robot, p)
+    csol, cres = solve_piece(cyc, verbose=verbose, ipopt=ipopt, label="cyclic step")
+    L, T = p.step_length, p.period
+    x1 = p.start_step + L  # the stance foot of the first cyclic step
+    q0 = standing_posture(robot, cyc.fns, p)
+    heights = {1: p.step_height, 2: p.step_height}
+    pieces: list[Piece] = []
+    t = 0.0
+    if "start" in parts:
+        start = SequenceProblem(robot, p, start_schedule(robot, p), JointState.at_rest(q0), state_at(csol, 0.0),
+                                heights=heights, nodefns=cyc.fns)
+        ssol, sres = solve_piece(start, verbose=verbose, ipopt=ipopt, label="start gait")
+        pieces.append(Piece("start", ssol, start.schedule, sres))
+        t = start.schedule.t1
+    n = p.steps if "cyclic" in parts else 0
+    for k in range(1, n + 1):
+        pieces.append(Piece(f"c{k}", csol, cyc.schedule, cres if k == 1 else None, t, x1 + (k - 1) * L, k % 2 == 0))
+        t += T
+    if "stop" in parts:
+        odd = n % 2 == 1
+        stance = "right" if odd else "left"
+        first = state_at(csol, T) if odd else state_at(csol, 0.0)
+        x = x1 + n * L if "start" in parts else 0.0
+        stop = SequenceProblem(robot, p, stop_schedule(robot, p, stance=stance, x=x), first, JointState.at_rest(q0),
+                               heights=heights, nodefns=cyc.fns)
+        tsol, tres = solve_piece(stop, verbose=verbose, ipopt=ipopt, label="stop gait")
+        pieces.append(Piece("stop", tsol, stop.schedule, tres, t))
+    return pieces
+
+
+def combined_schedule(pieces: list[Piece]) -> Schedule:
+    phases, events, holds = [], {}, {}
+    for pc in pieces:
+        for ph in pc.phases():
+            phases.append(ph)
+            for f in ph.footholds.values():
+                holds[(f.side, round(f.x, 9), round(f.y, 9))] = f
+        for k, v in pc.schedule.events.items():
+            events[f"{pc.name}.{k}"] = v + pc.dt
+    first = phases[0]
+    stance = first.anchor
+    return Schedule(dict(sorted(events.items(), key=lambda kv: kv[1])), tuple(phases), tuple(holds.values()),
+                    stance, other(stance))
+
+
+def write_walk(directory: Path, robot: Robot, pieces: list[Piece], gait: dict) -> dict:
+    """Every file of a walk's plan directory (see the README's output contract)."""
+    s = combined_schedule(pieces)
+    io.copy_robot(robot, directory)
+    samples = concat_samples([pc.samples(robot) for pc in pieces])
+    io.write_trajectory(directory / "trajectory.csv", robot.joint_names, samples)
+    io.write_json(directory / "solution.json", {
+        "pieces": [{"name": pc.name, "time_offset_s": pc.dt, "x_offset_m": pc.dx, "mirrored": pc.mirrored,
+                    "t0": pc.schedule.t0, "t1": pc.schedule.t1, **pc.solution.to_dict()} for pc in pieces],
+        "about": "each piece's splines in its own time and frame: world = mirror (y -> -y, legs swapped by the "
+                 "robot's mirror map) if mirrored, then + x_offset_m; time = t + time_offset_s"})
+    solved = [pc for pc in pieces if pc.result is not None]
+    meta = {
+        "format": io.FORMAT, "format_version": io.FORMAT_VERSION, "unigait_version": __version__,
+        "robot": {**io.robot_section(robot), "urdf": "robot.urdf", "spec": "robot.toml"},
+        "gait": gait, **s.to_dict(),
+        "solver": {"status": "; ".join(f"{pc.name}: {pc.result.status}" for pc in solved),
+                   "iterations": sum(pc.result.iterations for pc in solved),
+                   "wall_time_s": sum(pc.result.wall_time for pc in solved),
+                   "objective": sum(pc.result.objective for pc in solved),
+                   "max_constraint_violation": max(pc.result.max_violation for pc in solved),
+                   "pieces": {pc.name: {"status": pc.result.status, "iterations": pc.result.iterations,
+                                        "wall_time_s": pc.result.wall_time, "objective": pc.result.objective}
+                              for pc in solved}},
+        "units": "SI; angles in rad; wrenches in the world frame about each sole centre",
+    }
+    io.write_json(directory / "plan.json", meta)
+    return meta
+
+
+def plan_walk(robot: Robot, p: WalkParams, out: Path, *, kind: str = "walk", verbose: bool = True,
+              verify_fn=None, ipopt: dict | None = None, preset: str | None = None):
+    """Solve, write and verify a walk (or, with kind "start"/"stop", that gait alone) to ``out``."""
+    from unigait.plan import PlanResult, VerificationError, summarize
+
+    parts = {"walk": ("start", "cyclic", "stop"), "start": ("start",), "stop": ("stop",)}[kind]
+    t0 = time.perf_counter()
+    pieces = walk_pieces(robot, p, verbose=verbose, ipopt=ipopt, parts=parts)
+    gait = {"kind": kind, "preset": preset, "parameters": p.model_dump(),
+            "pieces": [pc.name for pc in pieces], "planning_wall_time_s": time.perf_counter() - t0}
+    with io.staged_directory(out) as tmp:
+        meta = write_walk(tmp, robot, pieces, gait)
+        verification = None
+        if verify_fn is not None:
+            verification = verify_fn(tmp)
+            meta["verification"] = verification
+            io.write_json(tmp / "plan.json", meta)
+            if not verification["pass"]:
+                raise VerificationError(verification)
+    samples = concat_samples([pc.samples(robot) for pc in pieces])
+    first = next(pc for pc in pieces if pc.result is not None)
+    return PlanResult(Path(out), replace(first.result), first.solution, verification or {},
+                      summarize(meta, samples, verification))

@@ -1,0 +1,111 @@
+"""Start, stop, whole walk and kick: schedules, the pieces' world transforms, bad input."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from unigait.cli import main
+from unigait.errors import ParameterError
+from unigait.gait.kick import EVENTS, check_kick, kick_schedule
+from unigait.gait.params import KickParams, WalkParams, make_params
+from unigait.gait.schedule import Contact
+from unigait.gait.sequence import start_schedule, stop_schedule
+from unigait.solution import Samples
+from unigait.walk import mirror_phase, mirror_samples, shift_phase
+
+
+@pytest.fixture
+def walk():
+    return make_params("paper-walk", model=WalkParams)
+
+
+def test_start_schedule_ends_at_the_cyclic_toe_off(kid13, walk):
+    s = start_schedule(kid13, walk)
+    kinds = [ph.kind for ph in s.phases]
+    assert kinds[0] == "shift" and kinds[-1] == "ds_toe"
+    assert kinds.count("ssp_rise") == 2  # start step and transition step
+    first, last = s.phases[0], s.phases[-1]
+    assert all(c is Contact.FLAT for c in first.contact.values())
+    assert first.footholds["left"].x == first.footholds["right"].x == 0.0  # standing side by side
+    # at the end: stance (left) flat at start_step + step_length, the right foot on its toe one step behind
+    assert last.anchor == "left" and last.contact["right"] is Contact.TOE
+    assert last.footholds["left"].x == pytest.approx(walk.start_step + walk.step_length)
+    assert last.footholds["left"].x - last.footholds["right"].x == pytest.approx(walk.step_length)
+    assert s.t1 == pytest.approx(walk.shift_time + 2 * walk.period)
+
+
+def test_stop_schedule_ends_standing(kid13, walk):
+    s = stop_schedule(kid13, walk, stance="right", x=1.0)
+    last = s.phases[-1]
+    assert last.kind == "ds_flat" and all(c is Contact.FLAT for c in last.contact.values())
+    assert last.footholds["left"].x == last.footholds["right"].x == pytest.approx(1.0 + walk.stop_step)
+    assert s.phases[0].kind == "ssp_rise" and s.phases[0].contact["left"] is Contact.NONE  # the rear foot first
+    assert last.duration == pytest.approx(walk.settle_time)
+
+
+def test_kick_schedule_has_the_seven_instants(kid13):
+    p = make_params("paper-kick", model=KickParams)
+    s = kick_schedule(kid13, p)
+    assert list(s.events) == list(EVENTS)
+    assert [ph.name for ph in s.phases] == ["shift", "lift", "swing", "brake", "return", "back"]
+    assert s.swing == "left"  # the ball is on the left foot's line
+    assert all(ph.contact["left"] is Contact.NONE for ph in s.phases[1:5])
+    assert s.to_dict()["ball"]["position"] == [0.02, 0.065, 0.0]
+
+
+@pytest.mark.parametrize("over, match", [
+    ({"ball_x": 0.3, "follow_through": 0.2}, r"ball_x \+ follow_through .* out of the kicking leg's reach"),
+    ({"kick_speed": 4.9}, r"kick_speed = 4.9 m/s is more than the joint velocity limits"),
+    ({"ball_y": 0.2}, r"ball_y = 0.2 m is off the kicking foot's line"),
+])
+def test_kick_out_of_reach_is_refused(kid13, over, match):
+    p = make_params("paper-kick", model=KickParams, overrides=over)
+    with pytest.raises(ParameterError, match=match):
+        check_kick(kid13, p)
+
+
+@pytest.mark.parametrize("args, match", [
+    (["plan", "walk", "--steps", "0"], r"steps: .*greater than or equal to 1"),
+    (["plan", "start", "--set", "start_step=0.5"], r"start_step"),
+    (["plan", "walk", "--set", "stop_step=0.31"], r"stop_step"),
+    (["plan", "kick", "--set", "kick_speed=4.9"], r"kick_speed = 4.9 m/s is more than the joint velocity limits"),
+    (["plan", "kick", "--set", "ball_x=0.3", "--set", "follow_through=0.2"], r"out of the kicking leg's reach"),
+])
+def test_bad_walk_input_exits_2_before_solving(tmp_path, capsys, args, match):
+    out = tmp_path / "never"
+    assert main([*args, "--out", str(out)]) == 2
+    assert re.search(match, capsys.readouterr().err)
+    assert not out.exists()
+
+
+def test_mirror_and_shift_of_a_phase_keep_points_inside(kid13, walk):
+    ph = start_schedule(kid13, walk).phases[1]  # single support on the left foot
+    inside = ph.footholds["left"]
+    m = shift_phase(mirror_phase(ph), 0.5, 0.3, "c2.")
+    assert m.name == "c2." + ph.name and m.t0 == pytest.approx(ph.t0 + 0.5)
+    assert m.anchor == "right" and m.contact["left"] is ph.contact["right"]
+    p = np.array([inside.x + 0.3, -inside.y])  # the mirrored, shifted foot centre
+    assert np.all(m.polygon.A @ p <= m.polygon.b + 1e-12)
+    assert np.any(m.polygon.A @ (p + [0.0, 0.2]) > m.polygon.b)  # 20 cm to the side is outside
+
+
+def test_mirroring_samples_twice_is_the_identity(kid13, rng):
+    K, n = 5, kid13.n
+    q = rng.normal(size=(K, n))
+    quat = rng.normal(size=(K, 4))
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    quat[quat[:, 3] < 0] *= -1
+    S = Samples(np.arange(K) * 0.1, ["x"] * K, q, q + 1, q + 2, q + 3, rng.normal(size=(K, 3)), quat,
+                rng.normal(size=(K, 2)), rng.normal(size=(K, 3)),
+                {"left": rng.normal(size=(K, 6)), "right": rng.normal(size=(K, 6))})
+    M = mirror_samples(kid13, S)
+    assert np.allclose(M.base_p[:, 1], -S.base_p[:, 1]) and np.allclose(M.q, kid13.mirror_q(S.q))
+    assert np.allclose(M.wrench["left"][:, 1], -S.wrench["right"][:, 1])  # fy flips, feet swap
+    assert np.allclose(M.wrench["left"][:, 4], S.wrench["right"][:, 4])  # my (about y) keeps its sign
+    MM = mirror_samples(kid13, M)
+    for a, b in ((MM.q, S.q), (MM.tau, S.tau), (MM.base_p, S.base_p), (MM.base_quat, S.base_quat),
+                 (MM.zmp, S.zmp), (MM.wrench["left"], S.wrench["left"])):
+        assert np.allclose(a, b)
