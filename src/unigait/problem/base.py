@@ -20,7 +20,7 @@ from unigait.problem.nodes import NodeFunctions
 from unigait.problem.transcription import Transcription
 from unigait.robot import Robot
 
-SECTION_SSP, SECTION_DS = 0.12, 0.06  # [s] longest spline section in single / double support
+SECTION_SSP, SECTION_DS = 0.12, 0.15  # [s] longest spline section in single / double support
 
 
 def check_foot_distance(robot: Robot, params: CyclicParams) -> None:
@@ -48,7 +48,8 @@ class GaitProblem:
         self.fns = nodefns or NodeFunctions(SymbolicModel(robot))
         p = params
         # sections per phase: the parameter, or more where a phase is long (a weight shift, a
-        # settle), so no section is longer than the cyclic presets' (0.12 s single, 0.06 s double)
+        # settle): at most 0.12 s per section in single support, 0.15 s in double support (long
+        # double-support sections: fewer contact nodes; shorter ones made the start gait crawl)
         single = {ph.name: len(ph.in_contact()) == 1 for ph in schedule.phases}
         sections = {ph.name: max(p.sections if single[ph.name] else p.ds_sections,
                                  int(np.ceil(ph.duration / (SECTION_SSP if single[ph.name] else SECTION_DS) - 1e-9)))

@@ -91,7 +91,7 @@ def lateral_pairs(robot: Robot) -> list[tuple[int, int, float]]:
 
 #: Share of the velocity limit kept free between the grid points of ``add_limits`` (a quartic can
 #: bulge a little between samples; the verifier checks every millisecond).
-VELOCITY_GUARD = 0.01
+VELOCITY_GUARD = 0.02
 
 
 def add_limits(nlp: NLP, tr: Transcription, per_section: int = 16) -> None:
