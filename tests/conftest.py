@@ -30,3 +30,14 @@ def static_plan_dir(tmp_path_factory):
     code = main(["plan", "cyclic", *CI_PLAN, "--out", str(out)])
     assert code == 0, "planning the static step failed"
     return out
+
+
+@pytest.fixture(scope="session")
+def walk_plan_dir(tmp_path_factory):
+    """A whole walk (start, one cyclic step, stop) planned and verified once per session with the CLI."""
+    from unigait.cli import main
+
+    out = tmp_path_factory.mktemp("plans") / "walk"
+    code = main(["plan", "walk", "--steps", "1", "--quiet", "--out", str(out)])
+    assert code == 0, "planning the walk failed"
+    return out

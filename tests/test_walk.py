@@ -109,3 +109,36 @@ def test_mirroring_samples_twice_is_the_identity(kid13, rng):
     for a, b in ((MM.q, S.q), (MM.tau, S.tau), (MM.base_p, S.base_p), (MM.base_quat, S.base_quat),
                  (MM.zmp, S.zmp), (MM.wrench["left"], S.wrench["left"])):
         assert np.allclose(a, b)
+
+
+# ---------------------------------------------------------------------------- a solved walk
+def test_walk_plan_passes_and_its_joins_hold(walk_plan_dir):
+    """The pieces meet in angle, rate and acceleration (the joins are linear equalities, held to
+    the solver's precision) and the whole walk passes the independent verifier."""
+    import json
+
+    from unigait import io
+    from unigait.spline import QuarticSpline
+
+    plan = io.read_plan(walk_plan_dir)
+    assert plan["verification"]["pass"] is True
+    assert plan["gait"]["pieces"] == ["start", "c1", "stop"]
+    pieces = json.loads((walk_plan_dir / "solution.json").read_text())["pieces"]
+    ev = {}
+    for pc in pieces:
+        sp, C = QuarticSpline.from_dict(pc["joints"])
+        ev[pc["name"]] = lambda t, d, sp=sp, C=C: sp.evaluate(C, np.array([t]), d)[0]
+    c1 = next(pc for pc in pieces if pc["name"] == "c1")
+    start = next(pc for pc in pieces if pc["name"] == "start")
+    stop = next(pc for pc in pieces if pc["name"] == "stop")
+    for d in range(3):
+        assert np.max(np.abs(ev["start"](start["t1"], d) - ev["c1"](c1["t0"], d))) < 1e-9
+        assert np.max(np.abs(ev["c1"](c1["t1"], d) - ev["stop"](stop["t0"], d))) < 1e-9
+    # the trajectory file is continuous across the joins: no jump larger than the motion makes
+    traj = io.read_trajectory(walk_plan_dir / "trajectory.csv", plan["robot"]["joint_names"])
+    q = np.column_stack([traj[f"q_{n}"] for n in plan["robot"]["joint_names"]])
+    steps = np.abs(np.diff(q, axis=0)).max(axis=1) / np.maximum(np.diff(traj["t"]), 1e-9)
+    assert steps.max() < 10.0  # rad/s: below every joint's speed limit, so no jump at a join
+    # it starts and ends standing at rest
+    for k in (0, -1):
+        assert np.max(np.abs([traj[f"dq_{n}"][k] for n in plan["robot"]["joint_names"]])) < 1e-8
