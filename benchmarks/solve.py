@@ -121,7 +121,12 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--fd-limit", type=float, default=600.0, help="wall-clock limit of each FD-SQP run [s]")
     ap.add_argument("--set", nargs="*", default=[], help="parameter overrides name=value for every preset")
+    ap.add_argument("--walk", nargs="*", type=int, default=[],
+                    help="also plan the paper-walk for these numbers of cyclic steps (e.g. 2 4 8 16) and the kick")
     args = ap.parse_args()
+    if args.walk:
+        walks(args.walk)
+        return
     robot = load_robot("kid13")
     over = {k: float(v) if "." in v else int(v) for k, v in (s.split("=") for s in args.set)}
     print(f"kid13 cyclic step, {platform.machine()}, {args.repeats} repeats (medians)")
@@ -145,6 +150,48 @@ def main() -> None:
               f"{med['solve'] / med['iters']:8.3f} {med['fun_share']:11.0%} {fd['solve']:8.1f} s "
               f"{fd['iters']:8d} {'>' if not fd['done'] else ' '}{ratio:7.1f}")
         print(f"         IPOPT: {runs[0]['status']};  FD-SQP: {fd['status']}")
+
+
+def walks(steps: list[int]) -> None:
+    """Whole walks of N cyclic steps (solve the pieces, write and verify the plan directory) and
+    the kick: wall time against N, one run each."""
+    import tempfile
+    from pathlib import Path
+
+    from unigait.gait.params import KickParams, WalkParams
+    from unigait.plan import plan
+    from unigait.problem.kick import KickProblem
+    from unigait.verify import verify_plan
+    from unigait.walk import plan_walk
+
+    robot = load_robot("kid13")
+    print(f"kid13 paper-walk, {platform.machine()}, one run each")
+    print(f"{'N':>4s} {'solve':>8s} {'write+verify':>12s} {'total':>8s} {'per step':>9s} {'verify':>7s}")
+    for n in steps:
+        p = make_params("paper-walk", model=WalkParams, overrides={"steps": n})
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            res = plan_walk(robot, p, Path(tmp) / "walk", verbose=False, verify_fn=verify_plan)
+            total = time.perf_counter() - t0
+            solve_s = sum(v["wall_time_s"] for v in io_pieces(res).values())
+        print(f"{n:4d} {solve_s:6.1f} s {total - solve_s:10.1f} s {total:6.1f} s {total / (n + 4):7.2f} s "
+              f"{'passed' if res.verification['pass'] else 'FAILED':>7s}")
+    p = make_params("paper-kick", model=KickParams)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        try:
+            plan(robot, KickProblem(robot, p), Path(tmp) / "kick", gait={"kind": "kick"}, verbose=False,
+                 verify_fn=verify_plan)
+            status = "passed"
+        except Exception as exc:  # the kick does not pass the verifier yet: say so, with its time
+            status = type(exc).__name__
+        print(f"kick {time.perf_counter() - t0:6.1f} s  ({status})")
+
+
+def io_pieces(res) -> dict:
+    import json
+
+    return json.loads((res.out / "plan.json").read_text())["solver"]["pieces"]
 
 
 if __name__ == "__main__":

@@ -41,3 +41,14 @@ def walk_plan_dir(tmp_path_factory):
     code = main(["plan", "walk", "--steps", "1", "--quiet", "--out", str(out)])
     assert code == 0, "planning the walk failed"
     return out
+
+
+@pytest.fixture(scope="session")
+def kick_plan_dir(tmp_path_factory):
+    """The paper's kick planned and verified once per session with the CLI."""
+    from unigait.cli import main
+
+    out = tmp_path_factory.mktemp("plans") / "kick"
+    code = main(["plan", "kick", "--quiet", "--out", str(out)])
+    assert code == 0, "planning the kick failed"
+    return out

@@ -14,12 +14,16 @@ from unigait.gait.schedule import Contact, cyclic_schedule, support_polygon
 def test_presets_match_the_paper():
     assert make_params("static").speed == pytest.approx(0.15)
     assert make_params("dynamic").speed == pytest.approx(0.4)
-    assert set(PRESETS) == {"static", "dynamic", "paper-walk"}
+    assert set(PRESETS) == {"static", "dynamic", "paper-walk", "paper-kick"}
     from unigait.gait.params import WalkParams
 
     w = make_params("paper-walk", model=WalkParams)  # paper Sect. 6.1
     assert (w.speed, w.start_step, w.stop_step, 2 * w.step_length, w.step_height, w.double_support) == \
         pytest.approx((0.15, 0.15, 0.15, 0.3, 0.04, 0.3))
+    from unigait.gait.params import KickParams
+
+    k = make_params("paper-kick", model=KickParams)  # paper Sect. 6.2
+    assert (k.ball_x, k.ball_y, k.kick_speed) == pytest.approx((0.02, 0.065, 2.0))
 
 
 def test_overrides_and_gait_file(tmp_path):

@@ -142,3 +142,37 @@ def test_walk_plan_passes_and_its_joins_hold(walk_plan_dir):
     # it starts and ends standing at rest
     for k in (0, -1):
         assert np.max(np.abs([traj[f"dq_{n}"][k] for n in plan["robot"]["joint_names"]])) < 1e-8
+
+
+def test_kick_reaches_the_ball_at_speed(kick_plan_dir):
+    """From the written trajectory alone (numeric forward kinematics of the csv): the kicking toe's
+    edge midpoint is at the ball's x with the stated speed at t4, at rest along x at t5, and the
+    kick passes the verifier."""
+    from unigait import io
+    from unigait.model.spatial import quat_to_matrix
+    from unigait.robot import load_robot
+    from unigait.robot.tree import forward_kinematics
+
+    plan = io.read_plan(kick_plan_dir)
+    assert plan["verification"]["pass"] is True
+    assert plan["ball"]["foot_point"] == "left toe edge midpoint"
+    robot = load_robot(kick_plan_dir / "robot.toml")
+    names = plan["robot"]["joint_names"]
+    traj = io.read_trajectory(kick_plan_dir / "trajectory.csv", names)
+    leg = robot.legs["left"]
+    toe_link = leg.sole.to_link(np.array([[leg.sole.length / 2, 0.0, 0.0]]))[0]
+    foot = robot.tree.index(leg.foot_link)
+
+    def toe(k: int) -> np.ndarray:
+        q = np.array([traj[f"q_{n}"][k] for n in names])
+        R, p = forward_kinematics(robot.tree, q)[foot]
+        Rb = np.array(quat_to_matrix([traj[f"base_q{c}"][k] for c in "xyzw"]))
+        pb = np.array([traj[f"base_{c}"][k] for c in "xyz"])
+        return pb + Rb @ (p + R @ toe_link)
+
+    p = plan["gait"]["parameters"]
+    for event, x, vx in (("t4_ball", p["ball_x"], p["kick_speed"]), ("t5_x_max", p["ball_x"] + p["follow_through"], 0.0)):
+        k = int(np.argmin(np.abs(traj["t"] - plan["events"][event])))
+        dt = traj["t"][k + 1] - traj["t"][k - 1]
+        assert toe(k)[0] == pytest.approx(x, abs=1e-4)
+        assert (toe(k + 1)[0] - toe(k - 1)[0]) / dt == pytest.approx(vx, abs=0.02)  # central difference

@@ -106,6 +106,13 @@ class GaitProblem:
             return L
 
         nlp.minimize(tr.map_phases(nlp, rows_of, integrand))
+        if p.wrench_rate_weight > 0:  # the wrench variable's rate, by Gauss-Legendre quadrature
+            from unigait.spline import gauss_legendre
+
+            for i, (iv, ws) in enumerate(zip(tr.intervals, tr.wsplines)):
+                tq, wq = gauss_legendre(ws.knots, p.nodes)
+                dW = tr.wrench(i, tq, 1)  # (len(tq), 6) [N/s, N m/s]
+                nlp.minimize(p.wrench_rate_weight * ca.sum1(ca.DM(wq) * ca.sum2(dW * dW)))
         terms.add_wrench_junctions(nlp, tr)
         if p.lateral_coordination:
             terms.add_lateral_coordination(nlp, tr, [ph.name for ph in self.schedule.phases if len(ph.in_contact()) == 1])

@@ -234,8 +234,15 @@ def add_wrench_grid(nlp: NLP, tr: Transcription, *, mu: float, per_section: int 
         W = tr.wrench(i, t)  # (len(t), 6)
         rows, w = Rows(), ca.SX.sym("w", 6)
         local_wrench_rows(rows, tr.robot, w, iv.side, iv.contact, 0.0, mu)
-        G = ca.Function("wrench_rows", [w], [rows.stacked()[0]]).map(len(t))(W.T)
-        nlp.add_mapped(rows, G, t, iv.phase)
+        f = ca.Function("wrench_rows", [w], [rows.stacked()[0]])
+        nlp.add_mapped(rows, f.map(len(t))(W.T), t, iv.phase)
+        # where the foot lands or leaves unloaded the wrench is zero and its CoP the limit of
+        # m / f_z: the same rows on the wrench's rate there (leaving: minus the rate) keep that
+        # limit inside the contact region, and the normal force growing from (or falling to) zero
+        for t_end, sign in ((iv.t0, 1.0), (iv.t1, -1.0)):
+            if (i, float(t_end)) in tr.unloaded:
+                dW = sign * tr.wrench(i, t_end, 1)
+                nlp.add_mapped(rows, f(dW.T), np.array([t_end]), iv.phase)
 
 
 def add_wrench_junctions(nlp: NLP, tr: Transcription) -> None:
