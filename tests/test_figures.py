@@ -7,6 +7,9 @@ either the tests are skipped.
 
 from __future__ import annotations
 
+from figure_helpers import legend_texts as _legend_texts
+from figure_helpers import lines_with_gid as _lines
+
 import os
 from pathlib import Path
 
@@ -34,16 +37,6 @@ def plan(request):
     if d not in _CACHE:
         _CACHE[d] = figures.load_plan(d)
     return _CACHE[d]
-
-
-def _lines(ax, prefix):
-    return [ln for ln in ax.get_lines() if (ln.get_gid() or "").startswith(prefix)]
-
-
-def _legend_texts(ax):
-    leg = ax.get_legend()
-    assert leg is not None, "panel has no legend"
-    return [t.get_text() for t in leg.get_texts()]
 
 
 def _has_unit(label: str) -> bool:

@@ -8,6 +8,9 @@ write into that directory.  The bad-input tests build deliberately broken direct
 
 from __future__ import annotations
 
+from figure_helpers import legend_texts as _legend_texts
+from figure_helpers import lines_with_gid as _lines
+
 import base64
 import io
 import json
@@ -57,16 +60,6 @@ def report_file(plan_dir, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("report") / "report.html"
     assert main(["report", str(plan_dir), "--out", str(out)]) == 0
     return out
-
-
-def _lines(ax, prefix):
-    return [ln for ln in ax.get_lines() if (ln.get_gid() or "").startswith(prefix)]
-
-
-def _legend_texts(ax):
-    leg = ax.get_legend()
-    assert leg is not None, "panel has no legend"
-    return [t.get_text() for t in leg.get_texts()]
 
 
 def _unit(label: str) -> bool:

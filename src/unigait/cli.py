@@ -31,6 +31,16 @@ def _overrides(items: list[str]) -> dict:
     return out
 
 
+def _planned(res) -> int:
+    """Print a verified plan's verification table and summary."""
+    from unigait.verify import format_report
+
+    print(format_report(res.verification))
+    print(res.summary)
+    print(f"plan written to {res.out}/")
+    return 0
+
+
 def _plan_cyclic(args: argparse.Namespace) -> int:
     from unigait.gait.params import make_params
     from unigait.robot import load_robot
@@ -40,7 +50,7 @@ def _plan_cyclic(args: argparse.Namespace) -> int:
 
     from unigait.plan import plan
     from unigait.problem.cyclic import CyclicProblem
-    from unigait.verify import format_report, verify_plan
+    from unigait.verify import verify_plan
 
     print(f"planning a cyclic step of {robot.name}: {params.speed} m/s, step {params.step_length} m, "
           f"{params.period:.3f} s", flush=True)
@@ -50,16 +60,13 @@ def _plan_cyclic(args: argparse.Namespace) -> int:
     ipopt = {"max_iter": args.max_iter} if args.max_iter else None
     res = plan(robot, problem, Path(args.out), verbose=not args.quiet, verify_fn=verify_plan, ipopt=ipopt,
                gait={"kind": "cyclic", "preset": args.preset, "parameters": params.model_dump()})
-    print(format_report(res.verification))
-    print(res.summary)
-    print(f"plan written to {res.out}/")
-    return 0
+    return _planned(res)
 
 
 def _plan_sequence(args: argparse.Namespace) -> int:
     from unigait.gait.params import WalkParams, make_params
     from unigait.robot import load_robot
-    from unigait.verify import format_report, verify_plan
+    from unigait.verify import verify_plan
     from unigait.walk import plan_walk
 
     over = _overrides(args.set)
@@ -71,12 +78,8 @@ def _plan_sequence(args: argparse.Namespace) -> int:
     print(f"planning {what[args.gait_kind]} of {robot.name}: {params.speed} m/s, cyclic step {params.step_length} m",
           flush=True)
     ipopt = {"max_iter": args.max_iter} if args.max_iter else None
-    res = plan_walk(robot, params, Path(args.out), kind=args.gait_kind, verbose=not args.quiet,
-                    verify_fn=verify_plan, ipopt=ipopt, preset=args.preset)
-    print(format_report(res.verification))
-    print(res.summary)
-    print(f"plan written to {res.out}/")
-    return 0
+    return _planned(plan_walk(robot, params, Path(args.out), kind=args.gait_kind, verbose=not args.quiet,
+                              verify_fn=verify_plan, ipopt=ipopt, preset=args.preset))
 
 
 def _plan_kick(args: argparse.Namespace) -> int:
@@ -84,7 +87,7 @@ def _plan_kick(args: argparse.Namespace) -> int:
     from unigait.plan import plan
     from unigait.problem.kick import KickProblem
     from unigait.robot import load_robot
-    from unigait.verify import format_report, verify_plan
+    from unigait.verify import verify_plan
 
     params = make_params(args.preset, gait_file=args.gait, overrides=_overrides(args.set), model=KickParams)
     robot = load_robot(args.robot)
@@ -94,10 +97,7 @@ def _plan_kick(args: argparse.Namespace) -> int:
     ipopt = {"max_iter": args.max_iter} if args.max_iter else None
     res = plan(robot, problem, Path(args.out), verbose=not args.quiet, verify_fn=verify_plan, ipopt=ipopt,
                gait={"kind": "kick", "preset": args.preset, "parameters": params.model_dump()})
-    print(format_report(res.verification))
-    print(res.summary)
-    print(f"plan written to {res.out}/")
-    return 0
+    return _planned(res)
 
 
 def _verify(args: argparse.Namespace) -> int:
