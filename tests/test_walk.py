@@ -176,3 +176,28 @@ def test_kick_reaches_the_ball_at_speed(kick_plan_dir):
         dt = traj["t"][k + 1] - traj["t"][k - 1]
         assert toe(k)[0] == pytest.approx(x, abs=1e-4)
         assert (toe(k + 1)[0] - toe(k - 1)[0]) / dt == pytest.approx(vx, abs=0.02)  # central difference
+
+
+def test_step_over_an_obstacle(tmp_path):
+    """The static step over a 3 cm box in the swing foot's lane passes the verifier, and the same
+    motion fails it when the box is made taller than the sole's clearance."""
+    import json
+
+    from unigait.verify import verify_plan
+
+    out = tmp_path / "over"
+    assert main(["plan", "cyclic", "--preset", "static", "--obstacle=-0.02,0.03,0.04", "--quiet", "--out", str(out)]) == 0
+    plan = json.loads((out / "plan.json").read_text())
+    box = plan["obstacle"]
+    assert (box["x0"], box["x1"], box["height"]) == pytest.approx((-0.02, 0.02, 0.03)) and box["lane"] == "right"
+    check = next(c for c in plan["verification"]["checks"] if c["name"] == "obstacle clearance")
+    assert check["pass"] and check["worst"] < 0  # the sole clears the box top
+    plan["obstacle"]["height"] = 0.03 - check["worst"] + 0.005  # 5 mm above the lowest pass
+    (out / "plan.json").write_text(json.dumps(plan))
+    tall = next(c for c in verify_plan(out)["checks"] if c["name"] == "obstacle clearance")
+    assert not tall["pass"] and tall["worst"] == pytest.approx(0.005, abs=1e-6)
+
+
+def test_obstacle_under_a_foothold_is_refused(capsys, tmp_path):
+    assert main(["plan", "cyclic", "--preset", "static", "--obstacle=0.1,0.03,0.04", "--out", str(tmp_path / "x")]) == 2
+    assert "under the right foothold" in capsys.readouterr().err

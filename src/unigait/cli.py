@@ -18,7 +18,19 @@ def _robot_show(args: argparse.Namespace) -> int:
     return 0
 
 
-def _overrides(items: list[str]) -> dict:
+def _obstacle(text: str | None) -> dict:
+    from unigait.errors import ParameterError
+
+    if not text:
+        return {}
+    try:
+        x, h, d = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ParameterError(f"--obstacle {text!r}: expected X,HEIGHT,DEPTH in metres, e.g. --obstacle 0.02,0.03,0.04") from None
+    return {"obstacle_x": x, "obstacle_height": h, "obstacle_depth": d}
+
+
+def _overrides(items: list[str], obstacle: str | None = None) -> dict:
     from unigait.errors import ParameterError
     from unigait.gait.params import parse_value
 
@@ -28,6 +40,7 @@ def _overrides(items: list[str]) -> dict:
             raise ParameterError(f"--set {item!r}: expected name=value, e.g. --set speed=0.3")
         k, v = item.split("=", 1)
         out[k.strip()] = parse_value(v.strip())
+    out.update(_obstacle(obstacle))
     return out
 
 
@@ -45,7 +58,7 @@ def _plan_cyclic(args: argparse.Namespace) -> int:
     from unigait.gait.params import make_params
     from unigait.robot import load_robot
 
-    params = make_params(args.preset, gait_file=args.gait, overrides=_overrides(args.set))
+    params = make_params(args.preset, gait_file=args.gait, overrides=_overrides(args.set, args.obstacle))
     robot = load_robot(args.robot)
 
     from unigait.plan import plan
@@ -69,7 +82,7 @@ def _plan_sequence(args: argparse.Namespace) -> int:
     from unigait.verify import verify_plan
     from unigait.walk import plan_walk
 
-    over = _overrides(args.set)
+    over = _overrides(args.set, args.obstacle)
     if getattr(args, "steps", None) is not None:
         over["steps"] = args.steps
     params = make_params(args.preset, gait_file=args.gait, overrides=over, model=WalkParams)
@@ -89,7 +102,7 @@ def _plan_kick(args: argparse.Namespace) -> int:
     from unigait.robot import load_robot
     from unigait.verify import verify_plan
 
-    params = make_params(args.preset, gait_file=args.gait, overrides=_overrides(args.set), model=KickParams)
+    params = make_params(args.preset, gait_file=args.gait, overrides=_overrides(args.set, args.obstacle), model=KickParams)
     robot = load_robot(args.robot)
     print(f"planning a kick of {robot.name}: ball at ({params.ball_x}, {params.ball_y}) m, {params.kick_speed} m/s",
           flush=True)
@@ -145,6 +158,8 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--out", default=default_out, help=f"output directory (default {default_out})")
         sp.add_argument("--quiet", action="store_true", help="no solver progress")
         sp.add_argument("--max-iter", type=int, default=None, help="IPOPT iteration limit (default 1000)")
+        sp.add_argument("--obstacle", metavar="X,HEIGHT,DEPTH", default=None,
+                        help="a box to step over: near edge x [m] in the plan's world frame, height and depth [m]")
 
     cyc = plan.add_parser("cyclic", help="one cyclic walking step (repeats by mirroring)")
     cyc.add_argument("--preset", default="dynamic", choices=["static", "dynamic"],

@@ -235,6 +235,16 @@ def verify_plan(directory) -> dict:
     for c, free in FREE.items():
         roll = np.where(contact == c, -z[:, :, free].min(axis=2), roll)
     add("rolling sole above ground", "m", TOL["m"], _rmax(roll))
+    box = plan.get("obstacle")
+    if box:  # every outline point of a swing sole that is over the box is above its top
+        u = np.linspace(-1, 1, 21)
+        ring = np.array([[x, y] for x in u for y in (-1.0, 1.0)] + [[x, y] for x in (-1.0, 1.0) for y in u])
+        ol = np.stack([np.column_stack([ring * half[s], np.zeros(len(ring))]) for s in SIDES])  # (2, k, 3)
+        pts = o["p"][:, :, None, :] + np.einsum("nsij,skj->nski", o["R"], ol)
+        over = ((pts[..., 0] >= box["x0"]) & (pts[..., 0] <= box["x1"])
+                & (pts[..., 1] >= box.get("y0", -np.inf)) & (pts[..., 1] <= box.get("y1", np.inf)))
+        gap = np.where(over, box["height"] - pts[..., 2], -np.inf).max(axis=2)  # (N, 2)
+        add("obstacle clearance", "m", TOL["m"], _rmax(np.where(contact == "none", gap, np.nan)))
 
     # 3. limits (URDF via Pinocchio, joints in Pinocchio order)
     lo, hi = model.lowerPositionLimit[7:], model.upperPositionLimit[7:]

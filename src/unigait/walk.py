@@ -84,6 +84,7 @@ class Piece:
     dt: float = 0.0
     dx: float = 0.0
     mirrored: bool = False
+    crosses_box: bool = False  # the cyclic step whose swing passes over the obstacle
 
     def phases(self) -> list[Phase]:
         out = []
@@ -117,10 +118,12 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
                 parts: tuple[str, ...] = ("start", "cyclic", "stop")) -> list[Piece]:
     """Solve the cyclic step, then the start and stop gaits that join it; the walk's pieces in
     order.  ``parts`` may leave out the start or the stop (``plan start`` / ``plan stop``)."""
-    cyc = CyclicProblem(robot, p)
-    csol, cres = solve_piece(cyc, verbose=verbose, ipopt=ipopt, label="cyclic step")
     L, T = p.step_length, p.period
     x1 = p.start_step + L  # the stance foot of the first cyclic step
+    n = p.steps if "cyclic" in parts else 0
+    p_cyc, p, k_box = obstacle_in_cyclic_step(robot, p, x1, n)
+    cyc = CyclicProblem(robot, p_cyc)
+    csol, cres = solve_piece(cyc, verbose=verbose, ipopt=ipopt, label="cyclic step")
     q0 = standing_posture(robot, cyc.fns, p)
     heights = {1: p.step_height, 2: p.step_height}
     pieces: list[Piece] = []
@@ -131,9 +134,9 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
         ssol, sres = solve_piece(start, verbose=verbose, ipopt=ipopt, label="start gait")
         pieces.append(Piece("start", ssol, start.schedule, sres))
         t = start.schedule.t1
-    n = p.steps if "cyclic" in parts else 0
     for k in range(1, n + 1):
-        pieces.append(Piece(f"c{k}", csol, cyc.schedule, cres if k == 1 else None, t, x1 + (k - 1) * L, k % 2 == 0))
+        pieces.append(Piece(f"c{k}", csol, cyc.schedule, cres if k == 1 else None, t, x1 + (k - 1) * L, k % 2 == 0,
+                            k == k_box))
         t += T
     if "stop" in parts:
         odd = n % 2 == 1
@@ -147,7 +150,27 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
     return pieces
 
 
-def combined_schedule(pieces: list[Piece]) -> Schedule:
+def obstacle_in_cyclic_step(robot: Robot, p: WalkParams, x1: float, n: int) -> tuple[WalkParams, WalkParams, int]:
+    """(parameters of the cyclic step, of the start and stop gaits).  A box to step over must lie
+    in the swing of one cyclic step (between its rear and front footholds); that step's frame gets
+    it, and every cyclic step, being the same solution, clears a box there; start and stop get none."""
+    box = p.obstacle
+    if box is None:
+        return p, p, 0
+    L, a = p.step_length, robot.legs["left"].sole.length / 2
+    for k in range(1, n + 1):
+        dx = x1 + (k - 1) * L
+        if dx - L + a < box["x0"] and box["x1"] < dx + L - a:
+            local = p.model_copy(update={"obstacle_x": box["x0"] - dx})
+            return local, p.model_copy(update={"obstacle_height": 0.0, "obstacle_depth": 0.0}), k
+    from unigait.errors import ParameterError
+
+    ranges = ", ".join(f"[{x1 + (k - 2) * L + a:.3f}, {x1 + k * L - a:.3f}]" for k in range(1, min(n, 3) + 1))
+    raise ParameterError(f"obstacle_x = {box['x0']} m: in a walk the box must lie inside one cyclic step's swing, "
+                         f"between its footholds' soles: x in {ranges}{' ...' if n > 3 else ''} m")
+
+
+def combined_schedule(pieces: list[Piece], extra: dict | None = None) -> Schedule:
     phases, events, holds = [], {}, {}
     for pc in pieces:
         for ph in pc.phases():
@@ -159,12 +182,13 @@ def combined_schedule(pieces: list[Piece]) -> Schedule:
     first = phases[0]
     stance = first.anchor
     return Schedule(dict(sorted(events.items(), key=lambda kv: kv[1])), tuple(phases), tuple(holds.values()),
-                    stance, other(stance))
+                    stance, other(stance), extra=dict(extra or {}))
 
 
 def write_walk(directory: Path, robot: Robot, pieces: list[Piece], gait: dict) -> dict:
     """Every file of a walk's plan directory (see the README's output contract)."""
-    s = combined_schedule(pieces)
+    world_box = gait.get("obstacle")
+    s = combined_schedule(pieces, {"obstacle": world_box} if world_box else None)
     io.copy_robot(robot, directory)
     samples = concat_samples([pc.samples(robot) for pc in pieces])
     io.write_trajectory(directory / "trajectory.csv", robot.joint_names, samples)
@@ -202,6 +226,12 @@ def plan_walk(robot: Robot, p: WalkParams, out: Path, *, kind: str = "walk", ver
     pieces = walk_pieces(robot, p, verbose=verbose, ipopt=ipopt, parts=parts)
     gait = {"kind": kind, "preset": preset, "parameters": p.model_dump(),
             "pieces": [pc.name for pc in pieces], "planning_wall_time_s": time.perf_counter() - t0}
+    box = next((pc.schedule.extra.get("obstacle") for pc in pieces if pc.schedule.extra.get("obstacle")), None)
+    if box is not None:  # the cyclic step's box, in the world: at the step that crosses it
+        pc = next(pc for pc in pieces if pc.crosses_box)
+        side = box["lane"] if not pc.mirrored else other(box["lane"])
+        gait["obstacle"] = {**box, "x0": box["x0"] + pc.dx, "x1": box["x1"] + pc.dx, "lane": side,
+                            "y0": -box["y1"] if pc.mirrored else box["y0"], "y1": -box["y0"] if pc.mirrored else box["y1"]}
     with io.staged_directory(out) as tmp:
         meta = write_walk(tmp, robot, pieces, gait)
         verification = None

@@ -38,6 +38,9 @@ class CyclicParams(BaseModel):
     wrench_weight: float = Field(0.01, ge=0.0, le=1e3, description="weight of both feet's squared contact wrenches in double support, in the cost [N^2 m^2 / N^2]")
     wrench_rate_weight: float = Field(0.0, ge=0.0, le=1e3, description="weight of the squared rate of the double-support wrench variable, in the cost [N^2 m^2 s^2 / N^2]: spreads weight shifts over their phase")
     foot_gap: float = Field(0.02, ge=0.0, le=0.2, description="least lateral gap between the swing and the stance sole [m]")
+    obstacle_x: float = Field(0.0, ge=-5.0, le=50.0, description="near edge of a box on the ground across the path, x in the plan's world frame [m]")
+    obstacle_height: float = Field(0.0, ge=0.0, le=0.15, description="height of that box (0: no obstacle) [m]")
+    obstacle_depth: float = Field(0.0, ge=0.0, le=0.3, description="length of that box along x (0: no obstacle) [m]")
     sections: int = Field(3, ge=1, le=8, description="spline sections per single-support sub-phase [-]")
     ds_sections: int = Field(2, ge=2, le=8, description="spline sections per double-support sub-phase [-]")
     nodes: int = Field(3, ge=1, le=8, description="Gauss-Legendre nodes per section (cost and constraints) [-]")
@@ -52,8 +55,20 @@ class CyclicParams(BaseModel):
         """Duration of one step [s] = step_length / speed."""
         return self.step_length / self.speed
 
+    @property
+    def obstacle(self) -> dict | None:
+        """The box to step over (x0, x1: its extent along x [m], height [m]), or None."""
+        if self.obstacle_height <= 0 or self.obstacle_depth <= 0:
+            return None
+        return {"x0": self.obstacle_x, "x1": self.obstacle_x + self.obstacle_depth, "height": self.obstacle_height,
+                "outline": "a box on the ground across the whole path, world frame of the plan"}
+
     @model_validator(mode="after")
     def _consistent(self) -> "CyclicParams":
+        if (self.obstacle_height > 0) != (self.obstacle_depth > 0):
+            raise ValueError(
+                f"obstacle_height = {self.obstacle_height} m and obstacle_depth = {self.obstacle_depth} m: give both "
+                "(> 0) for an obstacle, or neither")
         if self.ds_toe <= 0.02:
             raise ValueError(
                 f"ds_heel + ds_flat = {self.ds_heel + self.ds_flat:.3f} must leave at least 0.02 "

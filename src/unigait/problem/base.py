@@ -32,6 +32,29 @@ def check_foot_distance(robot: Robot, params: CyclicParams) -> None:
         )
 
 
+def obstacle_in_lane(robot: Robot, params, side: str) -> dict | None:
+    """The parameters' box placed in ``side``'s lane: y0, y1 [m] span that foot's sole (+1 cm)."""
+    box = getattr(params, "obstacle", None)
+    if box is None:
+        return None
+    y = params.foot_distance / 2 * (1.0 if side == "left" else -1.0)
+    w = robot.legs[side].sole.width / 2 + 0.01
+    return {**box, "y0": y - w, "y1": y + w, "lane": side,
+            "outline": "a box on the ground in the swing foot's lane, world frame of the plan"}
+
+
+def check_obstacle(robot: Robot, schedule: Schedule, box: dict) -> None:
+    """ParameterError when a foothold's sole in the box's lane stands on the box."""
+    for f in schedule.footholds:
+        if f.side != box["lane"]:
+            continue
+        a = robot.legs[f.side].sole.length / 2
+        if f.x + a > box["x0"] and f.x - a < box["x1"]:
+            raise ParameterError(
+                f"obstacle_x = {box['x0']} m: the box [{box['x0']:.3f}, {box['x1']:.3f}] m is under the {f.side} "
+                f"foothold at x = {f.x:.3f} m (sole {2 * a:.3f} m long); put it between footholds")
+
+
 class GaitProblem:
     """Build (not solve) the NLP of ``schedule``; subclasses add ``boundary()`` and a guess."""
 
@@ -45,6 +68,10 @@ class GaitProblem:
         of inlining them, so ``unigait.oracle`` can derive the problem fast; the NLP is the same."""
         self.robot, self.params, self.schedule = robot, params, schedule
         check_foot_distance(robot, params)
+        self.obstacle = obstacle_in_lane(robot, params, schedule.swing)
+        if self.obstacle is not None:
+            check_obstacle(robot, schedule, self.obstacle)
+            schedule.extra["obstacle"] = self.obstacle
         self.fns = nodefns or NodeFunctions(SymbolicModel(robot))
         p = params
         # sections per phase: the parameter, or more where a phase is long (a weight shift, a
@@ -92,7 +119,7 @@ class GaitProblem:
             fixed = (where == "start" and ph is first and self.fixed_ends[0]) or (where == "end" and self.fixed_ends[1])
             terms.path_rows(rows, r, ph, out, q, where, squat=p.squat, zmp_margin=p.zmp_margin,
                             friction=p.friction, foot_gap=p.foot_gap, skip_wrench=(given,) if given else (),
-                            fixed_state=fixed)
+                            fixed_state=fixed, obstacle=self.obstacle)
 
         def integrand(ph, out, iv):
             # Eq. 16/19: tau^T tau plus wrench_weight * u^T u in double support.  The paper's u is

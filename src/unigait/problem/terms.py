@@ -110,7 +110,7 @@ def add_limits(nlp: NLP, tr: Transcription, per_section: int = 16) -> None:
 
 def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "interior", *, squat: float,
               zmp_margin: float, friction: float, swing_clearance: float = 0.0, foot_gap: float = 0.02,
-              skip_wrench: tuple[str, ...] = (), fixed_state: bool = False) -> None:
+              skip_wrench: tuple[str, ...] = (), fixed_state: bool = False, obstacle: dict | None = None) -> None:
     """Every time-sampled constraint of one instant in phase ``ph`` (see the module docstring).
     out: the node outputs (SX) at that instant; q: its joint angles (SX, (n,)); where: "start",
     "interior" or "end" of the phase, or "contact" (a node that carries only the contact
@@ -145,6 +145,8 @@ def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "inter
         if c is Contact.NONE:
             if where == "interior":
                 rows.add("swing sole above ground", world[2, :].T, swing_clearance, np.inf, unit="m")
+                if obstacle is not None:
+                    add_obstacle_clearance(rows, r, out, side, obstacle)
                 stance = next(s_ for s_, c_ in ph.contact.items() if c_ is not Contact.NONE)
                 add_lateral_clearance(rows, r, out, side, stance, ph.footholds[stance], foot_gap)
             continue
@@ -156,6 +158,33 @@ def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "inter
         if side not in skip_wrench:
             # a foot's CoP may reach the edge of its contact region; the safety margin is the ZMP's
             add_wrench_rows(rows, r, out[f"w_{side}"], R, side, c, hold, 0.0, friction)
+
+
+#: Points of a sole's outline in the sole frame per unit half-length/width: the corners and three
+#: points along each edge (a flat box's top is cleared when these are, see ``sole_outline``).
+OUTLINE = np.array([[u, v] for u in np.linspace(-1, 1, 5) for v in (-1.0, 1.0)]
+                   + [[u, v] for u in (-1.0, 1.0) for v in np.linspace(-1, 1, 5)[1:-1]])
+#: [m] clearance planned beyond the box along x and above its top (the verifier checks the box
+#: itself every millisecond; the planner sees nodes only), and the indicator's smoothing width
+OBSTACLE_MARGIN, OBSTACLE_LIFT, OBSTACLE_BLEND = 0.02, 0.003, 0.003
+
+
+def sole_outline(r: Robot, side: str) -> np.ndarray:
+    """(k, 3) outline points of a sole in its frame [m]."""
+    sole = r.legs[side].sole
+    return np.column_stack([OUTLINE[:, 0] * sole.length / 2, OUTLINE[:, 1] * sole.width / 2, np.zeros(len(OUTLINE))])
+
+
+def add_obstacle_clearance(rows: Rows, r: Robot, out: dict, side: str, obstacle: dict) -> None:
+    """Every outline point of the swing sole above the box wherever it is over it: z >= height x
+    (a smooth indicator of x in [x0 - margin, x1 + margin]).  The lowest point of a flat sole over
+    a flat box top lies on the sole's outline."""
+    R, p = sole_R(out, side), out[f"sole_p_{side}"]
+    pts = ca.repmat(p, 1, len(OUTLINE)) + R @ ca.DM(sole_outline(r, side).T)
+    x, z = pts[0, :], pts[2, :]
+    a, b, w = obstacle["x0"] - OBSTACLE_MARGIN, obstacle["x1"] + OBSTACLE_MARGIN, OBSTACLE_BLEND
+    over = 1 / (1 + ca.exp(-(x - a) / w)) * 1 / (1 + ca.exp(-(b - x) / w))  # the box is in this foot's lane
+    rows.add("obstacle clearance", (z - (obstacle["height"] + OBSTACLE_LIFT) * over).T, 0.0, np.inf, unit="m")
 
 
 def add_lateral_clearance(rows: Rows, r: Robot, out: dict, swing: str, stance: str, hold: Foothold,
