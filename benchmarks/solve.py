@@ -180,7 +180,8 @@ def walks(steps: list[int]) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         try:
-            plan(robot, KickProblem(robot, p), Path(tmp) / "kick", gait={"kind": "kick"}, verbose=False,
+            plan(robot, KickProblem(robot, p), Path(tmp) / "kick", verbose=False,
+                 gait={"kind": "kick", "preset": "paper-kick", "parameters": p.model_dump()},
                  verify_fn=verify_plan)
             status = "passed"
         except Exception as exc:  # the kick does not pass the verifier yet: say so, with its time

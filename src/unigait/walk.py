@@ -142,11 +142,13 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
         odd = n % 2 == 1
         stance = "right" if odd else "left"
         first = state_at(csol, T) if odd else state_at(csol, 0.0)
+        # solved in its own frame (stance foot at x = 0) and placed: the same problem for every N
+        # of the same parity, whatever the rounding of footholds far along x would do
         x = x1 + n * L if "start" in parts else 0.0
-        stop = SequenceProblem(robot, p, stop_schedule(robot, p, stance=stance, x=x), first, JointState.at_rest(q0),
+        stop = SequenceProblem(robot, p, stop_schedule(robot, p, stance=stance, x=0.0), first, JointState.at_rest(q0),
                                heights=heights, nodefns=cyc.fns)
         tsol, tres = solve_piece(stop, verbose=verbose, ipopt=ipopt, label="stop gait")
-        pieces.append(Piece("stop", tsol, stop.schedule, tres, t))
+        pieces.append(Piece("stop", tsol, stop.schedule, tres, t, x))
     return pieces
 
 
