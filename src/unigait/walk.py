@@ -93,12 +93,25 @@ class Piece:
             out.append(shift_phase(ph, self.dt, self.dx, f"{self.name}."))
         return out
 
-    def samples(self, robot: Robot) -> Samples:
+    def samples(self, robot: Robot, raw: Samples | None = None) -> Samples:
+        """The piece's samples in the walk (``raw``: its solution already sampled on its own grid)."""
         s = self.schedule
-        S = self.solution.sample(io.sample_times(s.t0, s.t1, s.events))
+        S = raw if raw is not None else self.solution.sample(io.sample_times(s.t0, s.t1, s.events))
         if self.mirrored:
             S = mirror_samples(robot, S)
         return shift_samples(S, self.dt, self.dx, f"{self.name}.")
+
+
+def walk_samples(robot: Robot, pieces: list[Piece]) -> Samples:
+    """All pieces' samples joined; the cyclic solution, shared by N pieces, is sampled once."""
+    raw: dict[int, Samples] = {}
+    parts = []
+    for pc in pieces:
+        if id(pc.solution) not in raw:
+            s = pc.schedule
+            raw[id(pc.solution)] = pc.solution.sample(io.sample_times(s.t0, s.t1, s.events))
+        parts.append(pc.samples(robot, raw[id(pc.solution)]))
+    return concat_samples(parts)
 
 
 def state_at(sol: Solution, t: float) -> JointState:
@@ -187,12 +200,15 @@ def combined_schedule(pieces: list[Piece], extra: dict | None = None) -> Schedul
                     stance, other(stance), extra=dict(extra or {}))
 
 
-def write_walk(directory: Path, robot: Robot, pieces: list[Piece], gait: dict) -> dict:
-    """Every file of a walk's plan directory (see the README's output contract)."""
+def write_walk(directory: Path, robot: Robot, pieces: list[Piece], gait: dict,
+               samples: Samples | None = None) -> dict:
+    """Every file of a walk's plan directory (see the README's output contract).  ``samples``:
+    the pieces' joined samples, if already computed."""
     world_box = gait.get("obstacle")
     s = combined_schedule(pieces, {"obstacle": world_box} if world_box else None)
     io.copy_robot(robot, directory)
-    samples = concat_samples([pc.samples(robot) for pc in pieces])
+    if samples is None:
+        samples = walk_samples(robot, pieces)
     io.write_trajectory(directory / "trajectory.csv", robot.joint_names, samples)
     io.write_json(directory / "solution.json", {
         "pieces": [{"name": pc.name, "time_offset_s": pc.dt, "x_offset_m": pc.dx, "mirrored": pc.mirrored,
@@ -235,7 +251,8 @@ def plan_walk(robot: Robot, p: WalkParams, out: Path, *, kind: str = "walk", ver
         gait["obstacle"] = {**box, "x0": box["x0"] + pc.dx, "x1": box["x1"] + pc.dx, "lane": side,
                             "y0": -box["y1"] if pc.mirrored else box["y0"], "y1": -box["y0"] if pc.mirrored else box["y1"]}
     with io.staged_directory(out) as tmp:
-        meta = write_walk(tmp, robot, pieces, gait)
+        samples = walk_samples(robot, pieces)  # sampled once, for the files and the summary
+        meta = write_walk(tmp, robot, pieces, gait, samples)
         verification = None
         if verify_fn is not None:
             verification = verify_fn(tmp)
@@ -243,7 +260,6 @@ def plan_walk(robot: Robot, p: WalkParams, out: Path, *, kind: str = "walk", ver
             io.write_json(tmp / "plan.json", meta)
             if not verification["pass"]:
                 raise VerificationError(verification)
-    samples = concat_samples([pc.samples(robot) for pc in pieces])
     first = next(pc for pc in pieces if pc.result is not None)
     return PlanResult(Path(out), replace(first.result), first.solution, verification or {},
                       summarize(meta, samples, verification))
