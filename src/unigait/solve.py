@@ -26,6 +26,10 @@ DEFAULT_IPOPT = {
     "max_iter": 1000,
     "mu_strategy": "adaptive",
     "linear_solver": "mumps",
+    # drop equality rows that are linearly dependent at the start point (e.g. a joint-state
+    # condition that lateral coordination already implies); costs nothing measurable on the
+    # presets, and a dependent row otherwise makes every KKT matrix singular
+    "dependency_detector": "mumps",
 }
 
 

@@ -76,7 +76,10 @@ class Boundary:
         if i is None:
             raise ValueError(f"phase {phase} has no wrench variable")
         self.tr.unloaded.add((i, float(t)))  # the wrench grid leaves this instant out
-        self._eq(f"{who} foot unloaded", self.tr.wrench(i, t).T / self.tr.weight, t, ph, "m g")
+        # only the interval's own components: on an edge the moment about the edge line is zero by
+        # construction, and a row 0 == 0 would make the constraint Jacobian rank-deficient
+        w = self.tr.wrench(i, t).T / self.tr.weight
+        self._eq(f"{who} foot unloaded", w[self.tr.intervals[i].components], t, ph, "m g")
 
     def contact(self, side: str, t: float, ph: Phase) -> None:
         """The foot's contact of phase ``ph`` (flat, heel or toe) holds at t: used where the foot

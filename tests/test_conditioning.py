@@ -1,0 +1,70 @@
+"""The equality constraints of every gait's NLP are well posed at the initial guess: no row is a
+constant (its Jacobian row zero: 0 == 0 makes every KKT matrix singular, and IPOPT then pays for
+it with regularised factorisations at every iteration), and the cyclic step's equalities are
+linearly independent (the rows of the other gaits that repeat a fixed joint state are left to
+IPOPT's dependency detector, ``unigait.solve.DEFAULT_IPOPT``)."""
+
+import numpy as np
+import pytest
+
+from unigait.gait.params import KickParams, WalkParams, make_params
+from unigait.gait.sequence import start_schedule, stop_schedule
+from unigait.oracle import Oracle
+from unigait.problem.cyclic import CyclicProblem
+from unigait.problem.kick import KickProblem
+from unigait.problem.sequence import JointState, SequenceProblem, standing_posture
+from unigait.solution import Solution
+from unigait.walk import state_at
+
+
+def equality_jacobian(problem) -> tuple[np.ndarray, list[str]]:
+    """(rows of dg/dx at the initial guess for the equality rows, their names)."""
+    nlp = problem.nlp
+    J = np.array(Oracle(nlp).jac_g(problem.initial_guess(), [])[1])
+    eq = np.nonzero(nlp.lbg == nlp.ubg)[0]
+    names = [n for b in nlp.blocks for n in b.name]
+    return J[eq], [names[i] for i in eq]
+
+
+def zero_rows(J: np.ndarray, names: list[str]) -> list[str]:
+    return [names[i] for i in np.nonzero(np.linalg.norm(J, axis=1) == 0)[0]]
+
+
+def rank_deficiency(J: np.ndarray) -> int:
+    Jn = J / np.linalg.norm(J, axis=1, keepdims=True)
+    s = np.linalg.svd(Jn, compute_uv=False)
+    return int(np.sum(s <= 1e-9 * s[0]))
+
+
+@pytest.fixture(scope="module")
+def walk_problems(kid13):
+    p = make_params("paper-walk", model=WalkParams)
+    cyc = CyclicProblem(kid13, p)
+    sol = Solution(cyc.tr, cyc.initial_guess())
+    q0 = standing_posture(kid13, cyc.fns, p)
+    heights = {1: p.step_height, 2: p.step_height}
+    start = SequenceProblem(kid13, p, start_schedule(kid13, p), JointState.at_rest(q0), state_at(sol, 0.0),
+                            heights=heights, nodefns=cyc.fns)
+    stop = SequenceProblem(kid13, p, stop_schedule(kid13, p, stance="left", x=0.0), state_at(sol, 0.0),
+                           JointState.at_rest(q0), heights=heights, nodefns=cyc.fns)
+    return {"cyclic": cyc, "start": start, "stop": stop}
+
+
+@pytest.mark.parametrize("preset", ["static", "dynamic"])
+def test_cyclic_equalities_independent(kid13, preset):
+    J, names = equality_jacobian(CyclicProblem(kid13, make_params(preset)))
+    assert zero_rows(J, names) == []
+    assert rank_deficiency(J) == 0
+
+
+def test_no_constant_equality_in_any_gait(kid13, walk_problems):
+    problems = dict(walk_problems, kick=KickProblem(kid13, make_params("paper-kick", model=KickParams)))
+    for name, pb in problems.items():
+        J, names = equality_jacobian(pb)
+        assert zero_rows(J, names) == [], name
+
+
+def test_checks_can_fail():
+    J = np.array([[1.0, 0.0], [0.0, 0.0], [2.0, 0.0]])
+    assert zero_rows(J, ["a", "b", "c"]) == ["b"]
+    assert rank_deficiency(J[[0, 2]]) == 1
