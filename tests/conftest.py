@@ -20,35 +20,52 @@ def rng():
 CI_PLAN = ["--preset", "static", "--quiet"]
 
 
-@pytest.fixture(scope="session")
-def static_plan_dir(tmp_path_factory):
-    """Plan the static step once per test session with the real CLI (solve, write, verify), and
-    hand its directory to the tests."""
+def _plan_once(tmp_path_factory, name: str, argv: list[str]):
+    """Plan with the real CLI (``unigait plan ARGV --out DIR``) into a fresh session directory, or,
+    when $UNIGAIT_TEST_REUSE names a directory, into DIR/<name> there if it is not a plan yet and
+    reuse it in later sessions (for a developer's quick reruns: delete it after changing the
+    planner; CI never sets it)."""
+    import os
+    from pathlib import Path
+
     from unigait.cli import main
 
-    out = tmp_path_factory.mktemp("plans") / "static"
-    code = main(["plan", "cyclic", *CI_PLAN, "--out", str(out)])
-    assert code == 0, "planning the static step failed"
+    reuse = os.environ.get("UNIGAIT_TEST_REUSE")
+    out = Path(reuse) / name if reuse else tmp_path_factory.mktemp("plans") / name
+    if not (out / "plan.json").is_file():
+        code = main(["plan", *argv, "--out", str(out)])
+        assert code == 0, f"planning {name} ({' '.join(argv)}) failed"
     return out
+
+
+@pytest.fixture(scope="session")
+def static_plan_dir(tmp_path_factory):
+    """The static step planned once per test session with the real CLI (solve, write, verify, and
+    the report, which ``unigait plan`` writes by default)."""
+    return _plan_once(tmp_path_factory, "static", ["cyclic", *CI_PLAN])
 
 
 @pytest.fixture(scope="session")
 def walk_plan_dir(tmp_path_factory):
-    """A whole walk (start, one cyclic step, stop) planned and verified once per session with the CLI."""
-    from unigait.cli import main
-
-    out = tmp_path_factory.mktemp("plans") / "walk"
-    code = main(["plan", "walk", "--steps", "1", "--quiet", "--out", str(out)])
-    assert code == 0, "planning the walk failed"
-    return out
+    """A whole walk (start, one cyclic step, stop) planned and verified once per session with the CLI
+    (no report: the tests draw its figures themselves)."""
+    return _plan_once(tmp_path_factory, "walk", ["walk", "--steps", "1", "--quiet", "--no-report"])
 
 
 @pytest.fixture(scope="session")
 def kick_plan_dir(tmp_path_factory):
-    """The paper's kick planned and verified once per session with the CLI."""
-    from unigait.cli import main
+    """The paper's kick planned and verified once per session with the CLI (no report)."""
+    return _plan_once(tmp_path_factory, "kick", ["kick", "--quiet", "--no-report"])
 
-    out = tmp_path_factory.mktemp("plans") / "kick"
-    code = main(["plan", "kick", "--quiet", "--out", str(out)])
-    assert code == 0, "planning the kick failed"
-    return out
+
+#: The box of the obstacle fixture: near edge x, height, depth [m] (between the swing footholds).
+CI_OBSTACLE = (-0.02, 0.03, 0.04)
+
+
+@pytest.fixture(scope="session")
+def obstacle_plan_dir(tmp_path_factory):
+    """The static step over a 3 cm box in the swing foot's lane, planned and verified once per
+    session with the CLI (no report).  Tests that change it work on a copy."""
+    box = ",".join(f"{v:g}" for v in CI_OBSTACLE)
+    return _plan_once(tmp_path_factory, "obstacle", ["cyclic", "--preset", "static", f"--obstacle={box}", "--quiet",
+                                                      "--no-report"])

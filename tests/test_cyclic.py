@@ -13,7 +13,8 @@ from unigait.cli import main
 
 def test_plan_directory_contract(static_plan_dir):
     files = {p.name for p in static_plan_dir.iterdir()}
-    assert files == {"plan.json", "trajectory.csv", "solution.json", "robot.urdf", "robot.toml"}
+    # the plan's files, and the report `unigait plan` writes by default
+    assert files == {"plan.json", "trajectory.csv", "solution.json", "robot.urdf", "robot.toml", "report.html"}
     plan = io.read_plan(static_plan_dir)
     assert plan["solver"]["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     assert plan["verification"]["pass"] is True

@@ -57,6 +57,11 @@ def plan_b(plan_dir, tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def report_file(plan_dir, tmp_path_factory) -> Path:
+    """The report ``unigait plan`` wrote into the static plan's directory; for a plan given by
+    $UNIGAIT_TEST_PLAN, one written here by ``unigait report``."""
+    if not os.environ.get("UNIGAIT_TEST_PLAN"):
+        assert (plan_dir / "report.html").is_file(), "unigait plan wrote no report.html"
+        return plan_dir / "report.html"
     out = tmp_path_factory.mktemp("report") / "report.html"
     assert main(["report", str(plan_dir), "--out", str(out)]) == 0
     return out

@@ -178,15 +178,16 @@ def test_kick_reaches_the_ball_at_speed(kick_plan_dir):
         assert (toe(k + 1)[0] - toe(k - 1)[0]) / dt == pytest.approx(vx, abs=0.02)  # central difference
 
 
-def test_step_over_an_obstacle(tmp_path):
+def test_step_over_an_obstacle(obstacle_plan_dir, tmp_path):
     """The static step over a 3 cm box in the swing foot's lane passes the verifier, and the same
     motion fails it when the box is made taller than the sole's clearance."""
     import json
+    import shutil
 
     from unigait.verify import verify_plan
 
     out = tmp_path / "over"
-    assert main(["plan", "cyclic", "--preset", "static", "--obstacle=-0.02,0.03,0.04", "--quiet", "--out", str(out)]) == 0
+    shutil.copytree(obstacle_plan_dir, out)  # the box is changed below: on a copy
     plan = json.loads((out / "plan.json").read_text())
     box = plan["obstacle"]
     assert (box["x0"], box["x1"], box["height"]) == pytest.approx((-0.02, 0.02, 0.03)) and box["lane"] == "right"

@@ -44,13 +44,35 @@ def _overrides(items: list[str], obstacle: str | None = None) -> dict:
     return out
 
 
-def _planned(res) -> int:
-    """Print a verified plan's verification table and summary."""
+#: exit status of ``unigait plan`` when the plan is written and verified but its report failed
+REPORT_FAILED = 3
+PLAN_EXIT = ("exit status: 0 plan (and report) written; 2 error, no plan written (bad input, no convergence, "
+             f"verification failed); {REPORT_FAILED} the plan is written and verified but its report failed "
+             "(retry with `unigait report DIR`)")
+
+
+def _planned(res, args: argparse.Namespace) -> int:
+    """Print a verified plan's verification table and summary, then write its report (unless
+    --no-report).  The plan is complete before the report starts; if the report fails, the plan
+    stays (it is valid), no report.html is left half-written, and the exit status is
+    REPORT_FAILED with a warning that says so and how to retry."""
     from unigait.verify import format_report
 
     print(format_report(res.verification))
     print(res.summary)
-    print(f"plan written to {res.out}/")
+    print(f"plan written to {res.out}/", flush=True)
+    if getattr(args, "no_report", False):
+        return 0
+    from unigait.report.html import write_report
+
+    try:
+        out = write_report([res.out], animation=not args.no_animation)
+    except Exception as exc:  # noqa: BLE001  (any failure of the report: the plan itself is fine)
+        print(f"unigait: warning: the plan in {res.out}/ is complete and verified, but its report failed "
+              f"({type(exc).__name__}: {exc}); no report.html was written. Retry with "
+              f"`unigait report {res.out}`.", file=sys.stderr)
+        return REPORT_FAILED
+    print(f"report written to {out}")
     return 0
 
 
@@ -73,7 +95,7 @@ def _plan_cyclic(args: argparse.Namespace) -> int:
     ipopt = {"max_iter": args.max_iter} if args.max_iter else None
     res = plan(robot, problem, Path(args.out), verbose=not args.quiet, verify_fn=verify_plan, ipopt=ipopt,
                gait={"kind": "cyclic", "preset": args.preset, "parameters": params.model_dump()})
-    return _planned(res)
+    return _planned(res, args)
 
 
 def _plan_sequence(args: argparse.Namespace) -> int:
@@ -92,7 +114,7 @@ def _plan_sequence(args: argparse.Namespace) -> int:
           flush=True)
     ipopt = {"max_iter": args.max_iter} if args.max_iter else None
     return _planned(plan_walk(robot, params, Path(args.out), kind=args.gait_kind, verbose=not args.quiet,
-                              verify_fn=verify_plan, ipopt=ipopt, preset=args.preset))
+                              verify_fn=verify_plan, ipopt=ipopt, preset=args.preset), args)
 
 
 def _plan_kick(args: argparse.Namespace) -> int:
@@ -110,7 +132,7 @@ def _plan_kick(args: argparse.Namespace) -> int:
     ipopt = {"max_iter": args.max_iter} if args.max_iter else None
     res = plan(robot, problem, Path(args.out), verbose=not args.quiet, verify_fn=verify_plan, ipopt=ipopt,
                gait={"kind": "kick", "preset": args.preset, "parameters": params.model_dump()})
-    return _planned(res)
+    return _planned(res, args)
 
 
 def _verify(args: argparse.Namespace) -> int:
@@ -150,7 +172,10 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("robot", nargs="?", default="kid13", help="bundled robot name or spec file (default kid13)")
     show.set_defaults(func=_robot_show)
 
-    plan = sub.add_parser("plan", help="plan a gait").add_subparsers(dest="gait_kind", required=True)
+    plan = sub.add_parser("plan", help="plan a gait (and write its report)",
+                          description="Solve, write and verify a plan directory, then write its HTML report "
+                                      "(DIR/report.html) unless --no-report.",
+                          epilog=PLAN_EXIT).add_subparsers(dest="gait_kind", required=True)
     def common(sp, default_out: str) -> None:
         sp.add_argument("--gait", metavar="FILE.toml", help="gait parameters from a TOML file (override the preset)")
         sp.add_argument("--set", action="append", metavar="NAME=VALUE", help="override one parameter (repeatable)")
@@ -160,6 +185,10 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--max-iter", type=int, default=None, help="IPOPT iteration limit (default 1000)")
         sp.add_argument("--obstacle", metavar="X,HEIGHT,DEPTH", default=None,
                         help="a box to step over: near edge x [m] in the plan's world frame, height and depth [m]")
+        sp.add_argument("--no-report", action="store_true",
+                        help="do not write DIR/report.html (by default it is written after a verified plan)")
+        sp.add_argument("--no-animation", action="store_true", help="leave the report's GIF out (faster)")
+        sp.epilog = PLAN_EXIT
 
     cyc = plan.add_parser("cyclic", help="one cyclic walking step (repeats by mirroring)")
     cyc.add_argument("--preset", default="dynamic", choices=["static", "dynamic"],
