@@ -108,7 +108,7 @@ def test_joint_panels(plan, fn, col, unit, scale):
             np.testing.assert_allclose(ln.get_xdata(), plan.t)
         # events: one dashed line each; double support shaded
         ev = _lines(ax, "event:")
-        assert len(ev) == len([e for e in figures.EVENT_ORDER if e in plan.events])
+        assert len(ev) == len({round(t, 6) for t in plan.events.values()})  # one line per event instant
         assert all(ln.get_linestyle() == "--" for ln in ev)
         n_ds = sum(all(ph["contact"][s] != "none" for s in ("left", "right")) for ph in plan.phases)
         assert len(ax.patches) >= n_ds
@@ -155,14 +155,20 @@ def test_swing_foot(plan):
     ax, ax_t = fig.get_axes()
     assert _has_unit(ax.get_xlabel()) and "[m]" in ax.get_xlabel() and "[m]" in ax.get_ylabel()
     assert ax_t.get_xlabel() == "t [s]" and "[m]" in ax_t.get_ylabel()
-    (sole,), (ankle,) = _lines(ax, "sole"), _lines(ax, "ankle")
+    assert plan.swing_sides == [plan.swing]  # a cyclic step: one foot swings
+    (sole,), (ankle,) = _lines(ax, f"sole:{plan.swing}"), _lines(ax, f"ankle:{plan.swing}")
+    assert _lines(ax, f"sole:{plan.stance}") == []
     assert len(sole.get_xdata()) == len(plan.t) == len(ankle.get_xdata())
     # the swing sole ends on its foothold (the plan's last swing foothold)
     fh = [f for f in plan.meta["footholds"] if f["side"] == plan.swing]
     assert sole.get_xdata()[-1] == pytest.approx(max(f["x"] for f in fh), abs=1e-4)
     assert sole.get_ydata()[-1] == pytest.approx(0.0, abs=1e-4)
     legend = _legend_texts(ax)
-    assert any("sole" in t for t in legend) and any("ankle" in t for t in legend)
+    assert f"{plan.swing} sole centre" in legend and f"{plan.swing} ankle" in legend
+    assert "touchdown" in legend and "apex" in legend
+    (lowest,) = _lines(ax_t, f"corner_t:{plan.swing}")
+    np.testing.assert_allclose(lowest.get_ydata(), plan.kin[f"{plan.swing}_corners"][:, :, 2].min(axis=1))
+    assert [p for p in ax.patches if p.get_gid() == "obstacle"] == []  # no box in this plan
 
 
 def test_contact_forces(plan):
@@ -190,6 +196,7 @@ def test_every_axis_has_units(plan):
 
 def test_save_all(plan, tmp_path):
     paths = figures.save_all(plan, tmp_path / "figs", prefix="t_")
+    assert list(figures.figures_for(plan)) == list(figures.FIGURES)  # no ball: no kick-speed figure
     assert len(paths) == len(figures.FIGURES)
     for p in paths:
         p = Path(p)

@@ -210,7 +210,7 @@ def test_phases_shaded_and_named(plan):
         legend = _legend_texts(ax)
         assert "double support" in legend and "single support" in legend
         ev = _lines(ax, "event:")
-        assert [ln.get_gid() for ln in ev] == [f"event:{e}" for e in figures.EVENT_ORDER if e in plan.events]
+        assert [ln.get_gid() for ln in ev] == [f"event:{e}" for e in sorted(plan.events, key=plan.events.get)]
         for ln in ev:
             assert ln.get_xdata()[0] == pytest.approx(plan.events[ln.get_gid()[6:]])
 
@@ -342,7 +342,7 @@ def test_report_page(report_file, plan):
     assert "http://" not in html and "https://" not in html  # nothing loaded from outside
     imgs = re.findall(r'<img id="([^"]+)" src="data:(image/[a-z]+);base64,([^"]+)"', html)
     ids = [i for i, _, _ in imgs]
-    assert ids == ["animation", *(f"fig-{k}" for k in figures.FIGURES)]
+    assert ids == ["animation", *(f"fig-{k}" for k in figures.figures_for(plan))]
     for gid, mime, b64 in imgs:
         im = Image.open(io.BytesIO(base64.b64decode(b64)))
         assert im.format == ("GIF" if gid == "animation" else "PNG")
@@ -444,14 +444,14 @@ def _pixels(png: bytes, box: dict) -> np.ndarray:
     return a[max(y, 0):y + round(box["height"]), max(x, 0):x + round(box["width"])]
 
 
-def test_report_in_headless_chromium(report_file, tmp_path):
+def test_report_in_headless_chromium(report_file, plan, tmp_path):
     with _chromium() as cr:
         cr.navigate(report_file.resolve().as_uri())
         cr.pump(0.5)
         assert cr.errors() == []
         # every embedded image decodes; nothing was fetched from anywhere
         assert cr.evaluate("Array.from(document.images).every(i => i.complete && i.naturalWidth > 0)")
-        assert cr.evaluate("document.images.length") == 1 + len(figures.FIGURES)
+        assert cr.evaluate("document.images.length") == 1 + len(figures.figures_for(plan))
         assert cr.evaluate("performance.getEntriesByType('resource').filter(e => !e.name.startsWith('data:'))"
                            ".length") == 0
         box = cr.evaluate("(() => { const c = document.getElementById('view3d'); c.scrollIntoView();"

@@ -29,7 +29,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from unigait.report.figures import (DPI, SIDES, _figure, load_plan, save_all,  # noqa: E402
+from unigait.report.decor import DPI, figure as _figure  # noqa: E402
+from unigait.report.figures import (SIDES, load_plan, save_all,  # noqa: E402
                                     torso_pitch)
 
 INSIDE_TOL = 1e-6  # [m] a point is inside the polygon when max(A p - b) <= this

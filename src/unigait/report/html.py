@@ -2,8 +2,9 @@
 
 The page holds the gait parameters, the solver summary, the verification table (every check's worst
 value, margin to its tolerance, time and pass), the phases and events, every figure of
-``unigait.report.figures`` (PNG, base64-embedded), an animated GIF of the robot and an interactive
-3D view (orbit, play/pause, time slider; ``viewer.js``, a canvas renderer shipped in this package).
+``unigait.report.figures.figures_for`` (PNG, base64-embedded), an animated GIF of the robot and
+an interactive 3D view (orbit, play/pause, time slider; ``viewer.js``, a canvas renderer shipped in
+this package).
 Nothing is loaded from outside the file, so it works offline.  With two plans the comparison
 figures overlay them and the 3D view shows both robots side by side.
 
@@ -16,15 +17,12 @@ interrupted run leaves no half-written report (and an older report stays as it w
 
 from __future__ import annotations
 
-import base64
 import datetime as _dt
-import html
-import io
 import itertools
 import json
 import os
 import tempfile
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -33,6 +31,7 @@ from unigait import __version__
 from unigait.errors import UnigaitError
 from unigait.report import animation as anim
 from unigait.report import figures as figs
+from unigait.report.markup import esc, figure_block, figure_png, img, num, table
 from unigait.report.scene import FPS, build_scene
 
 #: Lateral gap [m] between two robots in the 3D view and the GIF.
@@ -41,49 +40,6 @@ SIDE_BY_SIDE_GAP = 0.25
 
 class ReportError(UnigaitError):
     """The report cannot be written where asked."""
-
-
-# ----------------------------------------------------------------------------------------------
-# small HTML helpers
-
-
-def _e(x: Any) -> str:
-    return html.escape(str(x), quote=True)
-
-
-def _num(v: Any, fmt: str = ".4g") -> str:
-    if isinstance(v, bool) or v is None:
-        return _e(v)
-    if isinstance(v, (int, float)):
-        return format(v, fmt)
-    return _e(v)
-
-
-def _table(head: Sequence[str], rows: Sequence[Sequence[str]], cls: str = "", row_cls: Sequence[str] = ()) -> str:
-    """An HTML table; cells are trusted HTML (escape before)."""
-    out = [f'<table class="{cls}"><thead><tr>' + "".join(f"<th>{h}</th>" for h in head) + "</tr></thead><tbody>"]
-    for i, r in enumerate(rows):
-        rc = f' class="{row_cls[i]}"' if i < len(row_cls) and row_cls[i] else ""
-        out.append(f"<tr{rc}>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>")
-    out.append("</tbody></table>")
-    return "".join(out)
-
-
-def figure_png(fig) -> bytes:
-    """PNG bytes of a matplotlib figure at the figures' dpi, cropped to its content."""
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=figs.DPI, bbox_inches="tight")
-    return buf.getvalue()
-
-
-def _img(data: bytes, mime: str, alt: str, gid: str) -> str:
-    b64 = base64.b64encode(data).decode("ascii")
-    return f'<img id="{_e(gid)}" src="data:{mime};base64,{b64}" alt="{_e(alt)}">'
-
-
-def _caption(fn: Callable) -> str:
-    doc = (fn.__doc__ or "").strip().split("\n\n")[0]
-    return " ".join(doc.split())
 
 
 # ----------------------------------------------------------------------------------------------
@@ -110,13 +66,13 @@ def _header(plans: list[figs.Plan], names: list[str]) -> str:
         tag = f"{'AB'[k]}: " if len(plans) > 1 else ""
         dur = p.phases[-1]["t1"] - p.phases[0]["t0"]
         parts.append(
-            f'<div class="card"><h2>{_e(tag + nm)}</h2><p>{_e(p.directory)}</p>'
-            f"<p>robot <b>{_e(r.get('name', '?'))}</b>, {_num(r.get('total_mass', float('nan')), '.3g')} kg, "
-            f"{len(r['joint_names'])} joints; gait <b>{_e(g.get('kind', '?'))}</b>"
-            f"{' (' + _e(g['preset']) + ')' if g.get('preset') else ''}, {dur:.3f} s, "
-            f"{len(p.t)} samples; planned by unigait {_e(p.meta.get('unigait_version', '?'))}</p>"
-            f'<p><span class="badge {scls}">solver: {_e(sv.get("status", "unknown"))}</span> '
-            f'<span class="badge {cls}" id="verification-status-{k}">{_e(text)}</span></p></div>')
+            f'<div class="card"><h2>{esc(tag + nm)}</h2><p>{esc(p.directory)}</p>'
+            f"<p>robot <b>{esc(r.get('name', '?'))}</b>, {num(r.get('total_mass', float('nan')), '.3g')} kg, "
+            f"{len(r['joint_names'])} joints; gait <b>{esc(g.get('kind', '?'))}</b>"
+            f"{' (' + esc(g['preset']) + ')' if g.get('preset') else ''}, {dur:.3f} s, "
+            f"{len(p.t)} samples; planned by unigait {esc(p.meta.get('unigait_version', '?'))}</p>"
+            f'<p><span class="badge {scls}">solver: {esc(sv.get("status", "unknown"))}</span> '
+            f'<span class="badge {cls}" id="verification-status-{k}">{esc(text)}</span></p></div>')
     return '<div class="cards">' + "".join(parts) + "</div>"
 
 
@@ -132,10 +88,10 @@ def _parameters(plans: list[figs.Plan], names: list[str]) -> str:
     for k in keys:
         vals = [ps.get(k, "") for ps in params]
         desc = fields[k].description if k in fields and fields[k].description else ""
-        rows.append([f"<code>{_e(k)}</code>", *(_num(v, ".6g") for v in vals), _e(desc)])
+        rows.append([f"<code>{esc(k)}</code>", *(num(v, ".6g") for v in vals), esc(desc)])
         rcls.append("diff" if len(plans) > 1 and len({json.dumps(v) for v in vals}) > 1 else "")
-    head = ["parameter", *(_e(n) for n in names), "meaning [unit]"]
-    return _table(head, rows, "params", rcls)
+    head = ["parameter", *(esc(n) for n in names), "meaning [unit]"]
+    return table(head, rows, "params", rcls)
 
 
 def _solver(plans: list[figs.Plan], names: list[str]) -> str:
@@ -145,23 +101,23 @@ def _solver(plans: list[figs.Plan], names: list[str]) -> str:
     rows = []
     for key, label, fmt in keys:
         vals = [p.meta.get("solver", {}).get(key, "–") for p in plans]
-        rows.append([_e(label), *(_num(v, fmt) if fmt and isinstance(v, (int, float)) else _e(v) for v in vals)])
-    return _table(["", *(_e(n) for n in names)], rows, "solver")
+        rows.append([esc(label), *(num(v, fmt) if fmt and isinstance(v, (int, float)) else esc(v) for v in vals)])
+    return table(["", *(esc(n) for n in names)], rows, "solver")
 
 
 def _verification(plan: figs.Plan, name: str) -> str:
     ver = plan.meta.get("verification")
     if not ver or "checks" not in ver:
-        return (f'<p class="note" id="not-verified">{_e(name)}: <b>not verified</b>: plan.json has no '
-                f"verification section. Run <code>unigait verify {_e(plan.directory)}</code> to check it "
+        return (f'<p class="note" id="not-verified">{esc(name)}: <b>not verified</b>: plan.json has no '
+                f"verification section. Run <code>unigait verify {esc(plan.directory)}</code> to check it "
                 "with the independent Pinocchio verifier.</p>")
     rows, rcls = [], []
     for c in ver["checks"]:
         worst, tol = c.get("worst"), c.get("tolerance")
         margin = tol - worst if isinstance(worst, (int, float)) and isinstance(tol, (int, float)) else "–"
         ok = bool(c.get("pass"))
-        rows.append([_e(c.get("name", "?")), _num(worst), _num(tol, ".3g"), _num(margin), _e(c.get("unit", "")),
-                     _num(c.get("t", "–"), ".4f"), _e(c.get("phase", "")), "pass" if ok else "<b>FAIL</b>"])
+        rows.append([esc(c.get("name", "?")), num(worst), num(tol, ".3g"), num(margin), esc(c.get("unit", "")),
+                     num(c.get("t", "–"), ".4f"), esc(c.get("phase", "")), "pass" if ok else "<b>FAIL</b>"])
         rcls.append("" if ok else "fail")
     extra = []
     if "rows" in ver:
@@ -169,20 +125,20 @@ def _verification(plan: figs.Plan, name: str) -> str:
     if "wall_time_s" in ver:
         extra.append(f"in {ver['wall_time_s']:.2f} s")
     head = ["check", "worst", "tolerance", "margin (tolerance &minus; worst)", "unit", "at t [s]", "phase", "result"]
-    return (f"<h3>{_e(name)}</h3>" + _table(head, rows, "verification", rcls)
+    return (f"<h3>{esc(name)}</h3>" + table(head, rows, "verification", rcls)
             + f'<p class="note">worst = largest violation over the rows (negative: slack); a check passes '
-              f"when worst &le; tolerance. {_e(', '.join(extra))}</p>")
+              f"when worst &le; tolerance. {esc(', '.join(extra))}</p>")
 
 
 def _phases(plan: figs.Plan, name: str) -> str:
     rows = []
     for ph in plan.phases:
         c = ph.get("contact", {})
-        rows.append([_e(ph["name"]), f"{ph['t0']:.4f}", f"{ph['t1']:.4f}", f"{ph['t1'] - ph['t0']:.4f}",
-                     _e(c.get("left", "")), _e(c.get("right", "")), _e(ph.get("anchor", ""))])
-    ev = ", ".join(f"{_e(k)} {v:.4f} s" for k, v in sorted(plan.events.items(), key=lambda kv: kv[1]))
-    return (f"<h3>{_e(name)}</h3>"
-            + _table(["phase", "t0 [s]", "t1 [s]", "duration [s]", "left foot", "right foot", "anchor foot"], rows,
+        rows.append([esc(ph["name"]), f"{ph['t0']:.4f}", f"{ph['t1']:.4f}", f"{ph['t1'] - ph['t0']:.4f}",
+                     esc(c.get("left", "")), esc(c.get("right", "")), esc(ph.get("anchor", ""))])
+    ev = ", ".join(f"{esc(k)} {v:.4f} s" for k, v in sorted(plan.events.items(), key=lambda kv: kv[1]))
+    return (f"<h3>{esc(name)}</h3>"
+            + table(["phase", "t0 [s]", "t1 [s]", "duration [s]", "left foot", "right foot", "anchor foot"], rows,
                      "phases")
             + f"<p>events: {ev}</p>")
 
@@ -192,18 +148,14 @@ def _figures(plans: list[figs.Plan], names: list[str]) -> str:
     if len(plans) == 2:
         out.append("<h3>comparison (A solid, B dashed; against the share of each motion)</h3>")
         for key, fn in figs.COMPARE.items():
-            out.append(f'<figure>{_img(figure_png(fn(plans[0], plans[1])), "image/png", key, "fig-" + key)}'
-                       f"<figcaption>{_e(_caption(fn))}</figcaption></figure>")
+            out.append(figure_block(fn, fn(plans[0], plans[1]), "fig-" + key, key))
     for k, (p, nm) in enumerate(zip(plans, names)):
-        items = []
-        for key, fn in figs.FIGURES.items():
-            gid = f"fig-{key}" if len(plans) == 1 else f"fig-{'ab'[k]}-{key}"
-            items.append(f'<figure>{_img(figure_png(fn(p)), "image/png", f"{nm}: {key}", gid)}'
-                         f"<figcaption>{_e(_caption(fn))}</figcaption></figure>")
+        items = [figure_block(fn, fn(p), f"fig-{key}" if len(plans) == 1 else f"fig-{'ab'[k]}-{key}", f"{nm}: {key}")
+                 for key, fn in figs.figures_for(p).items()]
         if len(plans) == 1:
             out += items
         else:
-            out.append(f"<details><summary>all figures of {'AB'[k]}: {_e(nm)}</summary>{''.join(items)}</details>")
+            out.append(f"<details><summary>all figures of {'AB'[k]}: {esc(nm)}</summary>{''.join(items)}</details>")
     return "".join(out)
 
 
@@ -243,7 +195,7 @@ def _animation(scenes: list[dict[str, Any]], offsets: list[list[float]], enabled
         return ('<p class="note" id="no-animation">animation left out: Pillow is not installed '
                 "(matplotlib's GIF writer needs it).</p>")
     data = anim.animate(scenes, offsets)
-    return (f'<figure>{_img(data, "image/gif", "animation of the robot", "animation")}'
+    return (f'<figure>{img(data, "image/gif", "animation of the robot", "animation")}'
             f"<figcaption>The robot at {anim.GIF_FPS:g} frames per second of motion time (real time), "
             "from the same body poses as the 3D view.</figcaption></figure>")
 
@@ -282,8 +234,8 @@ def render_report(plans: list[figs.Plan], *, animation: bool = True, fps: float 
     title = "unigait report: " + " vs ".join(names)
     now = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     body = [
-        f"<h1>{_e(title)}</h1>",
-        (f'<p class="sub">generated by unigait {_e(__version__)} on {now}; everything on this page is '
+        f"<h1>{esc(title)}</h1>",
+        (f'<p class="sub">generated by unigait {esc(__version__)} on {now}; everything on this page is '
          "computed from the plan directory's own files.</p>"),
         _header(plans, names),
         '<h2 id="view">3D view</h2>', _viewer(scenes, offsets),
@@ -296,7 +248,7 @@ def render_report(plans: list[figs.Plan], *, animation: bool = True, fps: float 
     ]
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             '<meta name="viewport" content="width=device-width, initial-scale=1">'
-            f"<title>{_e(title)}</title><style>{CSS}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
+            f"<title>{esc(title)}</title><style>{CSS}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
 
 
 def write_atomic(path: Path, text: str) -> None:
