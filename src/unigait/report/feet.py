@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 
 from unigait.report.decor import (SIDE_COLOR, draw_ball, draw_obstacle, event_list, events, figure, finish,
                                   shade_phases, short_name)
@@ -249,7 +250,7 @@ def double_support(plan: Plan) -> Figure:
     """Contact forces in each double-support interval (a run of phases with both feet down), one
     panel per interval on its own time axis t [s]: normal force f_z [N] of each foot (solid) and
     its tangential force |f_t| [N] (dotted); the interval's phases shaded and named, events dashed.
-    At most MAX_DS_PANELS panels, evenly chosen (the title says how many of how many)."""
+    At most 8 panels (MAX_DS_PANELS), evenly chosen; the title then says how many of how many."""
     tr, t = plan.traj, plan.t
     runs = double_support_intervals(plan)
     idx = shown_intervals(len(runs))
@@ -275,6 +276,7 @@ def double_support(plan: Plan) -> Figure:
         ax.set_title(f"{piece}{t0:.2f}-{t1:.2f} s", fontsize=9)
         ax.grid(True, lw=0.3)
         ax.tick_params(labelsize=8)
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=4, prune="both"))  # no tick labels at the shared edges
         if j % ncols == 0:
             ax.set_ylabel("force [N]")
         if j >= len(idx) - ncols:
