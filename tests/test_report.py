@@ -342,7 +342,8 @@ def test_report_page(report_file, plan):
     assert "http://" not in html and "https://" not in html  # nothing loaded from outside
     imgs = re.findall(r'<img id="([^"]+)" src="data:(image/[a-z]+);base64,([^"]+)"', html)
     ids = [i for i, _, _ in imgs]
-    assert ids == ["animation", *(f"fig-{k}" for k in figures.figures_for(plan))]
+    assert ids == ["animation", *(f"fig-{k}" for k in figures.figures_for(plan))]  # no sim.json: no replay images
+    assert 'id="no-sim"' in html and "unigait simulate" in html
     for gid, mime, b64 in imgs:
         im = Image.open(io.BytesIO(base64.b64decode(b64)))
         assert im.format == ("GIF" if gid == "animation" else "PNG")

@@ -2,9 +2,9 @@
 
 The page holds the gait parameters, the solver summary, the verification table (every check's worst
 value, margin to its tolerance, time and pass), the phases and events, every figure of
-``unigait.report.figures.figures_for`` (PNG, base64-embedded), an animated GIF of the robot and
-an interactive 3D view (orbit, play/pause, time slider; ``viewer.js``, a canvas renderer shipped in
-this package).
+``unigait.report.figures.figures_for`` (PNG, base64-embedded), an animated GIF of the robot, an
+interactive 3D view (orbit, play/pause, time slider; ``viewer.js``, a canvas renderer shipped in
+this package) and the MuJoCo replay when the directory has one (``unigait.report.replay``).
 Nothing is loaded from outside the file, so it works offline.  With two plans the comparison
 figures overlay them and the 3D view shows both robots side by side.
 
@@ -32,6 +32,7 @@ from unigait.errors import UnigaitError
 from unigait.report import animation as anim
 from unigait.report import figures as figs
 from unigait.report.markup import esc, figure_block, figure_png, img, num, table
+from unigait.report.replay import replay_section
 from unigait.report.scene import FPS, build_scene
 
 #: Lateral gap [m] between two robots in the 3D view and the GIF.
@@ -159,6 +160,12 @@ def _figures(plans: list[figs.Plan], names: list[str]) -> str:
     return "".join(out)
 
 
+def _replays(plans: list[figs.Plan], names: list[str]) -> str:
+    if len(plans) == 1:
+        return replay_section(plans[0], names[0])
+    return "".join(replay_section(p, f"{'AB'[k]}: {nm}", f"-{'ab'[k]}") for k, (p, nm) in enumerate(zip(plans, names)))
+
+
 def scene_offsets(scenes: Sequence[dict[str, Any]]) -> list[list[float]]:
     """(dx, dy) [m] per scene: the first in place, each next one beside the previous (towards -y)."""
     offs, dy = [[0.0, 0.0]], 0.0
@@ -213,7 +220,7 @@ table{border-collapse:collapse;margin:6px 0 10px;font-size:.92em;background:#fff
 th,td{border:1px solid #dde0e6;padding:3px 8px;text-align:left;vertical-align:top}th{background:#f0f2f6}
 td:not(:first-child){font-variant-numeric:tabular-nums}tr.fail td{background:#fde8e8}tr.diff td{background:#fff7dd}
 figure{margin:12px 0 20px}figure img{max-width:100%;height:auto;border:1px solid #e4e6ea;background:#fff}
-figcaption{color:#4a5060;font-size:.9em}.note{color:#4a5060;font-size:.92em}
+figcaption{color:#4a5060;font-size:.9em}.note{color:#4a5060;font-size:.92em}.note.bad{padding:2px 6px}
 .viewer canvas{width:100%;max-width:1100px;aspect-ratio:16/9;display:block;border:1px solid #cfd4dc;
 border-radius:6px;touch-action:none;cursor:grab;background:#eef2f7}
 .controls{display:flex;gap:10px;align-items:center;margin:8px 0;max-width:1100px}
@@ -241,6 +248,7 @@ def render_report(plans: list[figs.Plan], *, animation: bool = True, fps: float 
         '<h2 id="view">3D view</h2>', _viewer(scenes, offsets),
         '<h2 id="animation-section">Animation</h2>', _animation(scenes, offsets, animation),
         '<h2 id="figures">Figures</h2>', _figures(plans, names),
+        '<h2 id="replay">MuJoCo replay</h2>', _replays(plans, names),
         '<h2 id="parameters">Gait parameters</h2>', _parameters(plans, names),
         '<h2 id="solver">Solver</h2>', _solver(plans, names),
         '<h2 id="verification">Verification</h2>', *(_verification(p, n) for p, n in zip(plans, names)),
