@@ -221,17 +221,57 @@ def test_replay_errors_name_the_input(tmp_path):
 
 
 def test_static_plan_replay(static_plan_dir):
-    """One cycle of the solved static step: stays up, joints within 0.02 rad of the plan, the feet
-    do not slide, and it is a fall without torques and gains."""
+    """One cycle of the solved static step: stays up, joints within 0.01 rad of the plan, no torque
+    at its limit, the feet do not slide, and it is a fall without torques and gains.  (With the
+    0.5 ms step used before, the swing leg's explicit PD damping diverged: hip pitch at its
+    40 N m limit 6 % of the time, 0.019 rad peak error, 8.8 mm slip.)"""
     r = simulate(static_plan_dir, cycles=1, write=False, verbose=False)
     assert r["stayed_up"], r["fall"]
-    assert r["tracking"]["peak_rad"] < 0.02
-    # measured 6.6 mm on the static preset as planned today (CoP on the heel edge at foot-flat);
-    # the bound catches a foot that skates, not yet the few millimetres issue 6 is to remove
-    assert r["slip"]["max_m"] < 0.01
-    assert r["distance"]["ratio"] == pytest.approx(1.0, abs=0.1)
+    assert r["tracking"]["peak_rad"] < 0.01  # measured 0.0023 rad
+    assert r["torque"]["saturated_fraction"] == 0.0 and r["torque"]["peak_ratio"] < 0.5  # measured 24 %
+    assert r["slip"]["max_m"] < 0.002  # measured 0.3 mm
+    assert r["zmp"]["filtered_10ms"]["rms_error_m"] < 0.015  # measured 3.3 mm
+    assert r["distance"]["ratio"] == pytest.approx(1.0, abs=0.05)
+    assert r["model"]["timestep_s"] * r["model"]["damping_rate_per_s"] <= 1.2
     r0 = simulate(static_plan_dir, cycles=1, gain_scale=0.0, torque_scale=0.0, write=False, verbose=False)
     assert not r0["stayed_up"]
+
+
+def test_timestep_follows_the_damping(kid13, static_plan_dir):
+    """The step keeps the explicit PD damping stable: dt * lam_max(M^-1 Kd) <= 1.2 on the plan's
+    postures, and lam_max is what a direct eigen-decomposition of MuJoCo's mass matrix gives (the
+    diagonal estimate kd_i / M_ii, the rule the 0.5 ms step was checked with, is 4x too small)."""
+    from unigait.errors import UnigaitError
+    from unigait.sim.control import damping_rate, default_gains, stable_timestep
+    from unigait.sim.replay import load_plan_data
+
+    assert stable_timestep(100.0) == pytest.approx(5e-4)  # never above 0.5 ms
+    assert stable_timestep(4500.0) == pytest.approx(2.5e-4)  # 4.5e3 * 1 ms / 1.2 -> 4 steps per ms
+    assert stable_timestep(6000.0) == pytest.approx(2e-4)
+    with pytest.raises(UnigaitError, match="step"):
+        stable_timestep(1e6)
+    plan = load_plan_data(static_plan_dir)
+    kp, kd = default_gains(kid13)
+    q = plan.q[::50]
+    lam = damping_rate(kid13, kd, q)
+    m = load_model(kid13, visuals=False)
+    d = mujoco.MjData(m)
+    direct, diagonal = 0.0, 0.0
+    for qj in q:
+        d.qpos[:] = 0.0
+        d.qpos[3], d.qpos[7:] = 1.0, qj
+        mujoco.mj_forward(m, d)
+        M = np.zeros((m.nv, m.nv))
+        if hasattr(d, "qM"):  # MuJoCo 3.x
+            mujoco.mj_fullM(m, M, d.qM)
+        else:  # MuJoCo 4
+            mujoco.mj_fullM(m, d, M)
+        direct = max(direct, np.linalg.eigvals(np.linalg.solve(M, np.diag(np.r_[np.zeros(6), kd]))).real.max())
+        diagonal = max(diagonal, np.max(kd / np.diag(M)[6:]))
+    assert lam == pytest.approx(direct, rel=1e-9)
+    assert lam > 3 * diagonal
+    assert 5e-4 * lam > 2.0  # the old step: unstable
+    assert stable_timestep(lam) * lam <= 1.2
 
 
 def test_static_plan_reference_is_continuous(static_plan_dir):

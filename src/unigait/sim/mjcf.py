@@ -8,11 +8,14 @@ copied verbatim and the joint order of ``qpos[7:]`` is ``Robot.joint_names``.
 
 Modelling choices (the numbers are the defaults of :func:`build_mjcf`):
 
-* **Time step 0.5 ms**, semi-implicit ``Euler`` integrator.  The PD damping is explicit; it stays
-  stable while ``kd dt / I < 2`` for the lightest joint (kid13's ankle roll: 1.0 N m s/rad *
-  0.5 ms / 8.9e-4 kg m^2 = 0.58).  ``implicitfast`` (implicit actuator damping) was tried and made
-  the double-support contact forces chatter more (the measured ZMP's RMS error in the static
-  plan's double support 36 mm against 8 mm), as did RK4 (18 mm).
+* **Time step**: at most 0.5 ms (the default here), semi-implicit ``Euler`` integrator.  The PD
+  damping is explicit, so the replay chooses the step its gains need on the plan's postures
+  (``unigait.sim.control.stable_timestep``: 0.25 ms for kid13).  An earlier version of this note
+  judged 0.5 ms stable from the diagonal of the mass matrix (``kd dt / M_ii`` = 0.58); the
+  eigenvalues of ``M^-1 Kd`` are four times larger, 0.5 ms was unstable, and the "double-support
+  chatter" measured with it was that instability.  At 0.25 ms ``Euler`` tracks the static preset
+  better than ``implicitfast`` at 0.5 ms (measured ZMP RMS error over 10 cycles 4.9 mm against
+  11.0 mm, double support 5.5 against 17.6 mm).
 * **Contacts**: only soles against the floor (sole ``contype=1 conaffinity=0``, floor
   ``contype=0 conaffinity=1``; every other geom is visual only, ``contype=conaffinity=0``), so no
   self-collision.  Each sole is a thin box (4 mm) of the spec's rectangle whose bottom face is the
@@ -24,9 +27,9 @@ Modelling choices (the numbers are the defaults of :func:`build_mjcf`):
   pyramid's corners can lie outside the true cone, which the replay's slip measure would show.
 * **Contact stiffness**: ``solref="0.004 2"`` (4 ms time constant, damping ratio 2) and
   ``solimp="0.95 0.99 0.001"``: stiff (tens of micrometres of penetration under the robot's
-  weight) and over-damped, because with two feet flat the position-controlled legs close a stiff
-  loop through the floor and a critically damped contact let the soles micro-bounce (corners
-  losing contact for a millisecond); damping ratio 2 halved that chatter, 3 was no better.
+  weight) and over-damped.  With the stable step the choice hardly matters: on the dynamic preset
+  (with a swing clearance, see the README) ``0.002 1``, ``0.002 2``, ``0.004 1`` and ``0.008 2``
+  all gave a ZMP RMS error of 21.5 to 24.1 mm and 0.2 to 0.5 mm slip.
 * **Actuators**: one per planned joint, ``force = ctrl - kp q - kd dq`` clipped to the URDF effort
   limit with ``forcerange`` (the total torque is what the motor limits; ``ctrl`` carries the
   feed-forward torque plus ``kp q_ref + kd dq_ref``).  With ``kp = kd = 0`` it is a plain torque
@@ -55,7 +58,7 @@ from unigait.robot import Robot
 from unigait.robot.spec import SIDES
 from unigait.robot.urdf import rpy_to_matrix
 
-TIMESTEP = 0.0005  # [s]
+TIMESTEP = 0.0005  # [s] default and largest step (the replay picks its own, unigait.sim.control)
 SOLE_THICKNESS = 0.004  # [m]
 SOLREF = (0.004, 2.0)  # contact time constant [s], damping ratio
 SOLIMP = (0.95, 0.99, 0.001)  # impedance at zero / full width, width [m]

@@ -7,13 +7,9 @@ the six base velocities, as in the verifier).  Every joint is then driven by
 
     tau = clip(tau_plan + kp (q_plan - q) + kd (dq_plan - dq), -effort, effort)
 
-with the plan sampled (linearly interpolated) at every 0.5 ms step.  The gains are the robot's,
-the same for every gait (:func:`default_gains`):
-
-    kp_i = effort_i / E_SAT        (the PD alone reaches the joint's torque limit at E_SAT = 0.1 rad)
-    kd_i = 2 sqrt(kp_i I_i)        (critically damped for I_i, the inertia the joint moves when the
-                                    rest of the robot is held: the diagonal of the joint-space
-                                    mass matrix at the zero posture)
+with the plan sampled (linearly interpolated) at every integration step.  The gains are the robot's,
+the same for every gait, and the step is the one their damping needs on the plan's postures
+(``unigait.sim.control``: 0.25 ms for kid13).
 
 A cyclic plan covers one step; step c (c = 0, 1, ...) of the replay is the plan mirrored c times:
 joint vectors through ``Robot.mirror_q``, legs swapped, and the world reflected in its xz-plane and
@@ -52,9 +48,9 @@ from unigait.errors import UnigaitError
 from unigait.io import PlanFileError, read_plan, read_trajectory
 from unigait.robot import Robot, load_robot
 from unigait.robot.spec import SIDES
+from unigait.sim.control import DAMPING_STEP, E_SAT, damping_rate, default_gains, stable_timestep
 from unigait.sim.mjcf import load_model, sole_geom_name, sole_site_name
 
-E_SAT = 0.1  # [rad] PD error at which the feedback alone reaches the torque limit
 HOLD_S = 2.0  # [s] a non-cyclic gait holds its final posture this long
 MAX_DROP = 0.10  # [m] torso below its planned height: fallen
 MAX_TILT = 0.5  # [rad] torso tilt from vertical: fallen (about 29 deg)
@@ -142,24 +138,6 @@ def load_plan_data(directory: str | Path) -> PlanData:
     return PlanData(directory, robot, kind, t - t[0], np.column_stack([tr["base_x"], tr["base_y"], tr["base_z"]]),
                     quat, cols("q"), cols("dq"), cols("ddq"), cols("tau"),
                     np.column_stack([tr["zmp_x"], tr["zmp_y"]]), contact, phases[0]["anchor"], step, friction)
-
-
-def default_gains(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
-    """Joint PD gains kp (n,) [N m/rad], kd (n,) [N m s/rad] of ``robot`` (see the module docstring)."""
-    import mujoco
-
-    m = load_model(robot, visuals=False)
-    d = mujoco.MjData(m)
-    mujoco.mj_forward(m, d)
-    M = np.zeros((m.nv, m.nv))
-    if hasattr(d, "qM"):  # MuJoCo 3.x: mj_fullM(m, dst, qM)
-        mujoco.mj_fullM(m, M, d.qM)
-    else:  # MuJoCo 4: mj_fullM(m, d, dst)
-        mujoco.mj_fullM(m, d, M)
-    inertia = np.diag(M)[6:]
-    effort = np.where(np.isfinite(robot.effort), robot.effort, 100.0)
-    kp = effort / E_SAT
-    return kp, 2.0 * np.sqrt(kp * inertia)
 
 
 @dataclass
@@ -263,7 +241,9 @@ def simulate(plan_dir: str | Path, cycles: int = 10, *, gain_scale: float = 1.0,
     robot = plan.robot
     kp0, kd0 = default_gains(robot)
     kp, kd = kp0 * gain_scale, kd0 * gain_scale
-    m = load_model(robot, friction=plan.friction, kp=kp, kd=kd)
+    postures = plan.q[::10] if plan.kind != "cyclic" else np.vstack([plan.q[::10], robot.mirror_q(plan.q[::10])])
+    rate = damping_rate(robot, kd, np.vstack([postures, plan.q[-1:]]))
+    m = load_model(robot, friction=plan.friction, kp=kp, kd=kd, timestep=stable_timestep(rate))
     d = mujoco.MjData(m)
     dt = m.opt.timestep
     ref = reference(plan, cycles, dt)
@@ -391,6 +371,9 @@ def simulate(plan_dir: str | Path, cycles: int = 10, *, gain_scale: float = 1.0,
             break
     report = _report(plan, ref, log, events, fall, cycles, kp0, kd0, gain_scale, torque_scale, max_drop, max_tilt,
                      m, k)
+    report["model"]["damping_rate_per_s"] = rate
+    report["model"]["timestep_rule"] = (f"largest 1 ms / k with timestep * damping rate <= {DAMPING_STEP} "
+                                        f"(here {rate * m.opt.timestep:.2f})")
     if renderer is not None:
         from unigait.sim.render import write_gif, write_strip
 
