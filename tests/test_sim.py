@@ -233,6 +233,8 @@ def test_static_plan_replay(static_plan_dir):
     assert r["zmp"]["filtered_10ms"]["rms_error_m"] < 0.015  # measured 3.3 mm
     assert r["distance"]["ratio"] == pytest.approx(1.0, abs=0.05)
     assert r["model"]["timestep_s"] * r["model"]["damping_rate_per_s"] <= 1.2
+    sw = r["swing"]
+    assert sw["planned_min_clearance_m"] is not None and 0.0 < sw["planned_low_fraction"] < 1.0
     r0 = simulate(static_plan_dir, cycles=1, gain_scale=0.0, torque_scale=0.0, write=False, verbose=False)
     assert not r0["stayed_up"]
 
@@ -272,6 +274,24 @@ def test_timestep_follows_the_damping(kid13, static_plan_dir):
     assert lam > 3 * diagonal
     assert 5e-4 * lam > 2.0  # the old step: unstable
     assert stable_timestep(lam) * lam <= 1.2
+
+
+def test_swing_foot_on_the_floor_is_reported(kid13, tmp_path):
+    """A plan whose 'swing' foot stands on the floor (the standing crouch with the right foot
+    declared off the ground): the replay reports the planned clearance (0) and the foot hitting
+    the floor from the start, with an event naming it."""
+    import json
+
+    d = write_standing_plan(kid13, tmp_path / "standing", duration=0.2)
+    plan = json.loads((d / "plan.json").read_text())
+    plan["phases"][0]["contact"]["right"] = "none"
+    (d / "plan.json").write_text(json.dumps(plan))
+    r = simulate(d, cycles=1, write=False, verbose=False)
+    sw = r["swing"]
+    assert abs(sw["planned_min_clearance_m"]) < 1e-6 and sw["planned_low_fraction"] == 1.0
+    assert sw["first_hit_t"] < 0.01 and sw["hit_s"] > 0.15
+    assert sw["peak_force_N"] > 0.3 * kid13.total_mass * 9.81
+    assert any("right swing foot hits the floor" in e["what"] for e in r["events"])
 
 
 def test_static_plan_reference_is_continuous(static_plan_dir):

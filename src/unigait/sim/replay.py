@@ -55,7 +55,8 @@ HOLD_S = 2.0  # [s] a non-cyclic gait holds its final posture this long
 MAX_DROP = 0.10  # [m] torso below its planned height: fallen
 MAX_TILT = 0.5  # [rad] torso tilt from vertical: fallen (about 29 deg)
 SLIP_EVENT = 0.005  # [m] a flat foot moving this far is reported as an event
-SCUFF_CLEARANCE = 0.003  # [m] a swing foot touching down where the plan has it this high: event
+SCUFF_CLEARANCE = 0.003  # [m] planned swing soles lower than this are counted as grazing the floor
+SWING_TOUCH_LOAD = 0.1  # fraction of the weight on a planned swing sole that counts as hitting the floor
 TRACK_EVENT = 0.1  # [rad] tracking error reported as an event
 ZMP_MIN_LOAD = 0.1  # fraction of the weight the contacts must carry for a measured ZMP
 ZMP_FILTER_SAMPLES = 10  # 1 kHz samples in the moving average of the measured ZMP (10 ms)
@@ -275,7 +276,7 @@ def simulate(plan_dir: str | Path, cycles: int = 10, *, gain_scale: float = 1.0,
     rec_every = max(1, round(0.001 / dt))
     steps = len(ref.t) - 1
     log = {k: [] for k in ("t", "q_err", "tau", "zmp", "zmp_ref", "fz", "base", "base_ref", "tilt", "tilt_ref", "sole",
-                           "sole_ref", "ncontact")}
+                           "sole_ref", "ncontact", "clearance_ref")}
     events: dict[str, dict] = {}
     fall = None
     f6 = np.zeros(6)
@@ -341,6 +342,8 @@ def simulate(plan_dir: str | Path, cycles: int = 10, *, gain_scale: float = 1.0,
         log["sole"].append(np.array([d.site_xpos[site[s]] for s in SIDES]))
         log["sole_ref"].append(np.array([d_ref.site_xpos[site[s]] for s in SIDES]))
         log["ncontact"].append(ncon)
+        clear = [_lowest_corner(m, d_ref, g) for g in sole_gid]
+        log["clearance_ref"].append(clear)
         # events
         sat = np.abs(d.actuator_force) >= 0.999 * robot.effort
         if np.any(sat):
@@ -359,9 +362,9 @@ def simulate(plan_dir: str | Path, cycles: int = 10, *, gain_scale: float = 1.0,
                           f"{planned} contact")
             else:
                 missing_since[i] = None
-            if planned == "none" and ncon[i] > 0 and _lowest_corner(m, d_ref, sole_gid[i]) > SCUFF_CLEARANCE:
-                event(f"scuff_{s}", t, f"{s} swing foot touches the floor where the plan has it "
-                      f"{1000 * _lowest_corner(m, d_ref, sole_gid[i]):.0f} mm up")
+            if planned == "none" and fz_feet[i] > SWING_TOUCH_LOAD * mg:
+                event(f"scuff_{s}", t, f"{s} swing foot hits the floor ({fz_feet[i]:.0f} N) where the plan has its "
+                      f"lowest corner {1000 * clear[i]:.1f} mm up")
         if base[2] < ref.base_p[k, 2] - max_drop:
             fall = {"t": t, "what": f"torso {ref.base_p[k, 2] - base[2]:.3f} m below its planned height "
                     f"(bound {max_drop} m)"}
@@ -436,6 +439,8 @@ def _report(plan, ref, log, events, fall, cycles, kp, kd, gain_scale, torque_sca
             j = int(np.argmax(off))
             if off[j] > hold["max_m"]:
                 hold = {"max_m": float(off[j]), "t": float(t[a + j]), "foot": s}
+    swing = _swing_report(t, contact, np.array(log["clearance_ref"]), np.array(log["fz"]),
+                          SWING_TOUCH_LOAD * robot.total_mass * GRAVITY)
     ok = np.all(np.isfinite(zmp), axis=1)
     dz = np.linalg.norm(zmp - zmp_ref, axis=1)
     zrep = {"samples": int(ok.sum()), "max_error_m": None, "rms_error_m": None, "t_max": None,
@@ -496,6 +501,7 @@ def _report(plan, ref, log, events, fall, cycles, kp, kd, gain_scale, torque_sca
                    "per_joint": {nm: {"peak_Nm": float(tq[i]), "limit_Nm": float(robot.effort[i])}
                                  for i, nm in enumerate(names)}},
         "zmp": zrep,
+        "swing": swing,
         "events": sorted(events.values(), key=lambda e: e["t"]),
     }
     every = max(1, round(1.0 / (SERIES_HZ * 0.001)))
@@ -506,6 +512,28 @@ def _report(plan, ref, log, events, fall, cycles, kp, kd, gain_scale, torque_sca
                         "base_planned": nan_none(base_ref[sl]),
                         "fz_measured": nan_none(np.array(log["fz"])[sl])}
     return report
+
+
+def _swing_report(t: np.ndarray, contact: np.ndarray, clearance: np.ndarray, fz: np.ndarray, load: float) -> dict:
+    """The swing feet against the floor: the plan's clearance (height [m] of the swing sole's
+    lowest corner, and the fraction of the swing time it is below SCUFF_CLEARANCE) and, in the
+    replay, the normal force [N] on planned swing soles: its peak, its impulse [N s], the time [s]
+    it exceeds ``load`` [N] and when it first did.  t (K,) [s] at 1 kHz, contact (K, 2) planned
+    states, clearance (K, 2) [m], fz (K, 2) [N]."""
+    air = contact == "none"
+    out = {"planned_min_clearance_m": None, "planned_low_fraction": None, "low_threshold_m": SCUFF_CLEARANCE,
+           "peak_force_N": 0.0, "impulse_Ns": 0.0, "hit_s": 0.0, "hit_load_N": load, "first_hit_t": None}
+    if not air.any():
+        return out
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    f = np.where(air, fz, 0.0)
+    hit = f > load
+    out.update(planned_min_clearance_m=float(clearance[air].min()),
+               planned_low_fraction=float(np.mean(clearance[air] < SCUFF_CLEARANCE)),
+               peak_force_N=float(f.max()), impulse_Ns=float(f.sum() * dt), hit_s=float(hit.any(axis=1).sum() * dt))
+    if hit.any():
+        out["first_hit_t"] = float(t[np.flatnonzero(hit.any(axis=1))[0]])
+    return out
 
 
 def _write_json_atomic(path: Path, data: dict) -> None:
@@ -554,6 +582,13 @@ def format_report(r: dict) -> str:
     if "filtered_10ms" in z:
         lines.append(f"ZMP, 10 ms moving average: max {mm(z['filtered_10ms']['max_error_m'])}, RMS "
                      f"{mm(z['filtered_10ms']['rms_error_m'])}")
+    sw = r.get("swing", {})
+    if sw.get("planned_min_clearance_m") is not None:
+        hit = (f"; in the replay they hit the floor (> {sw['hit_load_N']:.0f} N) for {1000 * sw['hit_s']:.0f} ms, "
+               f"first at t = {sw['first_hit_t']:.3f} s" if sw["first_hit_t"] is not None else "")
+        lines.append(f"swing soles: planned lowest corner min {mm(sw['planned_min_clearance_m'])}, below "
+                     f"{mm(sw['low_threshold_m'])} {100 * sw['planned_low_fraction']:.0f} % of the swing time; floor "
+                     f"force on them peak {sw['peak_force_N']:.0f} N, impulse {sw['impulse_Ns']:.2f} N s" + hit)
     for e in r["events"]:
         lines.append(f"  t = {e['t']:.3f} s: {e['what']}")
     if "video" in r:
