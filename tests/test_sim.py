@@ -305,3 +305,51 @@ def test_static_plan_reference_is_continuous(static_plan_dir):
         step = np.abs(x[k + 1] - x[k]).max()
         typical = np.abs(np.diff(x[:k], axis=0)).max()
         assert step < typical + tol
+
+
+def test_walk_replay_ends_standing(walk_plan_dir):
+    """The whole walk (start, one cyclic step, stop) replayed and held for 2 s: stays up, walks its
+    planned distance, and ends standing still on both feet."""
+    r = simulate(walk_plan_dir, write=False, verbose=False)
+    assert r["stayed_up"], r["fall"]
+    assert r["distance"]["ratio"] == pytest.approx(1.0, abs=0.05)
+    assert r["slip"]["max_m"] < 0.002 and r["torque"]["saturated_fraction"] == 0.0
+    f = r["final"]
+    assert f["tilt_rad"] < 0.02 and abs(f["height_error_m"]) < 0.005 and f["base_speed_mps"] < 0.005
+    weight = 11.2 * 9.81
+    assert min(f["fz_N"]) > 0.3 * weight and sum(f["fz_N"]) == pytest.approx(weight, rel=0.05)
+
+
+def test_kick_replay_passes_the_ball(kick_plan_dir):
+    """The kick replayed: stays up, the kicking toe reaches the ball's x at the planned instant at
+    the planned speed (within 5 mm and 10 %), and where the plan has it (within 5 mm)."""
+    r = simulate(kick_plan_dir, write=False, verbose=False)
+    assert r["stayed_up"], r["fall"]
+    k, me, pl = r["kick"], r["kick"]["measured"], r["kick"]["planned"]
+    assert abs(pl["offset_at_t_ball_m"][0]) < 1e-4  # the plan: toe at the ball's x at t4
+    assert abs(me["offset_at_t_ball_m"][0]) < 0.005
+    assert me["speed_x_mps"] == pytest.approx(k["speed_planned_mps"], rel=0.1)
+    assert np.linalg.norm(np.subtract(me["at_t_ball_m"], pl["at_t_ball_m"])) < 0.005
+    assert me["crossing_t"] == pytest.approx(k["t_ball"], abs=0.01)
+    assert r["final"]["tilt_rad"] < 0.02 and min(r["final"]["fz_N"]) > 30.0
+
+
+@pytest.mark.slow
+def test_dynamic_preset_walks_ten_cycles(tmp_path):
+    """Issue 6: the dynamic preset (0.4 m/s) walks 10 mirrored cycles.  As the planner stands, it
+    falls at t = 1.5 s (the fourth step): the plan keeps the swing sole's lowest corner at 0 to -0.3 mm over
+    half the swing (the swing-sole clearance bound is 0), the toe hits the floor and the robot is
+    pushed over; the report must say so (a swing-sole hit before the fall), and the test is then an
+    expected failure until the planner keeps a clearance."""
+    from unigait.cli import main
+
+    out = tmp_path / "dynamic"
+    assert main(["plan", "cyclic", "--preset", "dynamic", "--quiet", "--out", str(out)]) == 0
+    r = simulate(out, cycles=10, write=False, verbose=False)
+    if not r["stayed_up"]:
+        assert r["swing"]["first_hit_t"] is not None and r["swing"]["first_hit_t"] < r["fall"]["t"]
+        assert r["swing"]["planned_min_clearance_m"] < 0.001
+        pytest.xfail(f"falls at t = {r['fall']['t']:.2f} s after the swing toe hit the floor at "
+                     f"t = {r['swing']['first_hit_t']:.3f} s (planned clearance 0)")
+    assert r["distance"]["ratio"] == pytest.approx(1.0, abs=0.05)
+    assert r["slip"]["max_m"] < 0.005 and r["torque"]["saturated_fraction"] == 0.0

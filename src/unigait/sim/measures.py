@@ -115,6 +115,7 @@ def build_report(plan, ref, log, events, fall, cycles, kp, kd, gain_scale, torqu
         "torso": {"height_error_max_m": float(np.max(np.abs(base[:, 2] - base_ref[:, 2]))),
                   "tilt_max_rad": float(tilt.max()), "tilt_max_planned_rad": float(tilt_ref.max()),
                   "tilt_error_max_rad": float(np.max(np.abs(tilt - tilt_ref)))},
+        "final": final_state(t, base, base_ref, tilt, np.array(log["fz"])),
         "distance": {"walked_m": walked, "planned_m": planned,
                      "ratio": walked / planned if abs(planned) > 1e-9 else None,
                      "end_error_xy_m": (base[end, :2] - base_ref[end, :2]).tolist()},
@@ -129,6 +130,8 @@ def build_report(plan, ref, log, events, fall, cycles, kp, kd, gain_scale, torqu
                                  for i, nm in enumerate(names)}},
         "zmp": zrep,
         "swing": swing,
+        **({"kick": kick_report(t, np.array(log["toe"]), np.array(log["toe_ref"]), contact, plan.kick)}
+           if plan.kick is not None else {}),
         "events": sorted(events.values(), key=lambda e: e["t"]),
     }
     every = max(1, round(1.0 / (SERIES_HZ * 0.001)))
@@ -139,6 +142,17 @@ def build_report(plan, ref, log, events, fall, cycles, kp, kd, gain_scale, torqu
                         "base_planned": nan_none(base_ref[sl]),
                         "fz_measured": nan_none(np.array(log["fz"])[sl])}
     return report
+
+
+def final_state(t: np.ndarray, base: np.ndarray, base_ref: np.ndarray, tilt: np.ndarray, fz: np.ndarray) -> dict:
+    """How the replay ended (its last sample; a walk or a kick ends after holding its final posture
+    for 2 s): torso tilt [rad] and height error [m], base speed [m/s] over the last 10 ms, the
+    floor's normal force on each sole (left, right) [N].  Arrays (K, ...) at 1 kHz as logged."""
+    j = max(0, len(t) - 11)
+    span = t[-1] - t[j]
+    speed = float(np.linalg.norm(base[-1] - base[j]) / span) if span > 0 else 0.0
+    return {"t": float(t[-1]), "tilt_rad": float(tilt[-1]), "height_error_m": float(base[-1, 2] - base_ref[-1, 2]),
+            "base_speed_mps": speed, "fz_N": [float(v) for v in fz[-1]]}
 
 
 def swing_report(t: np.ndarray, contact: np.ndarray, clearance: np.ndarray, fz: np.ndarray, load: float) -> dict:
@@ -160,6 +174,33 @@ def swing_report(t: np.ndarray, contact: np.ndarray, clearance: np.ndarray, fz: 
                peak_force_N=float(f.max()), impulse_Ns=float(f.sum() * dt), hit_s=float(hit.any(axis=1).sum() * dt))
     if hit.any():
         out["first_hit_t"] = float(t[np.flatnonzero(hit.any(axis=1))[0]])
+    return out
+
+
+def kick_report(t: np.ndarray, toe: np.ndarray, toe_ref: np.ndarray, contact: np.ndarray, kick: dict) -> dict:
+    """The kicking toe (the toe-edge midpoint of ``kick["side"]``) against the ball: where it is at
+    the planned instant t_ball [s] and its x speed there [m/s] (central difference), where it
+    crosses the ball's x while in the air, measured and planned (the plan fixes the toe's x and x
+    speed at t_ball, not its height or lateral place).  t (K,) [s] at 1 kHz; toe, toe_ref (K, 2, 3) [m]; contact (K, 2) planned states."""
+    i = SIDES.index(kick["side"])
+    ball = np.asarray(kick["ball"], dtype=float)
+    out = {"ball_m": ball.tolist(), "foot": kick["side"], "t_ball": kick["t_ball"], "speed_planned_mps": kick["speed"]}
+    for key, p in (("measured", toe[:, i]), ("planned", toe_ref[:, i])):
+        r = {"at_t_ball_m": None, "offset_at_t_ball_m": None, "distance_at_t_ball_m": None, "speed_x_mps": None,
+             "crossing_t": None, "crossing_m": None, "crossing_distance_m": None}
+        dist = np.linalg.norm(p - ball, axis=1)
+        if t[-1] >= kick["t_ball"]:
+            j = int(np.argmin(np.abs(t - kick["t_ball"])))
+            r.update(at_t_ball_m=p[j].tolist(), offset_at_t_ball_m=(p[j] - ball).tolist(),
+                     distance_at_t_ball_m=float(dist[j]))
+            if 0 < j < len(t) - 1:
+                r["speed_x_mps"] = float((p[j + 1, 0] - p[j - 1, 0]) / (t[j + 1] - t[j - 1]))
+        air = contact[:, i] == "none"
+        cross = np.flatnonzero(air[1:] & (p[:-1, 0] < ball[0]) & (p[1:, 0] >= ball[0])) + 1
+        if len(cross):
+            c = int(cross[0])
+            r.update(crossing_t=float(t[c]), crossing_m=p[c].tolist(), crossing_distance_m=float(dist[c]))
+        out[key] = r
     return out
 
 
@@ -191,6 +232,11 @@ def format_report(r: dict) -> str:
                  f"({d['end_error_xy_m'][0]:+.3f}, {d['end_error_xy_m'][1]:+.3f}) m")
     lines.append(f"torso: height error max {mm(r['torso']['height_error_max_m'])}, tilt max "
                  f"{r['torso']['tilt_max_rad']:.3f} rad (planned {r['torso']['tilt_max_planned_rad']:.3f})")
+    if "final" in r:
+        f = r["final"]
+        lines.append(f"at the end (t = {f['t']:.3f} s): torso tilt {f['tilt_rad']:.3f} rad, height error "
+                     f"{mm(f['height_error_m'])}, base speed {1000 * f['base_speed_mps']:.1f} mm/s, soles carry "
+                     f"{f['fz_N'][0]:.0f} N (left) and {f['fz_N'][1]:.0f} N (right)")
     s, h = r["slip"], r["foothold_error"]
     lines.append(f"foot slip max {mm(s['max_m'])}" + (f" ({s['foot']}, t = {s['t']:.3f} s)" if s["foot"] else "")
                  + f"; flat foot vs plan max {mm(h['max_m'])}")
@@ -216,6 +262,16 @@ def format_report(r: dict) -> str:
         lines.append(f"swing soles: planned lowest corner min {mm(sw['planned_min_clearance_m'])}, below "
                      f"{mm(sw['low_threshold_m'])} {100 * sw['planned_low_fraction']:.0f} % of the swing time; floor "
                      f"force on them peak {sw['peak_force_N']:.0f} N, impulse {sw['impulse_Ns']:.2f} N s" + hit)
+    k = r.get("kick")
+    if k is not None and k["measured"]["distance_at_t_ball_m"] is not None:
+        me, pl = k["measured"], k["planned"]
+        off = me["offset_at_t_ball_m"]
+        line = (f"kick: at t = {k['t_ball']:.3f} s the {k['foot']} toe is {mm(me['distance_at_t_ball_m'])} from the ball "
+                f"position (planned {mm(pl['distance_at_t_ball_m'])}; offset x {mm(off[0])}, y {mm(off[1])}, z "
+                f"{mm(off[2])}), x speed {me['speed_x_mps']:.2f} m/s (planned {k['speed_planned_mps']:.2f})")
+        if me["crossing_t"] is not None:
+            line += f"; it crosses the ball's x at t = {me['crossing_t']:.3f} s, {mm(me['crossing_distance_m'])} from it"
+        lines.append(line)
     for e in r["events"]:
         lines.append(f"  t = {e['t']:.3f} s: {e['what']}")
     if "video" in r:

@@ -66,7 +66,9 @@ class PlanData:
     t (N,) [s]; base_p (N, 3) [m]; base_quat (N, 4) (w, x, y, z); q, dq, ddq, tau (N, n) [rad,
     rad/s, rad/s^2, N m]; zmp (N, 2) [m]; contact (N, 2) of 'none'/'flat'/'heel'/'toe' for
     (left, right); anchor: the first phase's anchor foot; kind: gait kind; step [m]: forward shift
-    per cycle (cyclic only); friction [-]."""
+    per cycle (cyclic only); friction [-]; kick (kick only): {side, ball (3,) [m], t_ball [s],
+    speed [m/s]}: the kicking foot's toe-edge midpoint is planned at the ball's x with that x speed
+    at t_ball."""
 
     directory: Path
     robot: Robot
@@ -83,6 +85,7 @@ class PlanData:
     anchor: str
     step: float
     friction: float
+    kick: dict | None = None
 
     @property
     def period(self) -> float:
@@ -128,9 +131,17 @@ def load_plan_data(directory: str | Path) -> PlanData:
         raise SimulationError(f"{directory / 'plan.json'}: gait kind {kind!r} is not one the replay knows "
                               "(cyclic, walk, kick, start, stop)")
     friction = float(params.get("friction", 0.6))
+    kick = None
+    if kind == "kick":
+        try:
+            kick = {"side": plan["swing"], "ball": [float(v) for v in plan["ball"]["position"]],
+                    "t_ball": float(plan["events"]["t4_ball"]) - float(t[0]), "speed": float(params["kick_speed"])}
+        except (KeyError, TypeError, ValueError) as exc:
+            raise PlanFileError(f"{directory / 'plan.json'}: a kick plan needs swing, ball.position, "
+                                f"events.t4_ball and gait.parameters.kick_speed ({exc!r})") from None
     return PlanData(directory, robot, kind, t - t[0], np.column_stack([tr["base_x"], tr["base_y"], tr["base_z"]]),
                     quat, cols("q"), cols("dq"), cols("ddq"), cols("tau"),
-                    np.column_stack([tr["zmp_x"], tr["zmp_y"]]), contact, phases[0]["anchor"], step, friction)
+                    np.column_stack([tr["zmp_x"], tr["zmp_y"]]), contact, phases[0]["anchor"], step, friction, kick)
 
 
 @dataclass
@@ -243,6 +254,7 @@ def simulate(plan_dir: str | Path, cycles: int = 10, *, gain_scale: float = 1.0,
     site = {s: m.site(sole_site_name(s)).id for s in SIDES}
     sole_geom = {m.geom(sole_geom_name(s)).id: i for i, s in enumerate(SIDES)}
     sole_gid = [m.geom(sole_geom_name(s)).id for s in SIDES]
+    toe = {s: np.array([robot.legs[s].sole.length / 2, 0.0, 0.0]) for s in SIDES}  # toe-edge midpoint, sole frame
     floor = m.geom("floor").id
     base_body = 1
     mg = robot.total_mass * GRAVITY
@@ -268,7 +280,7 @@ def simulate(plan_dir: str | Path, cycles: int = 10, *, gain_scale: float = 1.0,
     rec_every = max(1, round(0.001 / dt))
     steps = len(ref.t) - 1
     log = {k: [] for k in ("t", "q_err", "tau", "zmp", "zmp_ref", "fz", "base", "base_ref", "tilt", "tilt_ref", "sole",
-                           "sole_ref", "ncontact", "clearance_ref")}
+                           "sole_ref", "ncontact", "clearance_ref", "toe", "toe_ref")}
     events: dict[str, dict] = {}
     fall = None
     f6 = np.zeros(6)
@@ -333,6 +345,9 @@ def simulate(plan_dir: str | Path, cycles: int = 10, *, gain_scale: float = 1.0,
         log["tilt_ref"].append(_tilt(d_ref.xmat[base_body]))
         log["sole"].append(np.array([d.site_xpos[site[s]] for s in SIDES]))
         log["sole_ref"].append(np.array([d_ref.site_xpos[site[s]] for s in SIDES]))
+        log["toe"].append(np.array([d.site_xpos[site[s]] + d.site_xmat[site[s]].reshape(3, 3) @ toe[s] for s in SIDES]))
+        log["toe_ref"].append(np.array([d_ref.site_xpos[site[s]] + d_ref.site_xmat[site[s]].reshape(3, 3) @ toe[s]
+                                        for s in SIDES]))
         log["ncontact"].append(ncon)
         clear = [_lowest_corner(m, d_ref, g) for g in sole_gid]
         log["clearance_ref"].append(clear)
