@@ -232,7 +232,7 @@ def format_report(r: dict) -> str:
                  f"({d['end_error_xy_m'][0]:+.3f}, {d['end_error_xy_m'][1]:+.3f}) m")
     lines.append(f"torso: height error max {mm(r['torso']['height_error_max_m'])}, tilt max "
                  f"{r['torso']['tilt_max_rad']:.3f} rad (planned {r['torso']['tilt_max_planned_rad']:.3f})")
-    if "final" in r:
+    if "final" in r and r["gait_kind"] != "cyclic":  # a cyclic replay ends mid-stride
         f = r["final"]
         lines.append(f"at the end (t = {f['t']:.3f} s): torso tilt {f['tilt_rad']:.3f} rad, height error "
                      f"{mm(f['height_error_m'])}, base speed {1000 * f['base_speed_mps']:.1f} mm/s, soles carry "

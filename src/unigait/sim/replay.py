@@ -28,8 +28,11 @@ Measured (at 1 kHz; lengths in m, angles in rad, torques in N m, times in s from
 * the ZMP of MuJoCo's sole contact forces (when they carry at least 10 % of the weight) against the
   plan's zmp_x, zmp_y, raw (sample by sample, split into single and double support) and through a
   10 ms moving average (the stiff soles chatter at the millisecond scale in double support);
+* the swing soles against the floor: the plan's clearance (lowest corner) and the floor's force on
+  planned swing soles (``swing``); how the replay ended (``final``); for a kick, the kicking toe at
+  the planned instant against the ball (``kick``) -- see ``unigait.sim.measures``;
 * first-occurrence events that explain a failure: torque saturation, slip, a planned contact that
-  is missing, a swing foot touching the floor, large tracking error.
+  is missing, a swing foot hitting the floor, large tracking error.
 """
 
 from __future__ import annotations
