@@ -221,17 +221,77 @@ def test_replay_errors_name_the_input(tmp_path):
 
 
 def test_static_plan_replay(static_plan_dir):
-    """One cycle of the solved static step: stays up, joints within 0.02 rad of the plan, the feet
-    do not slide, and it is a fall without torques and gains."""
+    """One cycle of the solved static step: stays up, joints within 0.01 rad of the plan, no torque
+    at its limit, the feet do not slide, and it is a fall without torques and gains.  (With the
+    0.5 ms step used before, the swing leg's explicit PD damping diverged: hip pitch at its
+    40 N m limit 6 % of the time, 0.019 rad peak error, 8.8 mm slip.)"""
     r = simulate(static_plan_dir, cycles=1, write=False, verbose=False)
     assert r["stayed_up"], r["fall"]
-    assert r["tracking"]["peak_rad"] < 0.02
-    # measured 6.6 mm on the static preset as planned today (CoP on the heel edge at foot-flat);
-    # the bound catches a foot that skates, not yet the few millimetres issue 6 is to remove
-    assert r["slip"]["max_m"] < 0.01
-    assert r["distance"]["ratio"] == pytest.approx(1.0, abs=0.1)
+    assert r["tracking"]["peak_rad"] < 0.01  # measured 0.0023 rad
+    assert r["torque"]["saturated_fraction"] == 0.0 and r["torque"]["peak_ratio"] < 0.5  # measured 24 %
+    assert r["slip"]["max_m"] < 0.002  # measured 0.3 mm
+    assert r["zmp"]["filtered_10ms"]["rms_error_m"] < 0.015  # measured 3.3 mm
+    assert r["distance"]["ratio"] == pytest.approx(1.0, abs=0.05)
+    assert r["model"]["timestep_s"] * r["model"]["damping_rate_per_s"] <= 1.2
+    sw = r["swing"]
+    assert sw["planned_min_clearance_m"] is not None and 0.0 < sw["planned_low_fraction"] < 1.0
     r0 = simulate(static_plan_dir, cycles=1, gain_scale=0.0, torque_scale=0.0, write=False, verbose=False)
     assert not r0["stayed_up"]
+
+
+def test_timestep_follows_the_damping(kid13, static_plan_dir):
+    """The step keeps the explicit PD damping stable: dt * lam_max(M^-1 Kd) <= 1.2 on the plan's
+    postures, and lam_max is what a direct eigen-decomposition of MuJoCo's mass matrix gives (the
+    diagonal estimate kd_i / M_ii, the rule the 0.5 ms step was checked with, is 4x too small)."""
+    from unigait.errors import UnigaitError
+    from unigait.sim.control import damping_rate, default_gains, stable_timestep
+    from unigait.sim.replay import load_plan_data
+
+    assert stable_timestep(100.0) == pytest.approx(5e-4)  # never above 0.5 ms
+    assert stable_timestep(4500.0) == pytest.approx(2.5e-4)  # 4.5e3 * 1 ms / 1.2 -> 4 steps per ms
+    assert stable_timestep(6000.0) == pytest.approx(2e-4)
+    with pytest.raises(UnigaitError, match="step"):
+        stable_timestep(1e6)
+    plan = load_plan_data(static_plan_dir)
+    kp, kd = default_gains(kid13)
+    q = plan.q[::50]
+    lam = damping_rate(kid13, kd, q)
+    m = load_model(kid13, visuals=False)
+    d = mujoco.MjData(m)
+    direct, diagonal = 0.0, 0.0
+    for qj in q:
+        d.qpos[:] = 0.0
+        d.qpos[3], d.qpos[7:] = 1.0, qj
+        mujoco.mj_forward(m, d)
+        M = np.zeros((m.nv, m.nv))
+        if hasattr(d, "qM"):  # MuJoCo 3.x
+            mujoco.mj_fullM(m, M, d.qM)
+        else:  # MuJoCo 4
+            mujoco.mj_fullM(m, d, M)
+        direct = max(direct, np.linalg.eigvals(np.linalg.solve(M, np.diag(np.r_[np.zeros(6), kd]))).real.max())
+        diagonal = max(diagonal, np.max(kd / np.diag(M)[6:]))
+    assert lam == pytest.approx(direct, rel=1e-9)
+    assert lam > 3 * diagonal
+    assert 5e-4 * lam > 2.0  # the old step: unstable
+    assert stable_timestep(lam) * lam <= 1.2
+
+
+def test_swing_foot_on_the_floor_is_reported(kid13, tmp_path):
+    """A plan whose 'swing' foot stands on the floor (the standing crouch with the right foot
+    declared off the ground): the replay reports the planned clearance (0) and the foot hitting
+    the floor from the start, with an event naming it."""
+    import json
+
+    d = write_standing_plan(kid13, tmp_path / "standing", duration=0.2)
+    plan = json.loads((d / "plan.json").read_text())
+    plan["phases"][0]["contact"]["right"] = "none"
+    (d / "plan.json").write_text(json.dumps(plan))
+    r = simulate(d, cycles=1, write=False, verbose=False)
+    sw = r["swing"]
+    assert abs(sw["planned_min_clearance_m"]) < 1e-6 and sw["planned_low_fraction"] == 1.0
+    assert sw["first_hit_t"] < 0.01 and sw["hit_s"] > 0.15
+    assert sw["peak_force_N"] > 0.3 * kid13.total_mass * 9.81
+    assert any("right swing foot hits the floor" in e["what"] for e in r["events"])
 
 
 def test_static_plan_reference_is_continuous(static_plan_dir):
@@ -245,3 +305,51 @@ def test_static_plan_reference_is_continuous(static_plan_dir):
         step = np.abs(x[k + 1] - x[k]).max()
         typical = np.abs(np.diff(x[:k], axis=0)).max()
         assert step < typical + tol
+
+
+def test_walk_replay_ends_standing(walk_plan_dir):
+    """The whole walk (start, one cyclic step, stop) replayed and held for 2 s: stays up, walks its
+    planned distance, and ends standing still on both feet."""
+    r = simulate(walk_plan_dir, write=False, verbose=False)
+    assert r["stayed_up"], r["fall"]
+    assert r["distance"]["ratio"] == pytest.approx(1.0, abs=0.05)
+    assert r["slip"]["max_m"] < 0.002 and r["torque"]["saturated_fraction"] == 0.0
+    f = r["final"]
+    assert f["tilt_rad"] < 0.02 and abs(f["height_error_m"]) < 0.005 and f["base_speed_mps"] < 0.005
+    weight = 11.2 * 9.81
+    assert min(f["fz_N"]) > 0.3 * weight and sum(f["fz_N"]) == pytest.approx(weight, rel=0.05)
+
+
+def test_kick_replay_passes_the_ball(kick_plan_dir):
+    """The kick replayed: stays up, the kicking toe reaches the ball's x at the planned instant at
+    the planned speed (within 5 mm and 10 %), and where the plan has it (within 5 mm)."""
+    r = simulate(kick_plan_dir, write=False, verbose=False)
+    assert r["stayed_up"], r["fall"]
+    k, me, pl = r["kick"], r["kick"]["measured"], r["kick"]["planned"]
+    assert abs(pl["offset_at_t_ball_m"][0]) < 1e-4  # the plan: toe at the ball's x at t4
+    assert abs(me["offset_at_t_ball_m"][0]) < 0.005
+    assert me["speed_x_mps"] == pytest.approx(k["speed_planned_mps"], rel=0.1)
+    assert np.linalg.norm(np.subtract(me["at_t_ball_m"], pl["at_t_ball_m"])) < 0.005
+    assert me["crossing_t"] == pytest.approx(k["t_ball"], abs=0.01)
+    assert r["final"]["tilt_rad"] < 0.02 and min(r["final"]["fz_N"]) > 30.0
+
+
+@pytest.mark.slow
+def test_dynamic_preset_walks_ten_cycles(tmp_path):
+    """Issue 6: the dynamic preset (0.4 m/s) walks 10 mirrored cycles.  As the planner stands, it
+    falls at t = 1.5 s (the fourth step): the plan keeps the swing sole's lowest corner at 0 to -0.3 mm over
+    half the swing (the swing-sole clearance bound is 0), the toe hits the floor and the robot is
+    pushed over; the report must say so (a swing-sole hit before the fall), and the test is then an
+    expected failure until the planner keeps a clearance."""
+    from unigait.cli import main
+
+    out = tmp_path / "dynamic"
+    assert main(["plan", "cyclic", "--preset", "dynamic", "--quiet", "--out", str(out)]) == 0
+    r = simulate(out, cycles=10, write=False, verbose=False)
+    if not r["stayed_up"]:
+        assert r["swing"]["first_hit_t"] is not None and r["swing"]["first_hit_t"] < r["fall"]["t"]
+        assert r["swing"]["planned_min_clearance_m"] < 0.001
+        pytest.xfail(f"falls at t = {r['fall']['t']:.2f} s after the swing toe hit the floor at "
+                     f"t = {r['swing']['first_hit_t']:.3f} s (planned clearance 0)")
+    assert r["distance"]["ratio"] == pytest.approx(1.0, abs=0.05)
+    assert r["slip"]["max_m"] < 0.005 and r["torque"]["saturated_fraction"] == 0.0

@@ -7,13 +7,9 @@ the six base velocities, as in the verifier).  Every joint is then driven by
 
     tau = clip(tau_plan + kp (q_plan - q) + kd (dq_plan - dq), -effort, effort)
 
-with the plan sampled (linearly interpolated) at every 0.5 ms step.  The gains are the robot's,
-the same for every gait (:func:`default_gains`):
-
-    kp_i = effort_i / E_SAT        (the PD alone reaches the joint's torque limit at E_SAT = 0.1 rad)
-    kd_i = 2 sqrt(kp_i I_i)        (critically damped for I_i, the inertia the joint moves when the
-                                    rest of the robot is held: the diagonal of the joint-space
-                                    mass matrix at the zero posture)
+with the plan sampled (linearly interpolated) at every integration step.  The gains are the robot's,
+the same for every gait, and the step is the one their damping needs on the plan's postures
+(``unigait.sim.control``: 0.25 ms for kid13).
 
 A cyclic plan covers one step; step c (c = 0, 1, ...) of the replay is the plan mirrored c times:
 joint vectors through ``Robot.mirror_q``, legs swapped, and the world reflected in its xz-plane and
@@ -32,16 +28,16 @@ Measured (at 1 kHz; lengths in m, angles in rad, torques in N m, times in s from
 * the ZMP of MuJoCo's sole contact forces (when they carry at least 10 % of the weight) against the
   plan's zmp_x, zmp_y, raw (sample by sample, split into single and double support) and through a
   10 ms moving average (the stiff soles chatter at the millisecond scale in double support);
+* the swing soles against the floor: the plan's clearance (lowest corner) and the floor's force on
+  planned swing soles (``swing``); how the replay ended (``final``); for a kick, the kicking toe at
+  the planned instant against the ball (``kick``) -- see ``unigait.sim.measures``;
 * first-occurrence events that explain a failure: torque saturation, slip, a planned contact that
-  is missing, a swing foot touching the floor, large tracking error.
+  is missing, a swing foot hitting the floor, large tracking error.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -52,18 +48,14 @@ from unigait.errors import UnigaitError
 from unigait.io import PlanFileError, read_plan, read_trajectory
 from unigait.robot import Robot, load_robot
 from unigait.robot.spec import SIDES
+from unigait.sim.control import DAMPING_STEP, damping_rate, default_gains, stable_timestep
+from unigait.sim.measures import SWING_TOUCH_LOAD, ZMP_MIN_LOAD, build_report, format_report, write_json_atomic
 from unigait.sim.mjcf import load_model, sole_geom_name, sole_site_name
 
-E_SAT = 0.1  # [rad] PD error at which the feedback alone reaches the torque limit
 HOLD_S = 2.0  # [s] a non-cyclic gait holds its final posture this long
 MAX_DROP = 0.10  # [m] torso below its planned height: fallen
 MAX_TILT = 0.5  # [rad] torso tilt from vertical: fallen (about 29 deg)
-SLIP_EVENT = 0.005  # [m] a flat foot moving this far is reported as an event
-SCUFF_CLEARANCE = 0.003  # [m] a swing foot touching down where the plan has it this high: event
 TRACK_EVENT = 0.1  # [rad] tracking error reported as an event
-ZMP_MIN_LOAD = 0.1  # fraction of the weight the contacts must carry for a measured ZMP
-ZMP_FILTER_SAMPLES = 10  # 1 kHz samples in the moving average of the measured ZMP (10 ms)
-SERIES_HZ = 100.0  # [Hz] rate of the time series written to sim.json
 
 
 class SimulationError(UnigaitError):
@@ -77,7 +69,9 @@ class PlanData:
     t (N,) [s]; base_p (N, 3) [m]; base_quat (N, 4) (w, x, y, z); q, dq, ddq, tau (N, n) [rad,
     rad/s, rad/s^2, N m]; zmp (N, 2) [m]; contact (N, 2) of 'none'/'flat'/'heel'/'toe' for
     (left, right); anchor: the first phase's anchor foot; kind: gait kind; step [m]: forward shift
-    per cycle (cyclic only); friction [-]."""
+    per cycle (cyclic only); friction [-]; kick (kick only): {side, ball (3,) [m], t_ball [s],
+    speed [m/s]}: the kicking foot's toe-edge midpoint is planned at the ball's x with that x speed
+    at t_ball."""
 
     directory: Path
     robot: Robot
@@ -94,6 +88,7 @@ class PlanData:
     anchor: str
     step: float
     friction: float
+    kick: dict | None = None
 
     @property
     def period(self) -> float:
@@ -139,27 +134,17 @@ def load_plan_data(directory: str | Path) -> PlanData:
         raise SimulationError(f"{directory / 'plan.json'}: gait kind {kind!r} is not one the replay knows "
                               "(cyclic, walk, kick, start, stop)")
     friction = float(params.get("friction", 0.6))
+    kick = None
+    if kind == "kick":
+        try:
+            kick = {"side": plan["swing"], "ball": [float(v) for v in plan["ball"]["position"]],
+                    "t_ball": float(plan["events"]["t4_ball"]) - float(t[0]), "speed": float(params["kick_speed"])}
+        except (KeyError, TypeError, ValueError) as exc:
+            raise PlanFileError(f"{directory / 'plan.json'}: a kick plan needs swing, ball.position, "
+                                f"events.t4_ball and gait.parameters.kick_speed ({exc!r})") from None
     return PlanData(directory, robot, kind, t - t[0], np.column_stack([tr["base_x"], tr["base_y"], tr["base_z"]]),
                     quat, cols("q"), cols("dq"), cols("ddq"), cols("tau"),
-                    np.column_stack([tr["zmp_x"], tr["zmp_y"]]), contact, phases[0]["anchor"], step, friction)
-
-
-def default_gains(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
-    """Joint PD gains kp (n,) [N m/rad], kd (n,) [N m s/rad] of ``robot`` (see the module docstring)."""
-    import mujoco
-
-    m = load_model(robot, visuals=False)
-    d = mujoco.MjData(m)
-    mujoco.mj_forward(m, d)
-    M = np.zeros((m.nv, m.nv))
-    if hasattr(d, "qM"):  # MuJoCo 3.x: mj_fullM(m, dst, qM)
-        mujoco.mj_fullM(m, M, d.qM)
-    else:  # MuJoCo 4: mj_fullM(m, d, dst)
-        mujoco.mj_fullM(m, d, M)
-    inertia = np.diag(M)[6:]
-    effort = np.where(np.isfinite(robot.effort), robot.effort, 100.0)
-    kp = effort / E_SAT
-    return kp, 2.0 * np.sqrt(kp * inertia)
+                    np.column_stack([tr["zmp_x"], tr["zmp_y"]]), contact, phases[0]["anchor"], step, friction, kick)
 
 
 @dataclass
@@ -263,13 +248,16 @@ def simulate(plan_dir: str | Path, cycles: int = 10, *, gain_scale: float = 1.0,
     robot = plan.robot
     kp0, kd0 = default_gains(robot)
     kp, kd = kp0 * gain_scale, kd0 * gain_scale
-    m = load_model(robot, friction=plan.friction, kp=kp, kd=kd)
+    postures = plan.q[::10] if plan.kind != "cyclic" else np.vstack([plan.q[::10], robot.mirror_q(plan.q[::10])])
+    rate = damping_rate(robot, kd, np.vstack([postures, plan.q[-1:]]))
+    m = load_model(robot, friction=plan.friction, kp=kp, kd=kd, timestep=stable_timestep(rate))
     d = mujoco.MjData(m)
     dt = m.opt.timestep
     ref = reference(plan, cycles, dt)
     site = {s: m.site(sole_site_name(s)).id for s in SIDES}
     sole_geom = {m.geom(sole_geom_name(s)).id: i for i, s in enumerate(SIDES)}
     sole_gid = [m.geom(sole_geom_name(s)).id for s in SIDES]
+    toe = {s: np.array([robot.legs[s].sole.length / 2, 0.0, 0.0]) for s in SIDES}  # toe-edge midpoint, sole frame
     floor = m.geom("floor").id
     base_body = 1
     mg = robot.total_mass * GRAVITY
@@ -295,7 +283,7 @@ def simulate(plan_dir: str | Path, cycles: int = 10, *, gain_scale: float = 1.0,
     rec_every = max(1, round(0.001 / dt))
     steps = len(ref.t) - 1
     log = {k: [] for k in ("t", "q_err", "tau", "zmp", "zmp_ref", "fz", "base", "base_ref", "tilt", "tilt_ref", "sole",
-                           "sole_ref", "ncontact")}
+                           "sole_ref", "ncontact", "clearance_ref", "toe", "toe_ref")}
     events: dict[str, dict] = {}
     fall = None
     f6 = np.zeros(6)
@@ -360,7 +348,12 @@ def simulate(plan_dir: str | Path, cycles: int = 10, *, gain_scale: float = 1.0,
         log["tilt_ref"].append(_tilt(d_ref.xmat[base_body]))
         log["sole"].append(np.array([d.site_xpos[site[s]] for s in SIDES]))
         log["sole_ref"].append(np.array([d_ref.site_xpos[site[s]] for s in SIDES]))
+        log["toe"].append(np.array([d.site_xpos[site[s]] + d.site_xmat[site[s]].reshape(3, 3) @ toe[s] for s in SIDES]))
+        log["toe_ref"].append(np.array([d_ref.site_xpos[site[s]] + d_ref.site_xmat[site[s]].reshape(3, 3) @ toe[s]
+                                        for s in SIDES]))
         log["ncontact"].append(ncon)
+        clear = [_lowest_corner(m, d_ref, g) for g in sole_gid]
+        log["clearance_ref"].append(clear)
         # events
         sat = np.abs(d.actuator_force) >= 0.999 * robot.effort
         if np.any(sat):
@@ -379,9 +372,9 @@ def simulate(plan_dir: str | Path, cycles: int = 10, *, gain_scale: float = 1.0,
                           f"{planned} contact")
             else:
                 missing_since[i] = None
-            if planned == "none" and ncon[i] > 0 and _lowest_corner(m, d_ref, sole_gid[i]) > SCUFF_CLEARANCE:
-                event(f"scuff_{s}", t, f"{s} swing foot touches the floor where the plan has it "
-                      f"{1000 * _lowest_corner(m, d_ref, sole_gid[i]):.0f} mm up")
+            if planned == "none" and fz_feet[i] > SWING_TOUCH_LOAD * mg:
+                event(f"scuff_{s}", t, f"{s} swing foot hits the floor ({fz_feet[i]:.0f} N) where the plan has its "
+                      f"lowest corner {1000 * clear[i]:.1f} mm up")
         if base[2] < ref.base_p[k, 2] - max_drop:
             fall = {"t": t, "what": f"torso {ref.base_p[k, 2] - base[2]:.3f} m below its planned height "
                     f"(bound {max_drop} m)"}
@@ -389,8 +382,13 @@ def simulate(plan_dir: str | Path, cycles: int = 10, *, gain_scale: float = 1.0,
         if tilt > max_tilt:
             fall = {"t": t, "what": f"torso tilted {tilt:.2f} rad from vertical (bound {max_tilt} rad)"}
             break
-    report = _report(plan, ref, log, events, fall, cycles, kp0, kd0, gain_scale, torque_scale, max_drop, max_tilt,
-                     m, k)
+    if not log["t"]:
+        raise SimulationError(f"{plan.directory}: the replay ended before its first sample")
+    report = build_report(plan, ref, log, events, fall, cycles, kp0, kd0, gain_scale, torque_scale, max_drop, max_tilt,
+                          m)
+    report["model"]["damping_rate_per_s"] = rate
+    report["model"]["timestep_rule"] = (f"largest 1 ms / k with timestep * damping rate <= {DAMPING_STEP} "
+                                        f"(here {rate * m.opt.timestep:.2f})")
     if renderer is not None:
         from unigait.sim.render import write_gif, write_strip
 
@@ -403,7 +401,7 @@ def simulate(plan_dir: str | Path, cycles: int = 10, *, gain_scale: float = 1.0,
         report["video"] = {"gif": gif.name, "strip": strip.name, "frames": len(frames), "fps": fps}
         renderer.close()
     if write:
-        _write_json_atomic(plan.directory / "sim.json", report)
+        write_json_atomic(plan.directory / "sim.json", report)
     if verbose:
         print(format_report(report))
     return report
@@ -412,167 +410,3 @@ def simulate(plan_dir: str | Path, cycles: int = 10, *, gain_scale: float = 1.0,
 def _frame(renderer, d, camera: str) -> np.ndarray:
     renderer.update_scene(d, camera=camera)
     return renderer.render().copy()
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[start, stop) index ranges where mask (K,) is True."""
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
-    return list(zip(edges[::2], edges[1::2]))
-
-
-def _report(plan, ref, log, events, fall, cycles, kp, kd, gain_scale, torque_scale, max_drop, max_tilt, m,
-            k_last) -> dict:
-    robot = plan.robot
-    names = list(robot.joint_names)
-    t = np.array(log["t"])
-    if len(t) == 0:
-        raise SimulationError(f"{plan.directory}: the replay ended before its first sample")
-    err = np.array(log["q_err"])
-    tau = np.array(log["tau"])
-    zmp, zmp_ref = np.array(log["zmp"]), np.array(log["zmp_ref"])
-    base, base_ref = np.array(log["base"]), np.array(log["base_ref"])
-    sole, sole_ref = np.array(log["sole"]), np.array(log["sole_ref"])
-    tilt, tilt_ref = np.array(log["tilt"]), np.array(log["tilt_ref"])
-    rows = np.round(t / m.opt.timestep).astype(int)
-    contact = ref.contact[rows]
-
-    # slip and foothold error over planned-flat intervals
-    slip = {"max_m": 0.0, "t": None, "foot": None}
-    hold = {"max_m": 0.0, "t": None, "foot": None}
-    for i, s in enumerate(SIDES):
-        for a, b in _runs(contact[:, i] == "flat"):
-            xy = sole[a:b, i, :2]
-            dev = np.linalg.norm(xy - xy[0], axis=1)
-            j = int(np.argmax(dev))
-            if dev[j] > slip["max_m"]:
-                slip = {"max_m": float(dev[j]), "t": float(t[a + j]), "foot": s}
-            if dev[j] > SLIP_EVENT and "slip" not in events:
-                events["slip"] = {"t": round(float(t[a + int(np.argmax(dev > SLIP_EVENT))]), 4),
-                                  "what": f"{s} foot slid more than {SLIP_EVENT * 1000:.0f} mm while flat"}
-            off = np.linalg.norm(xy - sole_ref[a:b, i, :2], axis=1)
-            j = int(np.argmax(off))
-            if off[j] > hold["max_m"]:
-                hold = {"max_m": float(off[j]), "t": float(t[a + j]), "foot": s}
-    ok = np.all(np.isfinite(zmp), axis=1)
-    dz = np.linalg.norm(zmp - zmp_ref, axis=1)
-    zrep = {"samples": int(ok.sum()), "max_error_m": None, "rms_error_m": None, "t_max": None,
-            "load_threshold": ZMP_MIN_LOAD}
-    if ok.any():
-        jz = int(np.nanargmax(np.where(ok, dz, -1)))
-        zrep.update(max_error_m=float(dz[jz]), t_max=float(t[jz]), rms_error_m=float(np.sqrt(np.mean(dz[ok] ** 2))),
-                    mean_error_xy_m=(zmp[ok] - zmp_ref[ok]).mean(axis=0).tolist())
-        single = np.any(contact == "none", axis=1)
-        for key, sel in (("rms_error_single_support_m", ok & single), ("rms_error_double_support_m", ok & ~single)):
-            zrep[key] = float(np.sqrt(np.mean(dz[sel] ** 2))) if sel.any() else None
-        # a 10 ms moving average (a force plate's bandwidth) takes out the soles' contact chatter
-        win = np.ones(ZMP_FILTER_SAMPLES)
-        zf = np.column_stack([np.convolve(np.where(ok, zmp[:, j], 0.0), win, "same") for j in range(2)])
-        cnt = np.convolve(ok.astype(float), win, "same")
-        full = cnt >= ZMP_FILTER_SAMPLES - 0.5
-        if full.any():
-            df = np.linalg.norm(zf[full] / cnt[full, None] - zmp_ref[full], axis=1)
-            zrep["filtered_10ms"] = {"max_error_m": float(df.max()), "rms_error_m": float(np.sqrt(np.mean(df ** 2)))}
-    peak = np.abs(err).max(axis=0)
-    rms = np.sqrt(np.mean(err ** 2, axis=0))
-    jp = int(np.argmax(peak))
-    tpk = float(t[int(np.argmax(np.abs(err[:, jp])))])
-    tq = np.abs(tau).max(axis=0)
-    ratio = tq / robot.effort
-    jt = int(np.argmax(ratio))
-    sat = np.abs(tau) >= 0.999 * robot.effort
-    end = len(t) - 1
-    walked = float(base[end, 0] - base[0, 0])
-    planned = float(base_ref[end, 0] - base_ref[0, 0])
-    report = {
-        "format": "unigait-sim",
-        "plan": str(plan.directory),
-        "gait_kind": plan.kind,
-        "cycles": cycles if plan.kind == "cyclic" else 1,
-        "duration_planned_s": float(ref.t[-1]),
-        "simulated_s": float(t[-1]),
-        "stayed_up": fall is None,
-        "fall": None if fall is None else {"t": float(fall["t"]), "what": fall["what"]},
-        "bounds": {"max_drop_m": max_drop, "max_tilt_rad": max_tilt},
-        "model": {"engine": "mujoco", "timestep_s": m.opt.timestep, "friction": plan.friction,
-                  "cone": "elliptic", "integrator": "Euler"},
-        "control": {"kp": kp.tolist(), "kd": kd.tolist(), "gain_scale": gain_scale, "torque_scale": torque_scale,
-                    "rule": f"kp = effort / {E_SAT} rad, kd = 2 sqrt(kp * M_ii(zero posture))"},
-        "torso": {"height_error_max_m": float(np.max(np.abs(base[:, 2] - base_ref[:, 2]))),
-                  "tilt_max_rad": float(tilt.max()), "tilt_max_planned_rad": float(tilt_ref.max()),
-                  "tilt_error_max_rad": float(np.max(np.abs(tilt - tilt_ref)))},
-        "distance": {"walked_m": walked, "planned_m": planned,
-                     "ratio": walked / planned if abs(planned) > 1e-9 else None,
-                     "end_error_xy_m": (base[end, :2] - base_ref[end, :2]).tolist()},
-        "slip": slip,
-        "foothold_error": hold,
-        "tracking": {"peak_rad": float(peak[jp]), "peak_joint": names[jp], "peak_t": tpk,
-                     "rms_rad": float(np.sqrt(np.mean(err ** 2))),
-                     "per_joint": {nm: {"peak_rad": float(peak[i]), "rms_rad": float(rms[i])}
-                                   for i, nm in enumerate(names)}},
-        "torque": {"peak_ratio": float(ratio[jt]), "peak_joint": names[jt], "saturated_fraction": float(sat.any(axis=1).mean()),
-                   "per_joint": {nm: {"peak_Nm": float(tq[i]), "limit_Nm": float(robot.effort[i])}
-                                 for i, nm in enumerate(names)}},
-        "zmp": zrep,
-        "events": sorted(events.values(), key=lambda e: e["t"]),
-    }
-    every = max(1, round(1.0 / (SERIES_HZ * 0.001)))
-    sl = slice(0, None, every)
-    nan_none = lambda a: [[None if not np.isfinite(v) else round(float(v), 6) for v in r] for r in a]
-    report["series"] = {"t": [round(float(x), 4) for x in t[sl]], "zmp_measured": nan_none(zmp[sl]),
-                        "zmp_planned": nan_none(zmp_ref[sl]), "base_measured": nan_none(base[sl]),
-                        "base_planned": nan_none(base_ref[sl]),
-                        "fz_measured": nan_none(np.array(log["fz"])[sl])}
-    return report
-
-
-def _write_json_atomic(path: Path, data: dict) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, indent=1)
-            fh.write("\n")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def format_report(r: dict) -> str:
-    """The report as a few lines of text."""
-    mm = lambda x: "n/a" if x is None else f"{1000 * x:.1f} mm"
-    lines = [(f"MuJoCo replay of {r['plan']} ({r['gait_kind']}, {r['cycles']} cycle(s), "
-             f"{r['simulated_s']:.2f} of {r['duration_planned_s']:.2f} s simulated)")]
-    if r["stayed_up"]:
-        lines.append("stayed up: yes")
-    else:
-        lines.append(f"stayed up: NO, fell at t = {r['fall']['t']:.3f} s: {r['fall']['what']}")
-    d = r["distance"]
-    ratio = "" if d["ratio"] is None else f" ({100 * d['ratio']:.0f} %)"
-    lines.append(f"distance walked {d['walked_m']:.3f} m of {d['planned_m']:.3f} m planned{ratio}; end off by "
-                 f"({d['end_error_xy_m'][0]:+.3f}, {d['end_error_xy_m'][1]:+.3f}) m")
-    lines.append(f"torso: height error max {mm(r['torso']['height_error_max_m'])}, tilt max "
-                 f"{r['torso']['tilt_max_rad']:.3f} rad (planned {r['torso']['tilt_max_planned_rad']:.3f})")
-    s, h = r["slip"], r["foothold_error"]
-    lines.append(f"foot slip max {mm(s['max_m'])}" + (f" ({s['foot']}, t = {s['t']:.3f} s)" if s["foot"] else "")
-                 + f"; flat foot vs plan max {mm(h['max_m'])}")
-    tr = r["tracking"]
-    lines.append(f"joint tracking: peak {tr['peak_rad']:.4f} rad ({tr['peak_joint']}, t = {tr['peak_t']:.3f} s), "
-                 f"RMS {tr['rms_rad']:.4f} rad")
-    tq = r["torque"]
-    lines.append(f"torque: peak {100 * tq['peak_ratio']:.0f} % of the limit ({tq['peak_joint']}), at a limit "
-                 f"{100 * tq['saturated_fraction']:.1f} % of the time")
-    z = r["zmp"]
-    lines.append(f"ZMP measured vs planned: max {mm(z['max_error_m'])}"
-                 + (f" (t = {z['t_max']:.3f} s)" if z["t_max"] is not None else "")
-                 + f", RMS {mm(z['rms_error_m'])} over {z['samples']} samples"
-                 + (f" (single support {mm(z['rms_error_single_support_m'])}, double "
-                    f"{mm(z['rms_error_double_support_m'])})" if "rms_error_single_support_m" in z else ""))
-    if "filtered_10ms" in z:
-        lines.append(f"ZMP, 10 ms moving average: max {mm(z['filtered_10ms']['max_error_m'])}, RMS "
-                     f"{mm(z['filtered_10ms']['rms_error_m'])}")
-    for e in r["events"]:
-        lines.append(f"  t = {e['t']:.3f} s: {e['what']}")
-    if "video" in r:
-        lines.append(f"video: {r['video']['gif']}, strip: {r['video']['strip']}")
-    return "\n".join(lines)
