@@ -123,7 +123,12 @@ def main() -> None:
     ap.add_argument("--set", nargs="*", default=[], help="parameter overrides name=value for every preset")
     ap.add_argument("--walk", nargs="*", type=int, default=[],
                     help="also plan the paper-walk for these numbers of cyclic steps (e.g. 2 4 8 16) and the kick")
+    ap.add_argument("--warm", action="store_true",
+                    help="instead: re-plan each preset after a 10 %% speed change, warm-started against cold")
     args = ap.parse_args()
+    if args.warm:
+        warm(args.presets, args.repeats)
+        return
     if args.walk:
         walks(args.walk)
         return
@@ -150,6 +155,43 @@ def main() -> None:
               f"{med['solve'] / med['iters']:8.3f} {med['fun_share']:11.0%} {fd['solve']:8.1f} s "
               f"{fd['iters']:8d} {'>' if not fd['done'] else ' '}{ratio:7.1f}")
         print(f"         IPOPT: {runs[0]['status']};  FD-SQP: {fd['status']}")
+
+
+def warm(presets: list[str], repeats: int) -> None:
+    """Plan each preset (cold), then re-plan it at 1.1 x its speed: warm-started from the first
+    plan (``unigait.warm``: primal and, for the same rows, dual) against cold, side by side,
+    medians of ``repeats``.  Times are IPOPT wall times; 'guess' is the warm start's mapping."""
+    import tempfile
+    from pathlib import Path
+
+    from unigait.plan import plan
+    from unigait.solve import solve
+    from unigait.warm import WarmStart
+
+    robot = load_robot("kid13")
+    print(f"kid13 re-plan after +10 % speed, {platform.machine()}, {repeats} repeats (medians)")
+    print(f"{'preset':<8s} {'cold':>8s} {'iters':>6s} {'warm':>8s} {'iters':>6s} {'guess':>7s} {'ratio':>6s}")
+    for name in presets:
+        p0 = make_params(name)
+        with tempfile.TemporaryDirectory() as tmp:
+            plan(robot, CyclicProblem(robot, p0), Path(tmp) / "p0", verbose=False,
+                 gait={"kind": "cyclic", "preset": name, "parameters": p0.model_dump()})
+            ws = WarmStart.from_dir(Path(tmp) / "p0")
+        p1 = make_params(name, overrides={"speed": 1.1 * p0.speed})
+        cold, hot = [], []
+        for _ in range(repeats):
+            problem = CyclicProblem(robot, p1)
+            x0 = problem.initial_guess()
+            r = solve(problem.nlp, x0, verbose=False)
+            cold.append((r.wall_time, r.iterations))
+            t0 = time.perf_counter()
+            xw, lam = ws.guess(problem)
+            g = time.perf_counter() - t0
+            r = solve(problem.nlp, xw, verbose=False, lam_g0=lam)
+            hot.append((r.wall_time, r.iterations, g))
+        c = [statistics.median(v) for v in zip(*cold)]
+        h = [statistics.median(v) for v in zip(*hot)]
+        print(f"{name:<8s} {c[0]:6.2f} s {c[1]:6.0f} {h[0]:6.2f} s {h[1]:6.0f} {h[2]:5.2f} s {c[0] / h[0]:6.1f}")
 
 
 def walks(steps: list[int]) -> None:

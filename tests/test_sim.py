@@ -336,20 +336,14 @@ def test_kick_replay_passes_the_ball(kick_plan_dir):
 
 @pytest.mark.slow
 def test_dynamic_preset_walks_ten_cycles(tmp_path):
-    """Issue 6: the dynamic preset (0.4 m/s) walks 10 mirrored cycles.  As the planner stands, it
-    falls at t = 1.5 s (the fourth step): the plan keeps the swing sole's lowest corner at 0 to -0.3 mm over
-    half the swing (the swing-sole clearance bound is 0), the toe hits the floor and the robot is
-    pushed over; the report must say so (a swing-sole hit before the fall), and the test is then an
-    expected failure until the planner keeps a clearance."""
+    """Issue 6: the dynamic preset (0.4 m/s) walks 10 mirrored cycles and stays up.  It fell at
+    t = 1.5 s while the planner let the swing toe graze the floor (clearance bound 0); the plan
+    now keeps every swing-sole corner ``swing_clearance`` above the ground in mid-swing."""
     from unigait.cli import main
 
     out = tmp_path / "dynamic"
-    assert main(["plan", "cyclic", "--preset", "dynamic", "--quiet", "--out", str(out)]) == 0
+    assert main(["plan", "cyclic", "--preset", "dynamic", "--quiet", "--no-report", "--out", str(out)]) == 0
     r = simulate(out, cycles=10, write=False, verbose=False)
-    if not r["stayed_up"]:
-        assert r["swing"]["first_hit_t"] is not None and r["swing"]["first_hit_t"] < r["fall"]["t"]
-        assert r["swing"]["planned_min_clearance_m"] < 0.001
-        pytest.xfail(f"falls at t = {r['fall']['t']:.2f} s after the swing toe hit the floor at "
-                     f"t = {r['swing']['first_hit_t']:.3f} s (planned clearance 0)")
+    assert r["stayed_up"], r.get("fall")
     assert r["distance"]["ratio"] == pytest.approx(1.0, abs=0.05)
     assert r["slip"]["max_m"] < 0.005 and r["torque"]["saturated_fraction"] == 0.0

@@ -94,7 +94,8 @@ def _plan_cyclic(args: argparse.Namespace) -> int:
         print(problem.nlp.describe())
     ipopt = {"max_iter": args.max_iter} if args.max_iter else None
     res = plan(robot, problem, Path(args.out), verbose=not args.quiet, verify_fn=verify_plan, ipopt=ipopt,
-               gait={"kind": "cyclic", "preset": args.preset, "parameters": params.model_dump()})
+               gait={"kind": "cyclic", "preset": args.preset, "parameters": params.model_dump()},
+               warm_start=args.warm_start)
     return _planned(res, args)
 
 
@@ -131,7 +132,8 @@ def _plan_kick(args: argparse.Namespace) -> int:
     problem = KickProblem(robot, params)
     ipopt = {"max_iter": args.max_iter} if args.max_iter else None
     res = plan(robot, problem, Path(args.out), verbose=not args.quiet, verify_fn=verify_plan, ipopt=ipopt,
-               gait={"kind": "kick", "preset": args.preset, "parameters": params.model_dump()})
+               gait={"kind": "kick", "preset": args.preset, "parameters": params.model_dump()},
+               warm_start=args.warm_start)
     return _planned(res, args)
 
 
@@ -195,6 +197,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="paper Sect. 5: static 0.15 m/s or dynamic 0.4 m/s (default dynamic)")
     common(cyc, "out/cyclic")
     cyc.add_argument("--verbose", action="store_true", help="print the problem's constraint blocks first")
+    warm = ("start from a previous plan directory of the same gait (re-planning after a parameter change); "
+            "its multipliers too when the problem's rows are the same")
+    cyc.add_argument("--warm-start", metavar="DIR", default=None, help=warm)
     cyc.set_defaults(func=_plan_cyclic)
     helps = {"walk": "standing, start gait, N cyclic steps, stop gait, standing (paper Sect. 6.1)",
              "start": "from standing into the cyclic gait: start step and transition step",
@@ -211,6 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
     kick.add_argument("--preset", default="paper-kick", choices=["paper-kick"],
                       help="paper-kick: ball at (0.02, 0.065) m, 2 m/s (default)")
     common(kick, "out/kick")
+    kick.add_argument("--warm-start", metavar="DIR", default=None, help=warm)
     kick.set_defaults(func=_plan_kick)
 
     ver = sub.add_parser("verify", help="re-check a plan directory with Pinocchio")

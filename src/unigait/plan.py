@@ -18,6 +18,7 @@ from unigait.errors import UnigaitError
 from unigait.robot import Robot
 from unigait.solution import Solution
 from unigait.solve import SolveResult, solve
+from unigait.warm import WarmStart, structure_key
 
 
 class VerificationError(UnigaitError):
@@ -61,7 +62,10 @@ def write_plan(directory: Path, robot: Robot, problem, solution: Solution, resul
     io.copy_robot(robot, directory)
     t = io.sample_times(s.t0, s.t1, s.events)
     io.write_trajectory(directory / "trajectory.csv", robot.joint_names, solution.sample(t))
-    io.write_json(directory / "solution.json", solution.to_dict())
+    sol = solution.to_dict()
+    if result.lam_g is not None:  # for a warm start of the same rows (unigait.warm)
+        sol["solver_state"] = {"structure": structure_key(problem.nlp), "lam_g": result.lam_g.tolist()}
+    io.write_json(directory / "solution.json", sol)
     meta = plan_json(robot, problem, result, gait=gait)
     io.write_json(directory / "plan.json", meta)
     return meta
@@ -85,11 +89,18 @@ def summarize(meta: dict, samples, verification: dict | None) -> str:
 
 
 def plan(robot: Robot, problem, out: Path, *, gait: dict, verbose: bool = True, x0=None,
-         verify_fn=None, ipopt: dict | None = None) -> PlanResult:
-    """Solve ``problem`` and write the verified plan to ``out``."""
+         verify_fn=None, ipopt: dict | None = None, warm_start: WarmStart | str | Path | None = None) -> PlanResult:
+    """Solve ``problem`` and write the verified plan to ``out``.  warm_start: a previous plan
+    (directory or ``WarmStart``) of the same gait kind to start from instead of ``x0`` or the
+    problem's own initial guess (see ``unigait.warm``)."""
+    lam_g0 = None
+    if warm_start is not None:
+        ws = warm_start if isinstance(warm_start, WarmStart) else WarmStart.from_dir(warm_start)
+        x0, lam_g0 = ws.guess(problem)
+        gait = {**gait, "warm_start": {"from": ws.source, "multipliers": lam_g0 is not None}}
     if x0 is None:
         x0 = problem.initial_guess()
-    result = solve(problem.nlp, x0, verbose=verbose, ipopt=ipopt)
+    result = solve(problem.nlp, x0, verbose=verbose, ipopt={**problem.ipopt_options, **(ipopt or {})}, lam_g0=lam_g0)
     solution = Solution(problem.tr, result.x)
     with io.staged_directory(out) as tmp:
         meta = write_plan(tmp, robot, problem, solution, result, gait)

@@ -26,10 +26,6 @@ DEFAULT_IPOPT = {
     "max_iter": 1000,
     "mu_strategy": "adaptive",
     "linear_solver": "mumps",
-    # drop equality rows that are linearly dependent at the start point (e.g. a joint-state
-    # condition that lateral coordination already implies); costs nothing measurable on the
-    # presets, and a dependent row otherwise makes every KKT matrix singular
-    "dependency_detector": "mumps",
 }
 
 
@@ -52,16 +48,19 @@ class SolveResult:
     objective: float
     max_violation: float
     stats: dict = field(default_factory=dict)
+    lam_g: np.ndarray | None = None  # IPOPT's constraint multipliers (ng,), for a warm start
 
 
-def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled: bool = True) -> ca.Function:
+def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled: bool = True,
+                built=None) -> ca.Function:
     """The IPOPT solver of ``nlp``.  oracle (lifted NLPs only): exact derivatives from the
-    structured oracle (``unigait.oracle``; compiled core functions unless ``compiled`` is False);
-    else CasADi derives the whole NLP, expanded to one SX graph."""
+    structured oracle (``unigait.oracle``; compiled core functions unless ``compiled`` is False;
+    ``built``: an ``Oracle`` of this NLP already made); else CasADi derives the whole NLP,
+    expanded to one SX graph."""
     if oracle and nlp.lifting is not None and nlp.lifting.groups:
         from unigait.oracle import Oracle
 
-        orc = Oracle(nlp, compiled=compiled)
+        orc = built or Oracle(nlp, compiled=compiled)
         return ca.nlpsol("unigait", "ipopt", orc.nlpsol_input(),
                          {"ipopt": ipopt_options, "print_time": False, **orc.nlpsol_options()})
     # expand: the MX graph (mapped per-node functions) becomes one SX graph; its exact Hessian is
@@ -71,20 +70,36 @@ def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled:
 
 
 def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None = None,
-          oracle: bool = True) -> SolveResult:
-    """Run IPOPT from x0.  verbose: IPOPT's iteration table (iter, objective, inf_pr, ...) live.
-    oracle: derivatives from ``unigait.oracle`` (False: CasADi on the expanded NLP, slow to set
-    up); ``stats["t_setup"]`` is the set-up wall time [s]."""
+          oracle: bool = True, lam_g0: np.ndarray | None = None) -> SolveResult:
+    """Run IPOPT from x0 (nx,).  verbose: IPOPT's iteration table (iter, objective, inf_pr, ...)
+    live.  oracle: derivatives from ``unigait.oracle`` (False: CasADi on the expanded NLP, slow to
+    set up); ``stats["t_setup"]`` is the set-up wall time [s].  lam_g0 (ng,): constraint
+    multipliers of a previous solve of the same rows: IPOPT warm-starts from (x0, lam_g0) with
+    ``unigait.warm.WARM_IPOPT`` (``ipopt`` still overrides)."""
+    from unigait.warm import WARM_IPOPT
+
     opts = dict(DEFAULT_IPOPT)
+    kw = {}
+    if lam_g0 is not None:
+        lam_g0 = np.asarray(lam_g0, dtype=float).ravel()
+        if lam_g0.shape != (len(nlp.lbg),):
+            raise ValueError(f"lam_g0 has {lam_g0.size} rows; the NLP has {len(nlp.lbg)}")
+        opts.update(WARM_IPOPT)
+        kw["lam_g0"] = lam_g0
     opts.update(ipopt or {})
     opts["print_level"] = 5 if verbose else 0
     opts["sb"] = "yes"
     t_setup = time.perf_counter()
-    solver = make_solver(nlp, opts, oracle=oracle)
-    t_setup = time.perf_counter() - t_setup
+    orc = None
+    if oracle and nlp.lifting is not None and nlp.lifting.groups:
+        from unigait.oracle import Oracle
+
+        orc = Oracle(nlp)
+    solver = make_solver(nlp, opts, oracle=oracle, built=orc)
     lbg, ubg = nlp.lbg, nlp.ubg
+    t_setup = time.perf_counter() - t_setup
     t0 = time.perf_counter()
-    sol = solver(x0=x0, lbg=lbg, ubg=ubg)
+    sol = solver(x0=x0, lbg=lbg, ubg=ubg, **kw)
     wall = time.perf_counter() - t0
     stats = solver.stats()
     x = np.array(sol["x"]).ravel()
@@ -97,5 +112,6 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
     if not ok:
         raise SolveError(status, worst, iters)
     return SolveResult(x, status, iters, wall, float(sol["f"]), maxv,
-                       {"t_setup": t_setup,
-                        **{k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))}})
+                       {"t_setup": t_setup, "warm_start": lam_g0 is not None,
+                        **{k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))}},
+                       np.array(sol["lam_g"]).ravel())

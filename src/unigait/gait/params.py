@@ -37,6 +37,7 @@ class CyclicParams(BaseModel):
     lateral_coordination: bool = Field(True, description="paper Eq. 9: hip and ankle roll equal in single support")
     wrench_weight: float = Field(0.01, ge=0.0, le=1e3, description="weight of both feet's squared contact wrenches in double support, in the cost [N^2 m^2 / N^2]")
     wrench_rate_weight: float = Field(0.0, ge=0.0, le=1e3, description="weight of the squared rate of the double-support wrench variable, in the cost [N^2 m^2 s^2 / N^2]: spreads weight shifts over their phase")
+    swing_clearance: float = Field(0.005, ge=0.0, le=0.05, description="least height of every swing-sole corner above the ground in the middle of the swing (its middle 60 %; 0 elsewhere) [m]")
     foot_gap: float = Field(0.02, ge=0.0, le=0.2, description="least lateral gap between the swing and the stance sole [m]")
     obstacle_x: float = Field(0.0, ge=-5.0, le=50.0, description="near edge of a box on the ground across the path, x in the plan's world frame [m]")
     obstacle_height: float = Field(0.0, ge=0.0, le=0.15, description="height of that box (0: no obstacle) [m]")
@@ -129,8 +130,9 @@ PRESETS: dict[str, dict[str, Any]] = {
     # paper Sect. 6.1: 0.15 m/s, start and stop steps 0.15 m, transition step 0.3 m of foot travel
     # (a cyclic step of step_length 0.15 m), swing 4 cm, 30 % double support
     # paper Sect. 6.2: ball at [0.02, 0.065, 0] m, v_max = 2 m/s
+    # (the kick's toe passes the ball on the ground: no swing clearance)
     "paper-kick": {"ball_x": 0.02, "ball_y": 0.065, "kick_speed": 2.0, "wrench_rate_weight": 1e-3,
-                   "nodes": 4},
+                   "nodes": 4, "swing_clearance": 0.0},
     "paper-walk": {"speed": 0.15, "step_length": 0.15, "step_height": 0.04, "double_support": 0.3,
                    "start_step": 0.15, "stop_step": 0.15},
 }

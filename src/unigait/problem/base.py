@@ -61,6 +61,8 @@ class GaitProblem:
     kind = "gait"
     #: (start, end): is the joint state fixed there (by the gait's boundary constraints)?
     fixed_ends = (False, False)
+    #: IPOPT options this kind of problem needs (``unigait.solve.solve`` takes them; the caller's win)
+    ipopt_options: dict = {}
 
     def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, *,
                  nodefns: NodeFunctions | None = None, lifted: bool = True):
@@ -141,6 +143,7 @@ class GaitProblem:
                 dW = tr.wrench(i, tq, 1)  # (len(tq), 6) [N/s, N m/s]
                 nlp.minimize(p.wrench_rate_weight * ca.sum1(ca.DM(wq) * ca.sum2(dW * dW)))
         terms.add_wrench_junctions(nlp, tr)
+        terms.raise_swing_clearance(nlp, self.schedule, p.swing_clearance)
         if p.lateral_coordination:
             terms.add_lateral_coordination(nlp, tr, [ph.name for ph in self.schedule.phases if len(ph.in_contact()) == 1])
 

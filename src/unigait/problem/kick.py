@@ -28,6 +28,10 @@ class KickProblem(GaitProblem):
 
     kind = "kick"
     fixed_ends = (True, True)
+    # the stable posture at rest (q(t2) = q(t6), rates and accelerations zero) and the rest at
+    # H_max repeat parts of the lateral coordination (Eq. 9) exactly: IPOPT's dependency detector
+    # drops those rows at the start (measured: 95 iterations, 27 s; without it 295 iterations)
+    ipopt_options = {"dependency_detector": "mumps"}
 
     def __init__(self, robot: Robot, params: KickParams, *, nodefns: NodeFunctions | None = None):
         check_kick(robot, params)

@@ -64,6 +64,12 @@ class SequenceProblem(GaitProblem):
 
     kind = "sequence"
     fixed_ends = (True, True)
+    # fixed joint states and feet at rest at liftoff and touchdown repeat parts of the lateral
+    # coordination (Eq. 9) nearly: the equality Jacobian becomes nearly rank-deficient during the
+    # solve, and a constant regularisation of it keeps every KKT matrix nonsingular (measured:
+    # the start gait converges in ~165 iterations with it and stalls without; the cyclic step
+    # converges faster without it, so it is not the default)
+    ipopt_options = {"perturb_always_cd": "yes"}
 
     def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, first: JointState,
                  last: JointState, *, heights: dict[int, float], nodefns: NodeFunctions | None = None,

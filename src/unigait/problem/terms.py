@@ -200,6 +200,42 @@ def add_lateral_clearance(rows: Rows, r: Robot, out: dict, swing: str, stance: s
     rows.add("swing foot lateral clearance", across.T, r.legs[stance].sole.width / 2 + gap, np.inf, unit="m")
 
 
+#: The part of a swing (fractions of liftoff -> touchdown) where ``raise_swing_clearance`` applies.
+CLEARANCE_WINDOW = (0.2, 0.8)
+
+
+def swing_windows(schedule) -> dict[str, tuple[float, float]]:
+    """Phase name -> (liftoff, touchdown) [s] of the foot that swings in it (phases where one foot
+    is off the ground; a swing may span several phases)."""
+    phs, out = schedule.phases, {}
+    for i, ph in enumerate(phs):
+        for side, c in ph.contact.items():
+            if c is Contact.NONE:
+                a = b = i
+                while a > 0 and phs[a - 1].contact[side] is Contact.NONE:
+                    a -= 1
+                while b < len(phs) - 1 and phs[b + 1].contact[side] is Contact.NONE:
+                    b += 1
+                out[ph.name] = (phs[a].t0, phs[b].t1)
+    return out
+
+
+def raise_swing_clearance(nlp: NLP, schedule, height: float) -> None:
+    """Every swing-sole corner at least ``height`` [m] above the ground at the nodes in the middle
+    of its swing (``CLEARANCE_WINDOW``): with a bound of zero the optimum lets the pitched toe
+    graze the floor for half the swing, which a physics engine turns into impacts (the MuJoCo
+    replay of the dynamic preset fell from them).  Near liftoff and touchdown the bound stays 0."""
+    if height <= 0:
+        return
+    win, (lo, hi) = swing_windows(schedule), CLEARANCE_WINDOW
+    for b in nlp.blocks:
+        for k, (name, ph) in enumerate(zip(b.name, b.phase)):
+            if name == "swing sole above ground" and ph in win:
+                t0, t1 = win[ph]
+                if lo <= (b.t[k] - t0) / (t1 - t0) <= hi:
+                    b.lb[k] = max(b.lb[k], height)
+
+
 def add_lateral_coordination(nlp: NLP, tr: Transcription, phases: list[str]) -> None:
     """Paper Eq. 9 exactly, over the whole of the named (single-support) phases: the spline of
     q_i - s q_j vanishes identically.  With continuity built in, that is all 5 coefficients of the

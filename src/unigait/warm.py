@@ -1,0 +1,127 @@
+"""Warm starts: re-plan after a parameter change from a previous plan directory.
+
+The previous solution's joint and wrench splines are mapped onto the new problem phase by phase
+(phases are matched by name; inside a phase time is scaled linearly, so a faster step starts from
+the same motion played faster) and refitted on the new knots.  When the new NLP has exactly the
+previous one's rows (same names in the same order, see :func:`structure_key`), IPOPT's constraint
+multipliers from the previous solve are reused too and IPOPT starts from both (``WARM_IPOPT``).
+
+    ws = WarmStart.from_dir("out/dynamic")
+    x0, lam_g0 = ws.guess(problem)          # lam_g0 is None when the rows differ
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from unigait.errors import UnigaitError
+from unigait.io import PlanFileError, read_plan
+from unigait.spline import QuarticSpline
+
+#: IPOPT options of a primal-dual warm start (measured on the dynamic preset after a 10 % speed
+#: change: 16-17 iterations against 43-48 cold; a primal-only start with the default barrier
+#: parameter needs 18-26, and the monotone barrier strategy 30-34).
+WARM_IPOPT = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-5,
+              "warm_start_mult_bound_push": 1e-5, "warm_start_slack_bound_push": 1e-5}
+#: Samples per section of the refit (a quartic per section: 13 samples determine it exactly).
+FIT_SAMPLES = 12
+
+
+class WarmStartError(UnigaitError):
+    """A previous plan that cannot start this problem (another gait kind, a phase it lacks)."""
+
+
+def structure_key(nlp) -> str:
+    """Hash of the NLP's rows (name, equality or not) and size: equal keys mean the multipliers of
+    one solve are meaningful, row by row, for the other."""
+    h = hashlib.sha256(f"{nlp.x.shape[0]}".encode())
+    for b in nlp.blocks:
+        h.update("\n".join(b.name).encode())
+        h.update((b.lb == b.ub).tobytes())
+    return h.hexdigest()[:16]
+
+
+@dataclass
+class WarmStart:
+    """A previous solution: its kind, phases (name -> (t0, t1) [s]), joint spline, wrench splines
+    per (phase, side), and (optionally) its multipliers with the structure key they belong to."""
+
+    source: str
+    kind: str
+    phases: dict[str, tuple[float, float]]
+    joints: tuple[QuarticSpline, np.ndarray]
+    wrenches: dict[tuple[str, str], tuple[list[str], QuarticSpline, np.ndarray]]
+    structure: str | None = None
+    lam_g: np.ndarray | None = None
+
+    @classmethod
+    def from_dir(cls, directory: str | Path) -> WarmStart:
+        """Read plan.json and solution.json of a plan directory (PlanFileError names a bad file)."""
+        d = Path(directory)
+        meta = read_plan(d)
+        path = d / "solution.json"
+        try:
+            sol = json.loads(path.read_text())
+            if isinstance(sol, dict) and "pieces" in sol:
+                raise WarmStartError(f"{d}: a {meta['gait'].get('kind')} plan of several pieces cannot "
+                                     "warm-start one problem; use a cyclic or kick plan")
+            joints = QuarticSpline.from_dict(sol["joints"])
+            wrenches = {(w["phase"], w["side"]): (w["components"], *QuarticSpline.from_dict(w["spline"]))
+                        for w in sol["wrenches"]}
+        except FileNotFoundError:
+            raise PlanFileError(f"{path}: missing (a warm start needs the previous solution)") from None
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+            raise PlanFileError(f"{path}: not a unigait solution ({type(exc).__name__}: {exc})") from None
+        state = sol.get("solver_state") or {}
+        lam = np.asarray(state["lam_g"], dtype=float) if "lam_g" in state else None
+        phases = {p["name"]: (float(p["t0"]), float(p["t1"])) for p in meta["phases"]}
+        return cls(str(d), meta["gait"]["kind"], phases, joints, wrenches, state.get("structure"), lam)
+
+    # ---------------------------------------------------------------- mapping
+    def previous_time(self, schedule, t: np.ndarray) -> np.ndarray:
+        """Times t [s] of the new schedule mapped into the previous plan, phase by phase."""
+        out = np.empty(len(t))
+        for i, x in enumerate(t):
+            ph = schedule.phase_at(x)
+            if ph.name not in self.phases:
+                raise WarmStartError(f"{self.source}: has no phase {ph.name!r} (it has {sorted(self.phases)})")
+            a, b = self.phases[ph.name]
+            out[i] = a + (x - ph.t0) / ph.duration * (b - a)
+        return out
+
+    def guess(self, problem) -> tuple[np.ndarray, np.ndarray | None]:
+        """(x0 (nx,), lam_g0 (ng,) or None) for ``problem`` (same gait kind and robot)."""
+        if getattr(problem, "kind", None) != self.kind:
+            raise WarmStartError(f"{self.source}: is a {self.kind} plan; this problem is {problem.kind}")
+        tr, s = problem.tr, problem.schedule
+        spline, C = self.joints
+        if C.shape[1] != tr.n:
+            raise WarmStartError(f"{self.source}: has {C.shape[1]} joints; this robot has {tr.n}")
+
+        def samples(knots: np.ndarray) -> np.ndarray:
+            return np.unique(np.concatenate([np.linspace(a, b, FIT_SAMPLES + 1) for a, b in zip(knots[:-1], knots[1:])]))
+
+        t = samples(tr.knots)
+        parts = [tr.spline.fit(t, spline.evaluate(C, self.previous_time(s, t))).ravel(order="F")]
+        names = ["fx", "fy", "fz", "mx", "my", "mz"]
+        for iv, ws in zip(tr.intervals, tr.wsplines):
+            key = (iv.phase, iv.side)
+            if key not in self.wrenches:
+                raise WarmStartError(f"{self.source}: has no wrench of the {iv.side} foot in {iv.phase}")
+            comps, wspline, W = self.wrenches[key]
+            want = [names[c] for c in iv.components]
+            if comps != want:
+                raise WarmStartError(f"{self.source}: the {iv.side} foot's wrench in {iv.phase} has components "
+                                     f"{comps}, this problem's {want}")
+            tw = samples(ws.knots)
+            parts.append(ws.fit(tw, wspline.evaluate(W, self.previous_time(s, tw))).ravel(order="F"))
+        x0 = np.concatenate(parts)
+        lam = None
+        if self.lam_g is not None and self.structure == structure_key(problem.nlp):
+            lam = self.lam_g
+        return x0, lam

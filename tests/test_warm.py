@@ -1,0 +1,76 @@
+"""Warm starts (``unigait.warm``, ``unigait plan ... --warm-start DIR``): the mapping of a previous
+solution onto a new problem, the multipliers reused only for the same rows, a re-plan after a
+speed change, and refusals that name what is wrong."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from unigait.cli import main
+from unigait.gait.params import CyclicParams
+from unigait.io import PlanFileError
+from unigait.problem.cyclic import CyclicProblem
+from unigait.warm import WarmStart, WarmStartError, structure_key
+
+
+def params_of(plan_dir, **over) -> CyclicParams:
+    p = json.loads((plan_dir / "plan.json").read_text())["gait"]["parameters"]
+    return CyclicParams(**{**p, **over})
+
+
+def solution_x(plan_dir) -> np.ndarray:
+    sol = json.loads((plan_dir / "solution.json").read_text())
+    parts = [np.array(sol["joints"]["coeffs"]).ravel(order="F")]
+    parts += [np.array(w["spline"]["coeffs"]).ravel(order="F") for w in sol["wrenches"]]
+    return np.concatenate(parts)
+
+
+def test_same_problem_maps_to_the_solution_itself(kid13, static_plan_dir):
+    """Same parameters: the refit reproduces the previous coefficients (a quartic per section is
+    determined by its samples) and the multipliers are offered, row for row."""
+    problem = CyclicProblem(kid13, params_of(static_plan_dir))
+    ws = WarmStart.from_dir(static_plan_dir)
+    x0, lam = ws.guess(problem)
+    np.testing.assert_allclose(x0, solution_x(static_plan_dir), atol=1e-9)
+    assert lam is not None and lam.shape == (len(problem.nlp.lbg),)
+    assert ws.structure == structure_key(problem.nlp)
+
+
+def test_other_rows_get_no_multipliers(kid13, static_plan_dir):
+    problem = CyclicProblem(kid13, params_of(static_plan_dir, sections=4))
+    x0, lam = WarmStart.from_dir(static_plan_dir).guess(problem)
+    assert lam is None and x0.shape == (problem.nlp.x.shape[0],)
+
+
+def test_replan_after_a_speed_change(static_plan_dir, tmp_path):
+    """10 % faster from the static plan: converges, passes the verifier, in fewer iterations than
+    the cold solve of the static plan itself."""
+    out = tmp_path / "faster"
+    speed = 1.1 * params_of(static_plan_dir).speed
+    code = main(["plan", "cyclic", "--preset", "static", "--set", f"speed={speed}", "--warm-start",
+                 str(static_plan_dir), "--quiet", "--no-report", "--out", str(out)])
+    assert code == 0
+    meta = json.loads((out / "plan.json").read_text())
+    cold = json.loads((static_plan_dir / "plan.json").read_text())["solver"]["iterations"]
+    assert meta["verification"]["pass"]
+    assert meta["gait"]["warm_start"] == {"from": str(static_plan_dir), "multipliers": True}
+    assert meta["solver"]["iterations"] < cold
+
+
+def test_refusals_name_the_problem(kid13, static_plan_dir, walk_plan_dir, kick_plan_dir, tmp_path, capsys):
+    problem = CyclicProblem(kid13, params_of(static_plan_dir))
+    with pytest.raises(WarmStartError, match="kick plan"):
+        WarmStart.from_dir(kick_plan_dir).guess(problem)
+    with pytest.raises(WarmStartError, match="several pieces"):
+        WarmStart.from_dir(walk_plan_dir)
+    broken = tmp_path / "broken"
+    shutil.copytree(static_plan_dir, broken)
+    (broken / "solution.json").write_text("{\"joints\": ")
+    with pytest.raises(PlanFileError, match="solution.json"):
+        WarmStart.from_dir(broken)
+    code = main(["plan", "cyclic", "--preset", "static", "--warm-start", str(tmp_path / "nothing"), "--quiet",
+                 "--no-report", "--out", str(tmp_path / "out")])
+    assert code == 2 and not (tmp_path / "out").exists()
+    assert "nothing" in capsys.readouterr().err
