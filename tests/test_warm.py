@@ -45,18 +45,28 @@ def test_other_rows_get_no_multipliers(kid13, static_plan_dir):
 
 
 def test_replan_after_a_speed_change(static_plan_dir, tmp_path):
-    """10 % faster from the static plan: converges, passes the verifier, in fewer iterations than
-    the cold solve of the static plan itself."""
+    """10 % faster from the static plan: converges and passes the verifier, and says where it
+    started from (the iteration counts against cold starts are in benchmarks/solve.py --warm)."""
     out = tmp_path / "faster"
     speed = 1.1 * params_of(static_plan_dir).speed
     code = main(["plan", "cyclic", "--preset", "static", "--set", f"speed={speed}", "--warm-start",
                  str(static_plan_dir), "--quiet", "--no-report", "--out", str(out)])
     assert code == 0
     meta = json.loads((out / "plan.json").read_text())
-    cold = json.loads((static_plan_dir / "plan.json").read_text())["solver"]["iterations"]
     assert meta["verification"]["pass"]
     assert meta["gait"]["warm_start"] == {"from": str(static_plan_dir), "multipliers": True}
-    assert meta["solver"]["iterations"] < cold
+
+
+def test_replan_of_the_same_problem_is_immediate(kid13, static_plan_dir):
+    """From its own solution and multipliers the same problem is solved in a few iterations (the
+    cold solve of this plan took tens): fails if the mapping or the multipliers are wrong."""
+    from unigait.solve import solve
+
+    problem = CyclicProblem(kid13, params_of(static_plan_dir))
+    x0, lam = WarmStart.from_dir(static_plan_dir).guess(problem)
+    r = solve(problem.nlp, x0, verbose=False, lam_g0=lam)
+    cold = json.loads((static_plan_dir / "plan.json").read_text())["solver"]["iterations"]
+    assert r.iterations <= 10 < cold
 
 
 def test_refusals_name_the_problem(kid13, static_plan_dir, walk_plan_dir, kick_plan_dir, tmp_path, capsys):
