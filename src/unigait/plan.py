@@ -100,7 +100,7 @@ def plan(robot: Robot, problem, out: Path, *, gait: dict, verbose: bool = True, 
         gait = {**gait, "warm_start": {"from": ws.source, "multipliers": lam_g0 is not None}}
     if x0 is None:
         x0 = problem.initial_guess()
-    result = solve(problem.nlp, x0, verbose=verbose, ipopt={**problem.ipopt_options, **(ipopt or {})}, lam_g0=lam_g0)
+    result = solve(problem.nlp, x0, verbose=verbose, ipopt=problem.ipopt(ipopt), lam_g0=lam_g0)
     solution = Solution(problem.tr, result.x)
     with io.staged_directory(out) as tmp:
         meta = write_plan(tmp, robot, problem, solution, result, gait)

@@ -51,16 +51,14 @@ class SolveResult:
     lam_g: np.ndarray | None = None  # IPOPT's constraint multipliers (ng,), for a warm start
 
 
-def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled: bool = True,
-                built=None) -> ca.Function:
+def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled: bool = True) -> ca.Function:
     """The IPOPT solver of ``nlp``.  oracle (lifted NLPs only): exact derivatives from the
-    structured oracle (``unigait.oracle``; compiled core functions unless ``compiled`` is False;
-    ``built``: an ``Oracle`` of this NLP already made); else CasADi derives the whole NLP,
-    expanded to one SX graph."""
+    structured oracle (``unigait.oracle``; compiled core functions unless ``compiled`` is False);
+    else CasADi derives the whole NLP, expanded to one SX graph."""
     if oracle and nlp.lifting is not None and nlp.lifting.groups:
         from unigait.oracle import Oracle
 
-        orc = built or Oracle(nlp, compiled=compiled)
+        orc = Oracle(nlp, compiled=compiled)
         return ca.nlpsol("unigait", "ipopt", orc.nlpsol_input(),
                          {"ipopt": ipopt_options, "print_time": False, **orc.nlpsol_options()})
     # expand: the MX graph (mapped per-node functions) becomes one SX graph; its exact Hessian is
@@ -90,14 +88,9 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
     opts["print_level"] = 5 if verbose else 0
     opts["sb"] = "yes"
     t_setup = time.perf_counter()
-    orc = None
-    if oracle and nlp.lifting is not None and nlp.lifting.groups:
-        from unigait.oracle import Oracle
-
-        orc = Oracle(nlp)
-    solver = make_solver(nlp, opts, oracle=oracle, built=orc)
-    lbg, ubg = nlp.lbg, nlp.ubg
+    solver = make_solver(nlp, opts, oracle=oracle)
     t_setup = time.perf_counter() - t_setup
+    lbg, ubg = nlp.lbg, nlp.ubg
     t0 = time.perf_counter()
     sol = solver(x0=x0, lbg=lbg, ubg=ubg, **kw)
     wall = time.perf_counter() - t0

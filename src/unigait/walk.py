@@ -121,7 +121,7 @@ def state_at(sol: Solution, t: float) -> JointState:
 def solve_piece(problem, *, verbose: bool, ipopt: dict | None, label: str) -> tuple[Solution, SolveResult]:
     if verbose:
         print(f"-- {label}: {problem.nlp.x.shape[0]} variables", flush=True)
-    res = solve(problem.nlp, problem.initial_guess(), verbose=False, ipopt={**problem.ipopt_options, **(ipopt or {})})
+    res = solve(problem.nlp, problem.initial_guess(), verbose=False, ipopt=problem.ipopt(ipopt))
     if verbose:
         print(f"   {res.status}, {res.iterations} iterations, {res.wall_time:.1f} s", flush=True)
     return Solution(problem.tr, res.x), res

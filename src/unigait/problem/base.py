@@ -105,6 +105,10 @@ class GaitProblem:
         # after the boundary: the grid leaves out the instants where it fixes a wrench to zero
         terms.add_wrench_grid(self.nlp, self.tr, mu=p.friction)
 
+    def ipopt(self, overrides: dict | None = None) -> dict:
+        """IPOPT options for this problem: its kind's ``ipopt_options`` under the caller's."""
+        return {**self.ipopt_options, **(overrides or {})}
+
     def phase(self, name: str):
         return next(ph for ph in self.schedule.phases if ph.name == name)
 
