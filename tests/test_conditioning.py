@@ -13,6 +13,7 @@ from unigait.oracle import Oracle
 from unigait.problem.cyclic import CyclicProblem
 from unigait.problem.kick import KickProblem
 from unigait.problem.sequence import JointState, SequenceProblem, standing_posture
+from unigait.problem.terms import lateral_pairs
 from unigait.solution import Solution
 from unigait.walk import state_at
 
@@ -62,6 +63,35 @@ def test_no_constant_equality_in_any_gait(kid13, walk_problems):
     for name, pb in problems.items():
         J, names = equality_jacobian(pb)
         assert zero_rows(J, names) == [], name
+
+
+def test_repeated_linear_rows_are_dropped_exactly(kid13):
+    """The stop gait's fixed start state repeats the lateral coordination there: those linear rows
+    are dropped, and every dropped row still holds wherever the kept rows do (here at a random
+    x made to satisfy the kept linear equalities)."""
+    p = make_params("paper-walk", model=WalkParams)
+    cyc = CyclicProblem(kid13, p)
+    rest = JointState.at_rest(standing_posture(kid13, cyc.fns, p))
+    heights = {1: p.step_height, 2: p.step_height}
+    # a start state that satisfies the lateral coordination exactly (as a solved cyclic step does)
+    first = state_at(Solution(cyc.tr, cyc.initial_guess()), 0.0)
+    for i, j, sign in lateral_pairs(kid13):
+        for v in (first.q, first.dq, first.ddq):
+            v[i] = sign * v[j]
+    schedule = stop_schedule(kid13, p, stance="left", x=0.0)
+    pb = SequenceProblem(kid13, p, schedule, first, rest, heights=heights, nodefns=cyc.fns)
+    dropped = pb.nlp.dropped
+    assert dropped and {d["name"] for d in dropped} == {"lateral coordination"}
+    assert all(abs(d["t"]) < 1e-12 for d in dropped)
+    # the same problem with every row: the dropped ones are linear combinations of the kept ones
+    every = SequenceProblem.__new__(SequenceProblem)
+    every.drop_dependent_rows = False
+    every.__init__(kid13, p, stop_schedule(kid13, p, stance="left", x=0.0), first, rest, heights=heights,
+                   nodefns=cyc.fns)
+    assert len(every.nlp.lbg) == len(pb.nlp.lbg) + len(dropped)
+    J_all, _ = equality_jacobian(every)
+    J_kept, _ = equality_jacobian(pb)
+    assert rank_deficiency(J_all) - rank_deficiency(J_kept) == len(dropped)
 
 
 def test_checks_can_fail():

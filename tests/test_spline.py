@@ -63,6 +63,28 @@ def test_nullspace_orthonormal_and_complete(continuity):
     assert np.linalg.matrix_rank(A) == A.shape[0] == s.n_coeffs - n_free
 
 
+@pytest.mark.parametrize("continuity", [0, 1, 2, 3])
+def test_local_basis_is_a_banded_basis_of_the_continuous_splines(continuity, rng):
+    """Every column is continuous, the columns span all continuous splines (as many as the null
+    space), each section depends on 5 consecutive columns, and the basis sums to one (so q lies
+    between its control values)."""
+    s = QuarticSpline(KNOTS, n_dims=2, continuity=continuity)
+    L, A = s.local_basis(), s.continuity_matrix()
+    assert L.shape == (s.n_coeffs, s.n_free) == (s.n_coeffs, s.nullspace().shape[1])
+    np.testing.assert_allclose(A @ L, 0.0, atol=1e-9 * np.abs(A).max())
+    assert np.linalg.matrix_rank(L) == s.n_free
+    for k in range(s.n_sections):
+        cols = np.nonzero(np.abs(L[5 * k:5 * k + 5]).sum(axis=0))[0]
+        assert len(cols) == 5 and cols[-1] - cols[0] == 4
+    t = np.linspace(KNOTS[0], KNOTS[-1], 301)
+    np.testing.assert_allclose(s.basis(t) @ L.sum(axis=1), 1.0, atol=1e-12)
+    C = random_continuous(s, rng)
+    np.testing.assert_allclose(L @ s.control_values(C), C, atol=1e-10)
+    P = rng.uniform(-1.0, 2.0, size=(s.n_free, 2))
+    q = s.evaluate(L @ P, t)
+    assert np.all(q >= P.min(axis=0) - 1e-12) and np.all(q <= P.max(axis=0) + 1e-12)
+
+
 def test_single_section_has_no_constraints():
     s = QuarticSpline([0.0, 2.0], n_dims=2)
     assert s.continuity_matrix().shape == (0, 5)

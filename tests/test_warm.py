@@ -20,11 +20,10 @@ def params_of(plan_dir, **over) -> CyclicParams:
     return CyclicParams(**{**p, **over})
 
 
-def solution_x(plan_dir) -> np.ndarray:
+def solution_x(plan_dir, problem) -> np.ndarray:
+    """The decision vector of ``problem`` holding solution.json's splines (power coefficients)."""
     sol = json.loads((plan_dir / "solution.json").read_text())
-    parts = [np.array(sol["joints"]["coeffs"]).ravel(order="F")]
-    parts += [np.array(w["spline"]["coeffs"]).ravel(order="F") for w in sol["wrenches"]]
-    return np.concatenate(parts)
+    return problem.tr.pack(np.array(sol["joints"]["coeffs"]), [np.array(w["spline"]["coeffs"]) for w in sol["wrenches"]])
 
 
 def test_same_problem_maps_to_the_solution_itself(kid13, static_plan_dir):
@@ -33,7 +32,7 @@ def test_same_problem_maps_to_the_solution_itself(kid13, static_plan_dir):
     problem = CyclicProblem(kid13, params_of(static_plan_dir))
     ws = WarmStart.from_dir(static_plan_dir)
     x0, lam = ws.guess(problem)
-    np.testing.assert_allclose(x0, solution_x(static_plan_dir), atol=1e-9)
+    np.testing.assert_allclose(x0, solution_x(static_plan_dir, problem), atol=1e-9)
     assert lam is not None and lam.shape == (len(problem.nlp.lbg),)
     assert ws.structure == structure_key(problem.nlp)
 

@@ -40,10 +40,7 @@ class Solution:
     def __init__(self, tr: Transcription, x: np.ndarray):
         self.tr = tr
         self.x = np.asarray(x, dtype=float)
-        o = tr.offsets
-        self.C = self.x[o[0] : o[1]].reshape(tr.spline.n_coeffs, tr.n, order="F")
-        self.W = [self.x[o[i + 1] : o[i + 2]].reshape(s.n_coeffs, len(iv.components), order="F")
-                  for i, (s, iv) in enumerate(zip(tr.wsplines, tr.intervals))]
+        self.C, self.W = tr.unpack(self.x)  # power coefficients (n_coeffs, n), per interval (n_coeffs_i, k_i)
 
     def joints(self, t: np.ndarray, derivative: int = 0) -> np.ndarray:
         return self.tr.spline.evaluate(self.C, np.atleast_1d(t), derivative)

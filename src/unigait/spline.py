@@ -25,6 +25,7 @@ from typing import Any, Literal, Sequence
 
 import casadi as ca
 import numpy as np
+import scipy.interpolate
 import scipy.linalg
 import scipy.sparse
 from numpy.typing import ArrayLike
@@ -101,6 +102,7 @@ class QuarticSpline:
         self.n_coeffs: int = _NC * self.n_sections
         self._h = np.diff(self.knots)
         self._nullspace: np.ndarray | None = None
+        self._local: np.ndarray | None = None
 
     def __repr__(self) -> str:
         return (f"QuarticSpline(knots={self.knots.tolist()!r}, n_dims={self.n_dims}, "
@@ -221,6 +223,50 @@ class QuarticSpline:
             Z.setflags(write=False)
             self._nullspace = Z
         return self._nullspace
+
+    @property
+    def n_free(self) -> int:
+        """Free parameters per channel of a spline with the chosen continuity:
+        ``5 + (4 - continuity) (N - 1)``."""
+        return _NC + (DEGREE - self.continuity) * (self.n_sections - 1)
+
+    def local_basis(self) -> np.ndarray:
+        """A banded basis ``L`` of the continuous splines: the B-splines of degree 4 whose interior
+        knots have multiplicity ``4 - continuity`` (cached).
+
+        Returns
+        -------
+        np.ndarray, shape (n_coeffs, n_free)
+            ``C = L @ P`` (``P`` of shape ``(n_free, n_dims)``, the B-spline control values, in the
+            unit of q) is continuous for every ``P``, and every continuous ``C`` is of that form.
+            Each section depends on 5 consecutive control values, so an optimiser over ``P``
+            keeps the problem's per-section sparsity (unlike :meth:`nullspace`), and since the
+            B-splines are non-negative and sum to one, ``q`` lies in the range of those 5 values
+            (the convex-hull property).
+        """
+        if self._local is None:
+            mult = DEGREE - self.continuity
+            t = np.concatenate([[self.knots[0]] * _NC, np.repeat(self.knots[1:-1], mult),
+                                [self.knots[-1]] * _NC])
+            # each section's power coefficients from 5 interior samples of the B-splines: exact
+            # (a quartic through 5 points), the Vandermonde of these tau is well conditioned
+            tau = (np.arange(_NC) + 0.5) / _NC
+            V_inv = np.linalg.inv(tau[:, None] ** np.arange(_NC)[None, :])
+            L = np.zeros((self.n_coeffs, self.n_free))
+            for k in range(self.n_sections):
+                x = self.knots[k] + tau * self._h[k]
+                D = scipy.interpolate.BSpline.design_matrix(x, t, DEGREE).toarray()
+                L[_NC * k: _NC * (k + 1)] = V_inv @ D
+            L[np.abs(L) < 1e-13] = 0.0
+            L.setflags(write=False)
+            self._local = L
+        return self._local
+
+    def control_values(self, coeffs: ArrayLike) -> np.ndarray:
+        """Inverse of :meth:`local_basis`: ``P`` (n_free, n_dims) with ``local_basis() @ P`` equal
+        to the continuous ``coeffs`` (n_coeffs, n_dims) (least squares if they are not)."""
+        C = np.asarray(coeffs, dtype=float)
+        return np.linalg.lstsq(self.local_basis(), C.reshape(self.n_coeffs, -1), rcond=None)[0]
 
     # ------------------------------------------------------------------ evaluation and fitting
     def _check_coeffs(self, coeffs: Any) -> Any:

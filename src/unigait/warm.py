@@ -107,7 +107,7 @@ class WarmStart:
             return np.unique(np.concatenate([np.linspace(a, b, FIT_SAMPLES + 1) for a, b in zip(knots[:-1], knots[1:])]))
 
         t = samples(tr.knots)
-        parts = [tr.spline.fit(t, spline.evaluate(C, self.previous_time(s, t))).ravel(order="F")]
+        parts = [tr.spline.fit(t, spline.evaluate(C, self.previous_time(s, t)))]
         names = ["fx", "fy", "fz", "mx", "my", "mz"]
         for iv, ws in zip(tr.intervals, tr.wsplines):
             key = (iv.phase, iv.side)
@@ -119,8 +119,8 @@ class WarmStart:
                 raise WarmStartError(f"{self.source}: the {iv.side} foot's wrench in {iv.phase} has components "
                                      f"{comps}, this problem's {want}")
             tw = samples(ws.knots)
-            parts.append(ws.fit(tw, wspline.evaluate(W, self.previous_time(s, tw))).ravel(order="F"))
-        x0 = np.concatenate(parts)
+            parts.append(ws.fit(tw, wspline.evaluate(W, self.previous_time(s, tw))))
+        x0 = tr.pack(parts[0], parts[1:])
         lam = None
         if self.lam_g is not None and self.structure == structure_key(problem.nlp):
             lam = self.lam_g

@@ -63,6 +63,10 @@ class GaitProblem:
     fixed_ends = (False, False)
     #: IPOPT options this kind of problem needs (``unigait.solve.solve`` takes them; the caller's win)
     ipopt_options: dict = {}
+    #: how x holds the splines (``unigait.problem.transcription.BASES``)
+    spline_basis = "bspline"
+    #: drop linear equality rows that repeat others (``NLP.drop_dependent_linear_equalities``)
+    drop_dependent_rows = True
 
     def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, *,
                  nodefns: NodeFunctions | None = None, lifted: bool = True):
@@ -97,13 +101,16 @@ class GaitProblem:
                 end = 3 if (flat or ph.kind == "ds_heel" or (i == len(schedule.phases) - 1 and self.fixed_ends[1])) else 2
                 contact_nodes[ph.name] = 2 * sections[ph.name] + 3 - start - end
         self.tr = Transcription(robot, schedule, self.fns, sections=sections, gl_points=p.nodes,
-                                contact_nodes=contact_nodes, lifted=lifted)
+                                contact_nodes=contact_nodes, lifted=lifted, basis=self.spline_basis)
         self.nlp = NLP(self.tr.x, lifting=self.tr.lifting)
         self.bc = Boundary(self.nlp, self.tr)
         self._build_path()
         self.boundary()
         # after the boundary: the grid leaves out the instants where it fixes a wrench to zero
         terms.add_wrench_grid(self.nlp, self.tr, mu=p.friction)
+        # e.g. a fixed joint state (start, stop, kick) repeats the lateral coordination there
+        if self.drop_dependent_rows:
+            self.nlp.drop_dependent_linear_equalities()
 
     def ipopt(self, overrides: dict | None = None) -> dict:
         """IPOPT options for this problem: its kind's ``ipopt_options`` under the caller's."""

@@ -101,4 +101,4 @@ class CyclicProblem(GaitProblem):
 
         C = fit_joint_guess(tr, targets, bent_posture(r))
         W = wrench_guess(tr, s)
-        return np.concatenate([C.ravel(order="F")] + [w.ravel(order="F") for w in W])
+        return self.tr.pack(C, W)

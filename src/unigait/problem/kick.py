@@ -32,6 +32,12 @@ class KickProblem(GaitProblem):
     # H_max repeat parts of the lateral coordination (Eq. 9) exactly: IPOPT's dependency detector
     # drops those rows at the start (measured: 95 iterations, 27 s; without it 295 iterations)
     ipopt_options = {"dependency_detector": "mumps"}
+    # with B-spline parameters, or with the repeated linear rows dropped, IPOPT reaches the
+    # kick's optimum (cost 261.44 in about 40 iterations) but its dual infeasibility then stalls
+    # for hundreds of iterations (the kick's repeated rows include nonlinear ones: the foot's
+    # contact at t2 and t6 with q(t6) = q(t2)); measured: power basis, all rows: 95 iterations
+    spline_basis = "power"
+    drop_dependent_rows = False
 
     def __init__(self, robot: Robot, params: KickParams, *, nodefns: NodeFunctions | None = None):
         check_kick(robot, params)
@@ -112,4 +118,4 @@ class KickProblem(GaitProblem):
 
         C = fit_joint_guess(tr, targets, self.q0)
         W = wrench_guess(tr, s)
-        return np.concatenate([C.ravel(order="F")] + [w.ravel(order="F") for w in W])
+        return self.tr.pack(C, W)

@@ -60,6 +60,7 @@ class NLP:
         self.lifting = lifting
         self._f = ca.MX(0)
         self.blocks: list[Block] = []
+        self.dropped: list[dict] = []  # see drop_dependent_linear_equalities
 
     def add(self, name: str, expr, lb, ub, *, t, phase, unit: str = "") -> None:
         """Constraint rows lb <= expr <= ub; expr is (k,) or (k, m) (flattened column-major), t and
@@ -135,6 +136,68 @@ class NLP:
                             "violation": float(viol[j]), "unit": b.unit[j]})
             i += k
         return sorted(out, key=lambda r: -r["violation"])
+
+    def drop_dependent_linear_equalities(self, tol: float = 1e-9, consistency: float = 1e-7) -> list[dict]:
+        """Remove equality rows that are *linear* in x and exact linear combinations of earlier
+        linear equality rows (with consistent right-hand sides): e.g. a fixed joint state repeating
+        the lateral coordination at the same instant.  Dependent rows make every KKT matrix
+        singular; since they are linear, dropping them changes the feasible set nowhere.  Later
+        blocks are kept first (a gait's boundary rows, added after the path rows, stay).  A dependent row whose right-hand side
+        disagrees with the others' by more than ``consistency`` (its own unit) stays: the problem
+        is then infeasible, and IPOPT says so.  Returns the dropped rows (name, t,
+        phase), also kept in ``self.dropped``."""
+        lifted = self.lifting.symbols() if self.lifting is not None else []
+        cand = []  # (block index, row index, jacobian row (nx,), constant)
+        x0 = ca.DM.zeros(self.x.shape[0])
+        for bi in reversed(range(len(self.blocks))):  # the later (boundary) rows are kept first
+            b = self.blocks[bi]
+            eq = np.nonzero(b.lb == b.ub)[0]
+            if len(eq) == 0 or any(ca.depends_on(b.expr, y) for y in lifted):
+                continue
+            J = ca.jacobian(b.expr, self.x)
+            if ca.depends_on(J, self.x):
+                continue
+            fn = ca.Function("lin", [self.x], [J, b.expr])
+            Jv, c = (np.array(v) for v in fn(x0))
+            for r in eq:
+                cand.append((bi, r, Jv[r], float(c[r, 0]) - b.lb[r]))
+        if not cand:
+            self.dropped = []
+            return []
+        A = np.array([c[2] for c in cand])
+        rhs = np.array([c[3] for c in cand])
+        scale = np.linalg.norm(A, axis=1)
+        A, rhs = A / scale[:, None], rhs / scale
+        # unpivoted QR of A^T: row k depends on rows 0..k-1 iff |R_kk| is tiny
+        _, R = np.linalg.qr(A.T, mode="reduced") if A.shape[0] <= A.shape[1] else (None, None)
+        if R is None:  # more rows than variables: fall back to Gram-Schmidt in order
+            keep, basis = [], np.zeros((0, A.shape[1]))
+            for k in range(len(A)):
+                v = A[k] - basis.T @ (basis @ A[k])
+                if np.linalg.norm(v) > tol:
+                    basis = np.vstack([basis, v / np.linalg.norm(v)])
+                    keep.append(k)
+            dep = sorted(set(range(len(A))) - set(keep))
+        else:
+            dep = [k for k in range(len(A)) if abs(R[k, k]) <= tol]
+        keep = [k for k in range(len(A)) if k not in set(dep)]
+        drop = []
+        for k in dep:  # consistent right-hand side: a row that contradicts the others stays
+            lam = np.linalg.lstsq(A[keep].T, A[k], rcond=None)[0]
+            if abs(rhs[k] - lam @ rhs[keep]) <= consistency:
+                drop.append(k)
+        by_block: dict[int, set[int]] = {}
+        for k in drop:
+            by_block.setdefault(cand[k][0], set()).add(cand[k][1])
+        self.dropped = []
+        for bi, rows in by_block.items():
+            b = self.blocks[bi]
+            self.dropped += [{"name": b.name[r], "t": float(b.t[r]), "phase": b.phase[r]} for r in sorted(rows)]
+            kept = [r for r in range(len(b.lb)) if r not in rows]
+            self.blocks[bi] = Block([b.name[r] for r in kept], b.expr[kept], b.lb[kept], b.ub[kept], b.t[kept],
+                                    [b.phase[r] for r in kept], [b.unit[r] for r in kept])
+        self.blocks = [b for b in self.blocks if len(b.lb)]
+        return self.dropped
 
     def describe(self) -> str:
         """Sizes and the constraint blocks: name, rows, equality or inequality."""

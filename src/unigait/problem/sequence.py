@@ -65,10 +65,12 @@ class SequenceProblem(GaitProblem):
     kind = "sequence"
     fixed_ends = (True, True)
     # fixed joint states and feet at rest at liftoff and touchdown repeat parts of the lateral
-    # coordination (Eq. 9) nearly: the equality Jacobian becomes nearly rank-deficient during the
-    # solve, and a constant regularisation of it keeps every KKT matrix nonsingular (measured:
-    # the start gait converges in ~165 iterations with it and stalls without; the cyclic step
-    # converges faster without it, so it is not the default)
+    # coordination (Eq. 9): exactly where the rows are linear (those are dropped, see
+    # GaitProblem.drop_dependent_rows), nearly elsewhere, so the equality Jacobian becomes nearly
+    # rank-deficient during the solve; a constant regularisation of it keeps every KKT matrix
+    # nonsingular (measured with the B-spline basis: start 177 iterations, stop 85; both still
+    # ran after 400 iterations without it; the cyclic step converges faster without it, so it is
+    # not the default)
     ipopt_options = {"perturb_always_cd": "yes"}
 
     def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, first: JointState,
@@ -179,7 +181,7 @@ class SequenceProblem(GaitProblem):
 
         C = fit_joint_guess(tr, targets, self.first.q)
         W = wrench_guess(tr, s)
-        return np.concatenate([C.ravel(order="F")] + [w.ravel(order="F") for w in W])
+        return self.tr.pack(C, W)
 
     def base_position(self, state: JointState, ph) -> np.ndarray:
         """Pelvis position (3,) [m] of a joint state with ``ph``'s anchor foot on its foothold."""

@@ -1,8 +1,9 @@
 """From a schedule to decision variables and node values.
 
-Decision vector x = [joint spline coefficients (n_coeffs * n), wrench spline coefficients]:
-  * every joint is one quartic spline over the phase boundaries, each phase cut into sections;
-    continuity (C2 by default) is imposed as sparse linear equalities;
+Decision vector x = [joint spline parameters, wrench spline parameters]:
+  * every joint is one quartic spline over the phase boundaries, each phase cut into sections,
+    C2 by default; x holds its B-spline control values (continuous by construction, banded), or
+    with ``basis="power"`` every section's own coefficients joined by linear equalities;
   * each double-support phase has a quartic spline (C2) of one foot's contact wrench in that
     foot's contact frame, in units of the robot's weight m g (forces) and m g x 1 m (moments); the
     other foot carries what the dynamics leave.
@@ -35,6 +36,10 @@ from unigait.problem.nodes import (
 )
 from unigait.robot import Robot
 from unigait.spline import QuarticSpline, gauss_legendre
+
+
+#: Parameterisations of the splines in x (see ``Transcription``).
+BASES = ("bspline", "power")
 
 
 @dataclass(frozen=True)
@@ -87,7 +92,11 @@ class Transcription:
 
     def __init__(self, robot: Robot, schedule: Schedule, nodefns: NodeFunctions, *,
                  sections: dict[str, int], gl_points: int = 3, continuity: int = 2,
-                 contact_nodes: dict[str, int] | None = None, lifted: bool = False):
+                 contact_nodes: dict[str, int] | None = None, lifted: bool = False,
+                 basis: str = "bspline"):
+        if basis not in BASES:
+            raise ValueError(f"basis must be one of {', '.join(BASES)}, got {basis!r}")
+        self.basis = basis
         self.robot, self.schedule, self.fns = robot, schedule, nodefns
         self.lifting: Lifting | None = Lifting() if lifted else None
         self.n = robot.n
@@ -107,15 +116,25 @@ class Transcription:
         for iv in self.intervals:
             ks = self.knots[(self.knots >= iv.t0 - 1e-12) & (self.knots <= iv.t1 + 1e-12)]
             self.wsplines.append(QuarticSpline(ks, len(iv.components), continuity=2))
-        sizes = [self.spline.n_coeffs * self.n] + [s.n_coeffs * len(iv.components)
-                                                   for s, iv in zip(self.wsplines, self.intervals)]
+        # basis "bspline": x holds B-spline control values (QuarticSpline.local_basis), continuous
+        # by construction; each section depends on 5 consecutive values per channel, so the KKT
+        # systems stay banded.  "power": x holds every section's own coefficients, and
+        # continuity() adds the equalities that join them (twice the variables)
+        self._splines = [self.spline] + self.wsplines
+        self._dims = [self.n] + [len(iv.components) for iv in self.intervals]
+        self._maps = [s.local_basis() if basis == "bspline" else None for s in self._splines]
+        sizes = [(s.n_free if L is not None else s.n_coeffs) * d
+                 for s, d, L in zip(self._splines, self._dims, self._maps)]
         self.offsets = np.concatenate([[0], np.cumsum(sizes)])
         self.x = ca.MX.sym("x", int(self.offsets[-1]))
-        self.C = ca.reshape(self.x[0 : sizes[0]], self.spline.n_coeffs, self.n)
-        self.W = [
-            ca.reshape(self.x[int(self.offsets[i + 1]) : int(self.offsets[i + 2])], s.n_coeffs, len(iv.components))
-            for i, (s, iv) in enumerate(zip(self.wsplines, self.intervals))
-        ]
+        coeffs = []
+        for i, (s, d, L) in enumerate(zip(self._splines, self._dims, self._maps)):
+            xi = self.x[int(self.offsets[i]): int(self.offsets[i + 1])]
+            if L is None:
+                coeffs.append(ca.reshape(xi, s.n_coeffs, d))
+            else:
+                coeffs.append(ca.mtimes(ca.DM(ca.sparsify(ca.DM(L))), ca.reshape(xi, s.n_free, d)))
+        self.C, self.W = coeffs[0], coeffs[1:]
         # nodes
         tg, wg = gauss_legendre(self.knots, gl_points)
         nodes = []
@@ -134,6 +153,22 @@ class Transcription:
         for i, ph in enumerate(schedule.phases):
             k = (contact_nodes or {}).get(ph.name, 0)
             self.contact_times[i] = ph.t0 + ph.duration * np.arange(1, k + 1) / (k + 1)
+
+    # ------------------------------------------------------------- decision vector
+    def pack(self, C: np.ndarray, W: list[np.ndarray]) -> np.ndarray:
+        """x (nx,) from continuous joint coefficients C (n_coeffs, n) and the wrench intervals'
+        coefficients W[i] (n_coeffs_i, k_i) (power basis, as ``QuarticSpline``)."""
+        return np.concatenate([(s.control_values(c) if L is not None else np.asarray(c, dtype=float)).ravel(order="F")
+                               for s, c, L in zip(self._splines, [C, *W], self._maps)])
+
+    def unpack(self, x: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+        """(C, W) of ``pack``'s shapes from x (nx,)."""
+        x = np.asarray(x, dtype=float)
+        out = []
+        for s, d, L, a, b in zip(self._splines, self._dims, self._maps, self.offsets[:-1], self.offsets[1:]):
+            xi = x[int(a): int(b)]
+            out.append(xi.reshape(s.n_coeffs, d, order="F") if L is None else L @ xi.reshape(s.n_free, d, order="F"))
+        return out[0], out[1:]
 
     # ------------------------------------------------------------- values
     def phase(self, i: int) -> Phase:
@@ -185,11 +220,15 @@ class Transcription:
         return self.intervals[i].side, i
 
     def continuity(self) -> list[tuple[str, ca.MX]]:
-        """Linear equalities that make the splines continuous."""
-        out = [("spline continuity", ca.mtimes(ca.DM(ca.sparsify(ca.DM(self.spline.continuity_matrix()))), self.C))]
-        for s, W in zip(self.wsplines, self.W):
-            if s.n_sections > 1:
-                out.append(("wrench continuity", ca.mtimes(ca.DM(ca.sparsify(ca.DM(s.continuity_matrix()))), W)))
+        """Linear equalities that join the splines' sections (power basis only: the B-spline basis
+        is continuous by construction), and the wrench where one foot's interval follows another
+        of the same foot."""
+        out = []
+        if self.basis == "power":
+            out.append(("spline continuity", ca.mtimes(ca.DM(ca.sparsify(ca.DM(self.spline.continuity_matrix()))), self.C)))
+            for s, W in zip(self.wsplines, self.W):
+                if s.n_sections > 1:
+                    out.append(("wrench continuity", ca.mtimes(ca.DM(ca.sparsify(ca.DM(s.continuity_matrix()))), W)))
         for i, j in self.junctions(same_side=True):
             # the foot changes contact state (e.g. heel roll -> flat) at rest, flat on its foothold:
             # there both contact frames have the foothold's axes, so the change of reference point
