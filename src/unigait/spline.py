@@ -245,9 +245,7 @@ class QuarticSpline:
             (the convex-hull property).
         """
         if self._local is None:
-            mult = DEGREE - self.continuity
-            t = np.concatenate([[self.knots[0]] * _NC, np.repeat(self.knots[1:-1], mult),
-                                [self.knots[-1]] * _NC])
+            t = self._extended_knots()
             # each section's power coefficients from 5 interior samples of the B-splines: exact
             # (a quartic through 5 points), the Vandermonde of these tau is well conditioned
             tau = (np.arange(_NC) + 0.5) / _NC
@@ -261,6 +259,28 @@ class QuarticSpline:
             L.setflags(write=False)
             self._local = L
         return self._local
+
+    def _extended_knots(self) -> np.ndarray:
+        mult = DEGREE - self.continuity
+        return np.concatenate([[self.knots[0]] * _NC, np.repeat(self.knots[1:-1], mult), [self.knots[-1]] * _NC])
+
+    def derivative_controls(self, derivative: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """The r-th derivative of ``local_basis() @ P`` is a B-spline of degree 4 - r whose
+        control values are ``D @ P``: returns (D (n_free - r, n_free) [1/s^r], their Greville
+        times (n_free - r,) [s]).  r = 0 gives the identity and P's own Greville times.  By the
+        convex-hull property, bounds on ``D @ P`` bound the derivative everywhere."""
+        r = _check_derivative(derivative)
+        t = self._extended_knots()
+        D = np.eye(self.n_free)
+        for k in range(r):  # d/dt of a degree-p B-spline: p (P_{i+1} - P_i) / (t_{i+p+1} - t_{i+1})
+            p = DEGREE - k
+            tt = t[k:len(t) - k]
+            span = tt[p + 1:p + 1 + D.shape[0] - 1] - tt[1:D.shape[0]]
+            D = p * (D[1:] - D[:-1]) / span[:, None]
+        p = DEGREE - r
+        tt = t[r:len(t) - r]
+        greville = np.array([tt[i + 1:i + 1 + p].mean() if p > 0 else tt[i] for i in range(D.shape[0])])
+        return D, greville
 
     def control_values(self, coeffs: ArrayLike) -> np.ndarray:
         """Inverse of :meth:`local_basis`: ``P`` (n_free, n_dims) with ``local_basis() @ P`` equal

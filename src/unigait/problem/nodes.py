@@ -37,6 +37,10 @@ from unigait.robot.spec import SIDES
 
 NODE_OUT = ("tau", "F", "M", "zmp", "com", "base_p", "base_R",
             "sole_p_left", "sole_R_left", "sole_p_right", "sole_R_right", "w_left", "w_right")
+#: The node core's outputs (``node_core``): NODE_OUT without the ZMP, which the rows compute from
+#: F and M (``core_outputs``).  The ZMP is the one output not affine in (ddq, w); without it the
+#: core's Hessian has no (ddq, w) block and 45 % fewer instructions.
+CORE_OUT = tuple(k for k in NODE_OUT if k != "zmp")
 MOTION_OUT = ("twist_left", "dtwist_left", "twist_right", "dtwist_right",
               "ankle_p_left", "ankle_v_left", "ankle_p_right", "ankle_v_right")
 
@@ -128,12 +132,14 @@ class NodeFunctions:
     # ------------------------------------------------------------- cores (for lifting)
     def node_core(self, anchor_side: str, given: str) -> ca.Function:
         """``node`` as a core function (see ``unigait.problem.lifting``): z = (q, dq, ddq, w_given)
-        (3 n + 6,), p = (anchor, frame) (7,) -> y = the outputs NODE_OUT stacked (71,)."""
+        (3 n + 6,), p = (anchor, frame) (7,) -> y = the outputs CORE_OUT stacked (69,); read them
+        with ``core_outputs``."""
         key = f"node_{anchor_side}_{given}"
         if key not in self._cores:
             n = self.n
             z, p = ca.SX.sym("z", 3 * n + 6), ca.SX.sym("p", 7)
             out = self.node(anchor_side, given)(z[:n], z[n:2 * n], z[2 * n:3 * n], z[3 * n:], p[:3], p[3:])
+            out = [o for k, o in zip(NODE_OUT, out) if k != "zmp"]
             self._cores[key] = ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
         return self._cores[key]
 
@@ -147,6 +153,19 @@ class NodeFunctions:
             out = self.motion[anchor_side](z[:n], z[n:2 * n], z[2 * n:], p)
             self._cores[key] = ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
         return self._cores[key]
+
+
+def core_outputs(fn: ca.Function, y) -> dict:
+    """A node core's output y (69, N) (SX or MX) as the node function ``fn``'s named outputs,
+    NODE_OUT, with the ZMP computed from F and M."""
+    sizes = {fn.name_out(i): fn.size1_out(i) for i in range(fn.n_out())}
+    offsets = [0]
+    for k in CORE_OUT:
+        offsets.append(offsets[-1] + sizes[k])
+    out = dict(zip(CORE_OUT, ca.vertsplit(y, offsets)))
+    F, M = out["F"], out["M"]
+    out["zmp"] = ca.vertcat(-M[1, :] / F[2, :], M[0, :] / F[2, :])  # unigait.model.contact.zmp, per column
+    return {k: out[k] for k in NODE_OUT}
 
 
 def split_outputs(fn: ca.Function, names: tuple[str, ...], y) -> dict:

@@ -31,6 +31,7 @@ from unigait.problem.nodes import (
     MOTION_OUT,
     NODE_OUT,
     NodeFunctions,
+    core_outputs,
     other,
     split_outputs,
 )
@@ -135,6 +136,11 @@ class Transcription:
             else:
                 coeffs.append(ca.mtimes(ca.DM(ca.sparsify(ca.DM(L))), ca.reshape(xi, s.n_free, d)))
         self.C, self.W = coeffs[0], coeffs[1:]
+        #: B-spline control values (n_free, channels) of the joints [rad] and of each wrench
+        #: interval [m g, m g 1 m] (x itself); None in the power basis
+        self.P: list[ca.MX] | None = None if basis == "power" else [
+            ca.reshape(self.x[int(self.offsets[i]): int(self.offsets[i + 1])], s.n_free, d)
+            for i, (s, d) in enumerate(zip(self._splines, self._dims))]
         # nodes
         tg, wg = gauss_legendre(self.knots, gl_points)
         nodes = []
@@ -282,7 +288,7 @@ class Transcription:
                     core = self.fns.node_core(anchor, given)
                     Y = self.lifting.lift(core.name(), core, ca.vertcat(q, dq, ddq, w),
                                           np.vstack([np.array(anchors), np.array(frames)]))
-                    res = list(split_outputs(self.fns.node(anchor, given), names, Y).values())
+                    res = list(core_outputs(self.fns.node(anchor, given), Y).values())
                 else:
                     res = self.fns.node(anchor, given).map(len(idx))(q, dq, ddq, w, anchors, frames)
             for name, val in zip(names, res):
@@ -315,7 +321,7 @@ class Transcription:
             if lifted:
                 core = self.fns.node_core(ph.anchor, given)
                 y = ca.SX.sym("y", core.size1_out(0))
-                out = split_outputs(self.fns.node(ph.anchor, given), NODE_OUT, y)
+                out = core_outputs(self.fns.node(ph.anchor, given), y)
                 params = np.concatenate([np.array(anchor).ravel(), self.frame(iv)])
             else:
                 expr = self.fns._node_expr(ph.anchor, given, q, dq, ddq, w if iv is not None else ca.SX.zeros(6),
