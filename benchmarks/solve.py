@@ -18,7 +18,9 @@ import platform
 import statistics
 import time
 
-import casadi as ca
+import unigait  # noqa: F401  first: it makes OpenBLAS single-threaded before numpy loads it
+
+import casadi as ca  # noqa: E402
 
 from unigait.gait.params import make_params
 from unigait.problem.cyclic import CyclicProblem
@@ -29,7 +31,7 @@ from unigait.solve import DEFAULT_IPOPT, make_solver
 def ipopt_run(problem, x0) -> dict:
     """unigait's own solve: IPOPT on the compiled structured oracle (``unigait.oracle``)."""
     nlp = problem.nlp
-    opts = dict(DEFAULT_IPOPT, print_level=0, sb="yes")
+    opts = {**DEFAULT_IPOPT, **problem.ipopt(), "print_level": 0, "sb": "yes"}
     t0 = time.perf_counter()
     S = make_solver(nlp, opts)
     t1 = time.perf_counter()
