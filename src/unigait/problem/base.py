@@ -67,6 +67,8 @@ class GaitProblem:
     spline_basis = "bspline"
     #: drop linear equality rows that repeat others (``NLP.drop_dependent_linear_equalities``)
     drop_dependent_rows = True
+    #: joint angle limits on the B-spline control values (``terms.add_limits``), else on a grid
+    hull_angle_limits = True
 
     def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, *,
                  nodefns: NodeFunctions | None = None, lifted: bool = True):
@@ -123,7 +125,7 @@ class GaitProblem:
         p, r, tr, nlp = self.params, self.robot, self.tr, self.nlp
         for name, expr in tr.continuity():
             nlp.equal(name, expr, t=0.0, phase="all")
-        terms.add_limits(nlp, tr)
+        terms.add_limits(nlp, tr, hull=self.hull_angle_limits)
 
         first = self.schedule.phases[0]
 

@@ -72,6 +72,9 @@ class SequenceProblem(GaitProblem):
     # ran after 400 iterations without it; the cyclic step converges faster without it, so it is
     # not the default)
     ipopt_options = {"perturb_always_cd": "yes"}
+    # the angle limits on the control values are tighter than the grid where a start or stop
+    # crouches near a limit: the start gait then took 973 iterations instead of 237
+    hull_angle_limits = False
 
     def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, first: JointState,
                  last: JointState, *, heights: dict[int, float], nodefns: NodeFunctions | None = None,

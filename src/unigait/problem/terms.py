@@ -94,17 +94,17 @@ def lateral_pairs(robot: Robot) -> list[tuple[int, int, float]]:
 VELOCITY_GUARD = 0.02
 
 
-def add_limits(nlp: NLP, tr: Transcription, per_section: int = 16) -> None:
-    """Joint angle and velocity limits (Eq. 10), linear in x.  Angles, in the B-spline basis: on
-    q's control values (convex hull: the limits hold at every instant, not only at samples;
-    one nonzero per row).  Velocities, and angles in the power basis: on a dense grid.  (The
+def add_limits(nlp: NLP, tr: Transcription, per_section: int = 16, *, hull: bool = True) -> None:
+    """Joint angle and velocity limits (Eq. 10), linear in x.  Angles, with ``hull`` in the
+    B-spline basis: on q's control values (convex hull: the limits hold at every instant, not
+    only at samples; one nonzero per row).  Velocities, and angles otherwise: on a dense grid.  (The
     hull of dq/dt is conservative where the velocity limit is active: the dynamic preset then
     costs 0.8 % more and takes 37 iterations instead of 26.)"""
     r = tr.robot
     vmax = (1.0 - VELOCITY_GUARD) * r.velocity
     t = np.unique(np.concatenate([np.linspace(a, b, per_section + 1) for a, b in zip(tr.knots[:-1], tr.knots[1:])]))
     names = [tr.schedule.phase_at(x).name for x in t]
-    if tr.P is not None:
+    if hull and tr.P is not None:
         _, tg = tr.spline.derivative_controls(0)
         nlp.add("joint angle limit", tr.P[0], np.tile(r.lower, (len(tg), 1)).ravel("F"),
                 np.tile(r.upper, (len(tg), 1)).ravel("F"), t=np.tile(tg, r.n),
