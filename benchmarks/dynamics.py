@@ -1,10 +1,12 @@
 """Time one evaluation of unigait's symbolic inverse dynamics and its Jacobian (compiled CasADi)
-against pinocchio.rnea and pinocchio.computeRNEADerivatives on the same states.
+against pinocchio.rnea and pinocchio.computeRNEADerivatives on the same states; and the floor of
+a solve: one evaluation of the per-node core function the optimiser maps over its nodes (value,
+Jacobian, Hessian of a weighted sum of its outputs), against the same Pinocchio calls.
 
     .venv/bin/python benchmarks/dynamics.py [--robot kid13] [--states 2000] [--repeats 7]
 
-Both are called from Python one state at a time, so both carry the same call overhead; medians of
-the repeats are printed with the ratio ours / Pinocchio.
+Pinocchio is called from Python one state at a time; the 'mapped' rows evaluate all states in
+one CasADi call.  Medians of the repeats are printed with the ratio ours / Pinocchio.
 """
 
 from __future__ import annotations
@@ -76,11 +78,35 @@ def main() -> None:
         ("inverse dynamics, mapped", median_time(id_map, batch, args.repeats) / args.states, rows[0][2]),
         ("inverse dynamics + Jacobian, mapped", median_time(jac_map, batch, args.repeats) / args.states, rows[1][2]),
     ]
+    # the node core: everything one node of the NLP needs (anchor-foot base motion, RNEA, contact
+    # wrenches, CoM, sole frames), its Jacobian and its Hessian, as the oracle uses them
+    from unigait.oracle import core_derivatives
+    from unigait.problem.nodes import NodeFunctions
+
+    core = NodeFunctions(sm).node_core("left", "right")
+    d = core_derivatives(core)
+    Z = np.vstack([rng.uniform(-0.3, 0.3, size=(n, args.states)), rng.normal(size=(2 * n, args.states)),
+                   rng.normal(size=(6, args.states)) * 0.1])
+    P = np.vstack([np.zeros((3, args.states)), np.zeros((4, args.states))])
+    mu = rng.normal(size=(core.size1_out(0), args.states))
+    node_rows = [
+        ("node core value, mapped", median_time(d.y.map(args.states), [(Z, P)], args.repeats) / args.states,
+         rows[0][2]),
+        ("node core Jacobian, mapped", median_time(d.jac.map(args.states), [(Z, P)], args.repeats) / args.states,
+         rows[1][2]),
+        ("node core Hessian, mapped", median_time(d.hess.map(args.states), [(Z, P, mu)], args.repeats) / args.states,
+         rows[1][2]),
+    ]
     print(f"robot {robot.name}: {n} joints; {args.states} states x {args.repeats} repeats (medians)")
     print(f"machine: {platform.machine()}, {platform.processor() or platform.platform()}")
     print(f"{'per state':<38s} {'unigait (compiled)':>20s} {'Pinocchio':>12s} {'ratio':>8s}")
     for name, ours, theirs in rows:
         print(f"{name:<38s} {ours * 1e6:17.2f} us {theirs * 1e6:9.2f} us {ours / theirs:8.2f}")
+    print(f"{'per node (z: {0} inputs, y: {1} outputs)'.format(core.size1_in(0), core.size1_out(0)):<38s}")
+    for name, ours, theirs in node_rows:
+        print(f"{name:<38s} {ours * 1e6:17.2f} us {theirs * 1e6:9.2f} us {ours / theirs:8.2f}")
+    print("The node rows compare against pin.rnea (value) and pin.computeRNEADerivatives (Jacobian and")
+    print("Hessian: Pinocchio 4.1 has no second-order RNEA derivatives in Python).")
     print("Pinocchio is always called once per state from Python.  'mapped' rows evaluate all states in")
     print("one call of a CasADi map (the optimiser's use), so they carry no per-call Python overhead.")
     print("unigait's Jacobian is d tau / d(q_pin, v, a) (18 x 56); Pinocchio's is d tau/d(q, v) and M.")
