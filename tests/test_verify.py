@@ -324,3 +324,18 @@ def test_solved_plan_broken_periodicity(plan_dir):
     report = verify_plan(plan_dir)
     c = _check(report, "periodicity (joint angles)")
     assert not c["pass"] and c["worst"] == pytest.approx(0.01, abs=1e-6)
+
+
+def test_solved_plan_keeps_its_swing_clearance(plan_dir):
+    """The planned mid-swing clearance is checked at 1 kHz; claiming 1 cm more than the plan was
+    made with fails by about that much."""
+    report = verify_plan(plan_dir)
+    plan = json.loads((plan_dir / "plan.json").read_text())
+    h = plan["gait"]["parameters"]["swing_clearance"]
+    name = f"swing clearance ({h * 1e3:g} mm, mid-swing)"
+    c = _check(report, name)
+    assert c["pass"] and c["worst"] < 1e-3, format_report(report)
+    plan["gait"]["parameters"]["swing_clearance"] = h + 0.01
+    (plan_dir / "plan.json").write_text(json.dumps(plan))
+    c = _check(verify_plan(plan_dir), f"swing clearance ({(h + 0.01) * 1e3:g} mm, mid-swing)")
+    assert not c["pass"] and 0.009 < c["worst"] < 0.011

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from unigait.constants import GRAVITY
+from unigait.constants import CLEARANCE_WINDOW, GRAVITY
 from unigait.io import PlanFileError, read_plan, read_trajectory
 
 SIDES = ("left", "right")
@@ -141,6 +141,23 @@ def _rows(model, data, perm, sole_fid, tr, names, anchor):
     return out, P, Q, DQ, DDQ, TAU, W
 
 
+def _swings(phases: list[dict]) -> list[tuple[str, tuple[float, float]]]:
+    """(side, (liftoff, touchdown) [s]) of every run of phases with that foot off the ground."""
+    out = []
+    for side in SIDES:
+        start = None
+        for ph in phases:
+            off = ph["contact"][side] == "none"
+            if off and start is None:
+                start = ph["t0"]
+            if not off and start is not None:
+                out.append((side, (start, ph["t0"])))
+                start = None
+        if start is not None:
+            out.append((side, (start, phases[-1]["t1"])))
+    return out
+
+
 def _standing_height(model, sole_fid) -> float:
     data = model.createData()
     pin.framesForwardKinematics(model, data, pin.neutral(model))
@@ -231,6 +248,14 @@ def verify_plan(directory) -> dict:
         add(f"contact {c}", "m", TOL["m"], _rmax(np.where((contact == c) & nonanchor, e, np.nan)))
     z = world[..., 2]
     add("swing sole above ground", "m", TOL["m"], _rmax(np.where(contact == "none", -z.min(axis=2), np.nan)))
+    clearance = float(params.get("swing_clearance", 0.0) or 0.0)
+    if clearance > 0:  # in the middle of every swing (CLEARANCE_WINDOW), the gait's clearance
+        mid = np.zeros((N, 2), dtype=bool)
+        for side, (t_off, t_on) in _swings(sorted(phases.values(), key=lambda ph: ph["t0"])):
+            lo, hi = (t_off + f * (t_on - t_off) for f in CLEARANCE_WINDOW)
+            mid[:, SIDES.index(side)] |= (t >= lo) & (t <= hi)
+        add(f"swing clearance ({clearance * 1e3:g} mm, mid-swing)", "m", TOL["m"],
+            _rmax(np.where(mid & (contact == "none"), clearance - z.min(axis=2), np.nan)))
     roll = np.full((N, 2), np.nan)
     for c, free in FREE.items():
         roll = np.where(contact == c, -z[:, :, free].min(axis=2), roll)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from unigait.constants import CLEARANCE_WINDOW
 from unigait.gait.schedule import Contact, Foothold, Phase
 from unigait.problem.nlp import NLP, Rows
 from unigait.problem.transcription import Transcription
@@ -208,8 +209,6 @@ def add_lateral_clearance(rows: Rows, r: Robot, out: dict, swing: str, stance: s
     rows.add("swing foot lateral clearance", across.T, r.legs[stance].sole.width / 2 + gap, np.inf, unit="m")
 
 
-#: The part of a swing (fractions of liftoff -> touchdown) where ``raise_swing_clearance`` applies.
-CLEARANCE_WINDOW = (0.2, 0.8)
 
 
 def swing_windows(schedule) -> dict[str, tuple[float, float]]:
