@@ -87,7 +87,7 @@ def main() -> None:
     d = core_derivatives(core)
     Z = np.vstack([rng.uniform(-0.3, 0.3, size=(n, args.states)), rng.normal(size=(2 * n, args.states)),
                    rng.normal(size=(6, args.states)) * 0.1])
-    P = np.vstack([np.zeros((3, args.states)), np.zeros((4, args.states))])
+    P = np.zeros((core.size1_in(1), args.states))  # anchor at the origin, flat contact frame
     mu = rng.normal(size=(core.size1_out(0), args.states))
     node_rows = [
         ("node core value, mapped", median_time(d.y.map(args.states), [(Z, P)], args.repeats) / args.states,

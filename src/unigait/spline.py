@@ -264,23 +264,12 @@ class QuarticSpline:
         mult = DEGREE - self.continuity
         return np.concatenate([[self.knots[0]] * _NC, np.repeat(self.knots[1:-1], mult), [self.knots[-1]] * _NC])
 
-    def derivative_controls(self, derivative: int = 1) -> tuple[np.ndarray, np.ndarray]:
-        """The r-th derivative of ``local_basis() @ P`` is a B-spline of degree 4 - r whose
-        control values are ``D @ P``: returns (D (n_free - r, n_free) [1/s^r], their Greville
-        times (n_free - r,) [s]).  r = 0 gives the identity and P's own Greville times.  By the
-        convex-hull property, bounds on ``D @ P`` bound the derivative everywhere."""
-        r = _check_derivative(derivative)
+    def greville(self) -> np.ndarray:
+        """The Greville times (n_free,) [s] of the control values of :meth:`local_basis`: where
+        each B-spline weighs most on average (the mean of its 4 inner knots), t_0 and t_N at the
+        ends."""
         t = self._extended_knots()
-        D = np.eye(self.n_free)
-        for k in range(r):  # d/dt of a degree-p B-spline: p (P_{i+1} - P_i) / (t_{i+p+1} - t_{i+1})
-            p = DEGREE - k
-            tt = t[k:len(t) - k]
-            span = tt[p + 1:p + 1 + D.shape[0] - 1] - tt[1:D.shape[0]]
-            D = p * (D[1:] - D[:-1]) / span[:, None]
-        p = DEGREE - r
-        tt = t[r:len(t) - r]
-        greville = np.array([tt[i + 1:i + 1 + p].mean() if p > 0 else tt[i] for i in range(D.shape[0])])
-        return D, greville
+        return np.array([t[i + 1:i + 1 + DEGREE].mean() for i in range(self.n_free)])
 
     def control_values(self, coeffs: ArrayLike) -> np.ndarray:
         """Inverse of :meth:`local_basis`: ``P`` (n_free, n_dims) with ``local_basis() @ P`` equal

@@ -27,5 +27,6 @@ def shift_moment(F, M, point):
 
 def zmp(F, M):
     """ZMP (2,) [m] on the ground z = 0 of a wrench (F, M about the world origin): the point where
-    the horizontal moment vanishes, x = -M_y / F_z, y = M_x / F_z."""
-    return ca.vertcat(-M[1] / F[2], M[0] / F[2])
+    the horizontal moment vanishes, x = -M_y / F_z, y = M_x / F_z.  F, M may also be (3, N)
+    (one wrench per column): then (2, N)."""
+    return ca.vertcat(-M[1, :] / F[2, :], M[0, :] / F[2, :])

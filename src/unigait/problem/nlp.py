@@ -162,25 +162,21 @@ class NLP:
             for r in eq:
                 cand.append((bi, r, Jv[r], float(c[r, 0]) - b.lb[r]))
         if not cand:
-            self.dropped = []
             return []
         A = np.array([c[2] for c in cand])
         rhs = np.array([c[3] for c in cand])
         scale = np.linalg.norm(A, axis=1)
         A, rhs = A / scale[:, None], rhs / scale
-        # unpivoted QR of A^T: row k depends on rows 0..k-1 iff |R_kk| is tiny
-        _, R = np.linalg.qr(A.T, mode="reduced") if A.shape[0] <= A.shape[1] else (None, None)
-        if R is None:  # more rows than variables: fall back to Gram-Schmidt in order
-            keep, basis = [], np.zeros((0, A.shape[1]))
-            for k in range(len(A)):
-                v = A[k] - basis.T @ (basis @ A[k])
-                if np.linalg.norm(v) > tol:
-                    basis = np.vstack([basis, v / np.linalg.norm(v)])
-                    keep.append(k)
-            dep = sorted(set(range(len(A))) - set(keep))
-        else:
-            dep = [k for k in range(len(A)) if abs(R[k, k]) <= tol]
-        keep = [k for k in range(len(A)) if k not in set(dep)]
+        # in order: row k depends on the independent rows before it iff its residual is tiny
+        keep, dep, basis = [], [], np.zeros((0, A.shape[1]))
+        for k in range(len(A)):
+            v = A[k] - basis.T @ (basis @ A[k])
+            v -= basis.T @ (basis @ v)  # once more, for orthogonality to rounding
+            if np.linalg.norm(v) > tol:
+                basis = np.vstack([basis, v / np.linalg.norm(v)])
+                keep.append(k)
+            else:
+                dep.append(k)
         drop = []
         for k in dep:  # consistent right-hand side: a row that contradicts the others stays
             lam = np.linalg.lstsq(A[keep].T, A[k], rcond=None)[0]
@@ -189,15 +185,16 @@ class NLP:
         by_block: dict[int, set[int]] = {}
         for k in drop:
             by_block.setdefault(cand[k][0], set()).add(cand[k][1])
-        self.dropped = []
+        dropped = []
         for bi, rows in by_block.items():
             b = self.blocks[bi]
-            self.dropped += [{"name": b.name[r], "t": float(b.t[r]), "phase": b.phase[r]} for r in sorted(rows)]
+            dropped += [{"name": b.name[r], "t": float(b.t[r]), "phase": b.phase[r]} for r in sorted(rows)]
             kept = [r for r in range(len(b.lb)) if r not in rows]
             self.blocks[bi] = Block([b.name[r] for r in kept], b.expr[kept], b.lb[kept], b.ub[kept], b.t[kept],
                                     [b.phase[r] for r in kept], [b.unit[r] for r in kept])
         self.blocks = [b for b in self.blocks if len(b.lb)]
-        return self.dropped
+        self.dropped += dropped
+        return dropped
 
     def describe(self) -> str:
         """Sizes and the constraint blocks: name, rows, equality or inequality."""

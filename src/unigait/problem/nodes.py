@@ -139,7 +139,7 @@ class NodeFunctions:
             n = self.n
             z, p = ca.SX.sym("z", 3 * n + 6), ca.SX.sym("p", 7)
             out = self.node(anchor_side, given)(z[:n], z[n:2 * n], z[2 * n:3 * n], z[3 * n:], p[:3], p[3:])
-            out = [o for k, o in zip(NODE_OUT, out) if k != "zmp"]
+            out = [o for k, o in zip(NODE_OUT, out) if k in CORE_OUT]
             self._cores[key] = ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
         return self._cores[key]
 
@@ -158,21 +158,15 @@ class NodeFunctions:
 def core_outputs(fn: ca.Function, y) -> dict:
     """A node core's output y (69, N) (SX or MX) as the node function ``fn``'s named outputs,
     NODE_OUT, with the ZMP computed from F and M."""
-    sizes = {fn.name_out(i): fn.size1_out(i) for i in range(fn.n_out())}
-    offsets = [0]
-    for k in CORE_OUT:
-        offsets.append(offsets[-1] + sizes[k])
-    out = dict(zip(CORE_OUT, ca.vertsplit(y, offsets)))
-    F, M = out["F"], out["M"]
-    out["zmp"] = ca.vertcat(-M[1, :] / F[2, :], M[0, :] / F[2, :])  # unigait.model.contact.zmp, per column
+    out = split_outputs(fn, CORE_OUT, y)
+    out["zmp"] = zmp(out["F"], out["M"])
     return {k: out[k] for k in NODE_OUT}
 
 
 def split_outputs(fn: ca.Function, names: tuple[str, ...], y) -> dict:
-    """A core's stacked output y (ny, N) (SX or MX) split into ``fn``'s named outputs (rows)."""
-    sizes = [fn.size1_out(i) for i in range(fn.n_out())]
+    """A core's stacked output y (ny, N) (SX or MX): ``fn``'s outputs ``names``, stacked in that
+    order, split into a dict (rows per output as in ``fn``)."""
     offsets = [0]
-    for k in sizes:
-        offsets.append(offsets[-1] + k)
-    parts = ca.vertsplit(y, offsets)
-    return dict(zip(names, parts))
+    for k in names:
+        offsets.append(offsets[-1] + fn.size1_out(fn.index_out(k)))
+    return dict(zip(names, ca.vertsplit(y, offsets)))

@@ -106,7 +106,7 @@ def add_limits(nlp: NLP, tr: Transcription, per_section: int = 16, *, hull: bool
     t = np.unique(np.concatenate([np.linspace(a, b, per_section + 1) for a, b in zip(tr.knots[:-1], tr.knots[1:])]))
     names = [tr.schedule.phase_at(x).name for x in t]
     if hull and tr.P is not None:
-        _, tg = tr.spline.derivative_controls(0)
+        tg = tr.spline.greville()
         nlp.add("joint angle limit", tr.P[0], np.tile(r.lower, (len(tg), 1)).ravel("F"),
                 np.tile(r.upper, (len(tg), 1)).ravel("F"), t=np.tile(tg, r.n),
                 phase=[tr.schedule.phase_at(x).name for x in tg] * r.n, unit="rad")
@@ -207,8 +207,6 @@ def add_lateral_clearance(rows: Rows, r: Robot, out: dict, swing: str, stance: s
     side = 1.0 if swing == "left" else -1.0  # +: the swing foot is to the left of the stance foot
     across = side * (y_h.T @ (corners - ca.repmat(ca.DM([hold.x, hold.y, 0.0]), 1, 4)))
     rows.add("swing foot lateral clearance", across.T, r.legs[stance].sole.width / 2 + gap, np.inf, unit="m")
-
-
 
 
 def swing_windows(schedule) -> dict[str, tuple[float, float]]:

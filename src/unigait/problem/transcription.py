@@ -128,19 +128,13 @@ class Transcription:
                  for s, d, L in zip(self._splines, self._dims, self._maps)]
         self.offsets = np.concatenate([[0], np.cumsum(sizes)])
         self.x = ca.MX.sym("x", int(self.offsets[-1]))
-        coeffs = []
-        for i, (s, d, L) in enumerate(zip(self._splines, self._dims, self._maps)):
-            xi = self.x[int(self.offsets[i]): int(self.offsets[i + 1])]
-            if L is None:
-                coeffs.append(ca.reshape(xi, s.n_coeffs, d))
-            else:
-                coeffs.append(ca.mtimes(ca.DM(ca.sparsify(ca.DM(L))), ca.reshape(xi, s.n_free, d)))
+        params = [ca.reshape(self.x[int(a): int(b)], s.n_coeffs if L is None else s.n_free, d)
+                  for s, d, L, a, b in zip(self._splines, self._dims, self._maps, self.offsets[:-1], self.offsets[1:])]
+        coeffs = [P if L is None else ca.mtimes(ca.DM(ca.sparsify(ca.DM(L))), P) for P, L in zip(params, self._maps)]
         self.C, self.W = coeffs[0], coeffs[1:]
         #: B-spline control values (n_free, channels) of the joints [rad] and of each wrench
         #: interval [m g, m g 1 m] (x itself); None in the power basis
-        self.P: list[ca.MX] | None = None if basis == "power" else [
-            ca.reshape(self.x[int(self.offsets[i]): int(self.offsets[i + 1])], s.n_free, d)
-            for i, (s, d) in enumerate(zip(self._splines, self._dims))]
+        self.P: list[ca.MX] | None = None if basis == "power" else params
         # nodes
         tg, wg = gauss_legendre(self.knots, gl_points)
         nodes = []
