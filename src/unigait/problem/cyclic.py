@@ -35,6 +35,9 @@ class CyclicProblem(GaitProblem):
     """Build (not solve) the cyclic step of ``robot`` with parameters ``params``."""
 
     kind = "cyclic"
+    # MUMPS with AMD ordering and no maximum-matching permutation: about half the factorisation
+    # flops on the cyclic KKT matrix (5e7 against 1.1e8, largest front 258 against 356)
+    ipopt_options = {"mumps_permuting_scaling": 0, "mumps_pivot_order": 0}
 
     def __init__(self, robot: Robot, params: CyclicParams, *, nodefns: NodeFunctions | None = None,
                  lifted: bool = True):
