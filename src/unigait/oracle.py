@@ -158,9 +158,7 @@ class Oracle:
         g, f, Gx, GY, fx, fY = self.light_first(x, Y)
         self.f, self.g = f, g
         self.x, self.p = x, p
-        # the gradient as vector products (S^T (JC^T fY)): forming T for it cost 2 of its 2.7 ms
-        grad = fx + ca.mtimes(S.T, ca.mtimes(JC.T, fY))
-        self.grad_f = ca.Function("grad_f", [x, p], [f, grad], ["x", "p"], ["f", "grad"])
+        self.grad_f = ca.Function("grad_f", [x, p], [f, fx + ca.mtimes(T.T, fY)], ["x", "p"], ["f", "grad"])
         self.jac_g = ca.Function("jac_g", [x, p], [g, Gx + ca.mtimes(GY, T)], ["x", "p"], ["g", "jac"])
 
         Hxx, HxY, HYY, mu = self.light_second(x, Y, lam_f, lam_g)
@@ -172,13 +170,8 @@ class Oracle:
             return ca.horzsplit(self.cores[k].hess.map(N)(Zk, Pk, mk), nz)
 
         HC = ca.diagcat(*[b for bs in self._cores_at(Z, hess_blocks) for b in bs])  # (nZ, nZ)
-        # T^T HYY T = S^T (JC^T HYY JC) S: the light Hessian in Y joins the cores' in Z, and one
-        # product with S maps both to x (1/6 less time than forming T for it, dynamic preset)
-        HZ = HC + ca.mtimes(JC.T, ca.mtimes(HYY, JC))
-        H = Hxx + ca.mtimes(S.T, ca.mtimes(HZ, S))
-        if HxY.nnz():
-            A = ca.mtimes(HxY, T)
-            H = H + A + A.T
+        A = ca.mtimes(HxY, T)
+        H = Hxx + A + A.T + ca.mtimes(T.T, ca.mtimes(HYY, T)) + ca.mtimes(S.T, ca.mtimes(HC, S))
         self.hess_lag = ca.Function("hess_lag", [x, p, lam_f, lam_g], [ca.triu(H)],
                                     ["x", "p", "lam_f", "lam_g"], ["hess"])
 
