@@ -184,12 +184,12 @@ def warm(presets: list[str], repeats: int) -> None:
         for _ in range(repeats):
             problem = CyclicProblem(robot, p1)
             x0 = problem.initial_guess()
-            r = solve(problem.nlp, x0, verbose=False)
+            r = solve(problem.nlp, x0, verbose=False, ipopt=problem.ipopt())
             cold.append((r.wall_time, r.iterations))
             t0 = time.perf_counter()
             xw, lam = ws.guess(problem)
             g = time.perf_counter() - t0
-            r = solve(problem.nlp, xw, verbose=False, lam_g0=lam)
+            r = solve(problem.nlp, xw, verbose=False, lam_g0=lam, ipopt=problem.ipopt())
             hot.append((r.wall_time, r.iterations, g))
         c = [statistics.median(v) for v in zip(*cold)]
         h = [statistics.median(v) for v in zip(*hot)]
