@@ -14,6 +14,8 @@ and is printed with '>'.
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import platform
 import statistics
 import time
@@ -208,18 +210,27 @@ def walks(steps: list[int]) -> None:
     from unigait.verify import verify_plan
     from unigait.walk import plan_walk
 
+    from unigait.parallel import can_fork
+
     robot = load_robot("kid13")
-    print(f"kid13 paper-walk, {platform.machine()}, one run each")
-    print(f"{'N':>4s} {'solve':>8s} {'write+verify':>12s} {'total':>8s} {'per step':>9s} {'verify':>7s}")
+    modes = [("serial", False)] + ([("parallel", True)] if can_fork() else [])
+    print(f"kid13 paper-walk, {platform.machine()}, {os.cpu_count()} cores, one run each; 'plan': building and "
+          "solving the pieces (wall clock), 'IPOPT sum': the pieces' IPOPT times added up; 'parallel': the start "
+          "and stop gaits solved side by side (unigait.parallel)")
+    print(f"{'N':>4s} {'mode':>9s} {'plan':>8s} {'IPOPT sum':>10s} {'write+verify':>12s} {'total':>8s} "
+          f"{'per step':>9s} {'verify':>7s}")
     for n in steps:
         p = make_params("paper-walk", model=WalkParams, overrides={"steps": n})
-        with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            res = plan_walk(robot, p, Path(tmp) / "walk", verbose=False, verify_fn=verify_plan)
-            total = time.perf_counter() - t0
-            solve_s = sum(v["wall_time_s"] for v in io_pieces(res).values())
-        print(f"{n:4d} {solve_s:6.1f} s {total - solve_s:10.1f} s {total:6.1f} s {total / (n + 4):7.2f} s "
-              f"{'passed' if res.verification['pass'] else 'FAILED':>7s}")
+        for mode, parallel in modes:
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                res = plan_walk(robot, p, Path(tmp) / "walk", verbose=False, verify_fn=verify_plan, parallel=parallel)
+                total = time.perf_counter() - t0
+                meta = json.loads((res.out / "plan.json").read_text())
+            ipopt_s = sum(v["wall_time_s"] for v in meta["solver"]["pieces"].values())
+            plan_s = meta["gait"]["planning_wall_time_s"]
+            print(f"{n:4d} {mode:>9s} {plan_s:6.1f} s {ipopt_s:8.1f} s {total - plan_s:10.1f} s {total:6.1f} s "
+                  f"{total / (n + 4):7.2f} s {'passed' if res.verification['pass'] else 'FAILED':>7s}", flush=True)
     p = make_params("paper-kick", model=KickParams)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
@@ -231,12 +242,6 @@ def walks(steps: list[int]) -> None:
         except Exception as exc:  # the kick does not pass the verifier yet: say so, with its time
             status = type(exc).__name__
         print(f"kick {time.perf_counter() - t0:6.1f} s  ({status})")
-
-
-def io_pieces(res) -> dict:
-    import json
-
-    return json.loads((res.out / "plan.json").read_text())["solver"]["pieces"]
 
 
 if __name__ == "__main__":

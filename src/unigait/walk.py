@@ -5,7 +5,9 @@ ends at its toe-off state and the stop gait begins at the state after the N-th s
 step, or its mirror image), both as joint angles, rates and accelerations, so position,
 velocity, acceleration and torque are continuous at every join.  The N cyclic steps are that one
 solution repeated, mirrored on every other step and shifted one step along x: the cost of a walk
-does not grow with N beyond writing its samples.
+does not grow with N beyond writing its samples.  The start and stop gaits depend only on the
+cyclic step, so they are solved side by side where the machine has two cores
+(``unigait.parallel``).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from unigait.problem.cyclic import CyclicProblem
 from unigait.problem.sequence import JointState, SequenceProblem, standing_posture
 from unigait.robot import Robot
 from unigait.solution import Samples, Solution
+from unigait.parallel import solve_side_by_side
 from unigait.solve import SolveResult, solve
 
 MIRROR = np.diag([1.0, -1.0, 1.0])
@@ -118,19 +121,27 @@ def state_at(sol: Solution, t: float) -> JointState:
     return JointState(*(sol.joints(np.array([t]), d)[0] for d in range(3)))
 
 
-def solve_piece(problem, *, verbose: bool, ipopt: dict | None, label: str) -> tuple[Solution, SolveResult]:
+def solve_result(problem, *, verbose: bool, ipopt: dict | None, label: str) -> SolveResult:
+    """IPOPT on ``problem`` from its initial guess, with a line before and after when verbose."""
     if verbose:
         print(f"-- {label}: {problem.nlp.x.shape[0]} variables", flush=True)
     res = solve(problem.nlp, problem.initial_guess(), verbose=False, ipopt=problem.ipopt(ipopt))
     if verbose:
-        print(f"   {res.status}, {res.iterations} iterations, {res.wall_time:.1f} s", flush=True)
+        print(f"   {label}: {res.status}, {res.iterations} iterations, {res.wall_time:.1f} s", flush=True)
+    return res
+
+
+def solve_piece(problem, *, verbose: bool, ipopt: dict | None, label: str) -> tuple[Solution, SolveResult]:
+    res = solve_result(problem, verbose=verbose, ipopt=ipopt, label=label)
     return Solution(problem.tr, res.x), res
 
 
 def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dict | None = None,
-                parts: tuple[str, ...] = ("start", "cyclic", "stop")) -> list[Piece]:
+                parts: tuple[str, ...] = ("start", "cyclic", "stop"), parallel: bool | None = None) -> list[Piece]:
     """Solve the cyclic step, then the start and stop gaits that join it; the walk's pieces in
-    order.  ``parts`` may leave out the start or the stop (``plan start`` / ``plan stop``)."""
+    order.  ``parts`` may leave out the start or the stop (``plan start`` / ``plan stop``).
+    ``parallel``: solve the start and stop gaits at the same time (``unigait.parallel``; default
+    where the machine can)."""
     L, T = p.step_length, p.period
     x1 = p.start_step + L  # the stance foot of the first cyclic step
     n = p.steps if "cyclic" in parts else 0
@@ -139,29 +150,36 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
     csol, cres = solve_piece(cyc, verbose=verbose, ipopt=ipopt, label="cyclic step")
     q0 = standing_posture(robot, cyc.fns, p)
     heights = {1: p.step_height, 2: p.step_height}
-    pieces: list[Piece] = []
-    t = 0.0
+    # the start and stop gaits depend only on the cyclic step: built here, solved side by side
+    # (unigait.parallel: the stop gait in a forked child where the machine allows)
+    seq = {}
     if "start" in parts:
-        start = SequenceProblem(robot, p, start_schedule(robot, p), JointState.at_rest(q0), state_at(csol, 0.0),
-                                heights=heights, nodefns=cyc.fns)
-        ssol, sres = solve_piece(start, verbose=verbose, ipopt=ipopt, label="start gait")
-        pieces.append(Piece("start", ssol, start.schedule, sres))
-        t = start.schedule.t1
-    for k in range(1, n + 1):
-        pieces.append(Piece(f"c{k}", csol, cyc.schedule, cres if k == 1 else None, t, x1 + (k - 1) * L, k % 2 == 0,
-                            k == k_box))
-        t += T
+        seq["start"] = SequenceProblem(robot, p, start_schedule(robot, p), JointState.at_rest(q0),
+                                       state_at(csol, 0.0), heights=heights, nodefns=cyc.fns)
     if "stop" in parts:
         odd = n % 2 == 1
         stance = "right" if odd else "left"
         first = state_at(csol, T) if odd else state_at(csol, 0.0)
         # solved in its own frame (stance foot at x = 0) and placed: the same problem for every N
         # of the same parity, whatever the rounding of footholds far along x would do
+        seq["stop"] = SequenceProblem(robot, p, stop_schedule(robot, p, stance=stance, x=0.0), first,
+                                      JointState.at_rest(q0), heights=heights, nodefns=cyc.fns)
+    jobs = [lambda pr=pr, k=k: solve_result(pr, verbose=verbose, ipopt=ipopt, label=f"{k} gait") for k, pr in seq.items()]
+    res = dict(zip(seq, solve_side_by_side(jobs, parallel=parallel)))
+    pieces: list[Piece] = []
+    t = 0.0
+    if "start" in seq:
+        start = seq["start"]
+        pieces.append(Piece("start", Solution(start.tr, res["start"].x), start.schedule, res["start"]))
+        t = start.schedule.t1
+    for k in range(1, n + 1):
+        pieces.append(Piece(f"c{k}", csol, cyc.schedule, cres if k == 1 else None, t, x1 + (k - 1) * L, k % 2 == 0,
+                            k == k_box))
+        t += T
+    if "stop" in seq:
+        stop = seq["stop"]
         x = x1 + n * L if "start" in parts else 0.0
-        stop = SequenceProblem(robot, p, stop_schedule(robot, p, stance=stance, x=0.0), first, JointState.at_rest(q0),
-                               heights=heights, nodefns=cyc.fns)
-        tsol, tres = solve_piece(stop, verbose=verbose, ipopt=ipopt, label="stop gait")
-        pieces.append(Piece("stop", tsol, stop.schedule, tres, t, x))
+        pieces.append(Piece("stop", Solution(stop.tr, res["stop"].x), stop.schedule, res["stop"], t, x))
     return pieces
 
 
@@ -235,13 +253,14 @@ def write_walk(directory: Path, robot: Robot, pieces: list[Piece], gait: dict,
 
 
 def plan_walk(robot: Robot, p: WalkParams, out: Path, *, kind: str = "walk", verbose: bool = True,
-              verify_fn=None, ipopt: dict | None = None, preset: str | None = None):
-    """Solve, write and verify a walk (or, with kind "start"/"stop", that gait alone) to ``out``."""
+              verify_fn=None, ipopt: dict | None = None, preset: str | None = None, parallel: bool | None = None):
+    """Solve, write and verify a walk (or, with kind "start"/"stop", that gait alone) to ``out``.
+    ``parallel``: see ``walk_pieces``."""
     from unigait.plan import PlanResult, VerificationError, summarize
 
     parts = {"walk": ("start", "cyclic", "stop"), "start": ("start",), "stop": ("stop",)}[kind]
     t0 = time.perf_counter()
-    pieces = walk_pieces(robot, p, verbose=verbose, ipopt=ipopt, parts=parts)
+    pieces = walk_pieces(robot, p, verbose=verbose, ipopt=ipopt, parts=parts, parallel=parallel)
     gait = {"kind": kind, "preset": preset, "parameters": p.model_dump(),
             "pieces": [pc.name for pc in pieces], "planning_wall_time_s": time.perf_counter() - t0}
     box = next((pc.schedule.extra.get("obstacle") for pc in pieces if pc.schedule.extra.get("obstacle")), None)

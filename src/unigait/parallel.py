@@ -1,0 +1,77 @@
+"""Solve independent problems side by side: each extra problem in a forked child process.
+
+A walk's start and stop gaits depend only on the cyclic step's solution, so they can be solved at
+the same time on a machine with two cores.  The problems are built in the parent before the fork
+(a child inherits them and needs no rebuild); a child sends back only numbers (x, multipliers,
+statistics) or the reason it failed, and the parent re-raises that as the same ``SolveError``.
+Where ``fork`` does not exist (Windows, and macOS by default) or there is one core, the problems
+are solved one after another.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import traceback
+from collections.abc import Callable, Sequence
+
+from unigait.solve import SolveError, SolveResult
+
+
+def can_fork() -> bool:
+    """True where problems can be solved side by side (fork exists and there are >= 2 cores)."""
+    return "fork" in multiprocessing.get_all_start_methods() and (os.cpu_count() or 1) >= 2
+
+
+def _child(solve_one: Callable[[], SolveResult], conn) -> None:
+    try:
+        conn.send(("ok", solve_one()))
+    except SolveError as exc:
+        conn.send(("solve_error", exc.status, exc.worst, exc.iterations))
+    except BaseException:  # anything else: its traceback, re-raised in the parent
+        conn.send(("error", traceback.format_exc()))
+    finally:
+        conn.close()
+
+
+def solve_side_by_side(jobs: Sequence[Callable[[], SolveResult]], *, parallel: bool | None = None) -> list[SolveResult]:
+    """Run every ``jobs[i]()`` (a solve returning a ``SolveResult``) and return their results in
+    order: jobs[1:] in forked children while the parent runs jobs[0], when ``parallel`` (default:
+    ``can_fork()``); else one after another.  A failed job raises its ``SolveError`` (or a
+    RuntimeError with the child's traceback) after every job has finished."""
+    if parallel is None:
+        parallel = can_fork()
+    if not parallel or len(jobs) < 2:
+        return [job() for job in jobs]
+    ctx = multiprocessing.get_context("fork")
+    children = []
+    for job in jobs[1:]:
+        recv, send = ctx.Pipe(duplex=False)
+        proc = ctx.Process(target=_child, args=(job, send), daemon=True)
+        proc.start()
+        send.close()
+        children.append((proc, recv))
+    first: SolveResult | BaseException
+    try:
+        first = jobs[0]()
+    except BaseException as exc:  # still collect the children, then raise
+        first = exc
+    results: list = [first]
+    for proc, recv in children:
+        try:
+            msg = recv.recv()
+        except EOFError:
+            msg = ("error", f"the child process (pid {proc.pid}) ended without a result, exit code {proc.exitcode}")
+        proc.join()
+        results.append(msg)
+    if isinstance(first, BaseException):
+        raise first
+    out = [first]
+    for msg in results[1:]:
+        if msg[0] == "ok":
+            out.append(msg[1])
+        elif msg[0] == "solve_error":
+            raise SolveError(msg[1], msg[2], msg[3])
+        else:
+            raise RuntimeError(f"a solve in a child process failed:\n{msg[1]}")
+    return out

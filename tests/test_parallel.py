@@ -1,0 +1,52 @@
+"""unigait.parallel: jobs in forked children come back in order, and a child's failure is raised
+in the parent as the same SolveError."""
+
+import os
+
+import pytest
+
+from unigait.parallel import can_fork, solve_side_by_side
+from unigait.solve import SolveError
+
+needs_fork = pytest.mark.skipif(not can_fork(), reason="no fork or a single core")
+
+
+def _pid_and(value):
+    return lambda: (os.getpid(), value)
+
+
+@needs_fork
+def test_jobs_run_in_children_and_return_in_order():
+    out = solve_side_by_side([_pid_and("a"), _pid_and("b"), _pid_and("c")])
+    assert [v for _, v in out] == ["a", "b", "c"]
+    pids = [pid for pid, _ in out]
+    assert pids[0] == os.getpid()  # the first job runs in the parent
+    assert len(set(pids)) == 3  # every other job in a process of its own
+
+
+def test_serial_fallback_runs_in_the_parent():
+    out = solve_side_by_side([_pid_and(1), _pid_and(2)], parallel=False)
+    assert out == [(os.getpid(), 1), (os.getpid(), 2)]
+
+
+@needs_fork
+def test_a_childs_solve_error_is_raised_in_the_parent():
+    worst = [{"name": "zmp in support polygon", "phase": "ds_flat", "t": 0.4, "violation": 0.003, "unit": "m"}]
+
+    def fails():
+        raise SolveError("Maximum_Iterations_Exceeded", worst, 1000)
+
+    with pytest.raises(SolveError) as info:
+        solve_side_by_side([_pid_and(0), fails])
+    assert info.value.status == "Maximum_Iterations_Exceeded"
+    assert info.value.iterations == 1000
+    assert info.value.worst == worst
+
+
+@needs_fork
+def test_a_childs_other_error_names_its_traceback():
+    def breaks():
+        raise ValueError("bad foothold")
+
+    with pytest.raises(RuntimeError, match="bad foothold"):
+        solve_side_by_side([_pid_and(0), breaks])
