@@ -208,9 +208,8 @@ def walks(steps: list[int]) -> None:
     from unigait.plan import plan
     from unigait.problem.kick import KickProblem
     from unigait.verify import verify_plan
-    from unigait.walk import plan_walk
-
     from unigait.parallel import can_fork
+    from unigait.walk import plan_walk
 
     robot = load_robot("kid13")
     modes = [("serial", False)] + ([("parallel", True)] if can_fork() else [])

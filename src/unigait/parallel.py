@@ -23,15 +23,17 @@ def can_fork() -> bool:
     return "fork" in multiprocessing.get_all_start_methods() and (os.cpu_count() or 1) >= 2
 
 
-def _child(solve_one: Callable[[], SolveResult], conn) -> None:
+def _child(job: Callable[[], SolveResult], conn) -> None:
+    """Send ("ok", result) or ("raise", exception): a SolveError as it is (it pickles by its
+    fields), anything else as a RuntimeError carrying the child's traceback."""
     try:
-        conn.send(("ok", solve_one()))
+        msg = ("ok", job())
     except SolveError as exc:
-        conn.send(("solve_error", exc.status, exc.worst, exc.iterations))
-    except BaseException:  # anything else: its traceback, re-raised in the parent
-        conn.send(("error", traceback.format_exc()))
-    finally:
-        conn.close()
+        msg = ("raise", exc)
+    except BaseException:
+        msg = ("raise", RuntimeError(f"a solve in a child process failed:\n{traceback.format_exc()}"))
+    conn.send(msg)
+    conn.close()
 
 
 def solve_side_by_side(jobs: Sequence[Callable[[], SolveResult]], *, parallel: bool | None = None) -> list[SolveResult]:
@@ -51,27 +53,17 @@ def solve_side_by_side(jobs: Sequence[Callable[[], SolveResult]], *, parallel: b
         proc.start()
         send.close()
         children.append((proc, recv))
-    first: SolveResult | BaseException
     try:
-        first = jobs[0]()
+        msgs = [("ok", jobs[0]())]
     except BaseException as exc:  # still collect the children, then raise
-        first = exc
-    results: list = [first]
+        msgs = [("raise", exc)]
     for proc, recv in children:
         try:
-            msg = recv.recv()
+            msgs.append(recv.recv())
         except EOFError:
-            msg = ("error", f"the child process (pid {proc.pid}) ended without a result, exit code {proc.exitcode}")
+            msgs.append(("raise", RuntimeError(f"the child process (pid {proc.pid}) ended without a result")))
         proc.join()
-        results.append(msg)
-    if isinstance(first, BaseException):
-        raise first
-    out = [first]
-    for msg in results[1:]:
-        if msg[0] == "ok":
-            out.append(msg[1])
-        elif msg[0] == "solve_error":
-            raise SolveError(msg[1], msg[2], msg[3])
-        else:
-            raise RuntimeError(f"a solve in a child process failed:\n{msg[1]}")
-    return out
+    for kind, value in msgs:
+        if kind == "raise":
+            raise value
+    return [value for _, value in msgs]

@@ -38,6 +38,9 @@ class SolveError(UnigaitError):
                          f"violated by {w['violation']:.3g} {w['unit']}")
         super().__init__("\n".join(lines))
 
+    def __reduce__(self):  # pickled by its fields (a solve in a child process raises it in the parent)
+        return (SolveError, (self.status, self.worst, self.iterations))
+
 
 @dataclass
 class SolveResult:

@@ -23,11 +23,11 @@ from unigait.gait.params import WalkParams
 from unigait.gait.schedule import Foothold, Phase, Polygon, Schedule
 from unigait.gait.sequence import other, start_schedule, stop_schedule
 from unigait.model.spatial import matrix_to_quat, quat_to_matrix
+from unigait.parallel import solve_side_by_side
 from unigait.problem.cyclic import CyclicProblem
 from unigait.problem.sequence import JointState, SequenceProblem, standing_posture
 from unigait.robot import Robot
 from unigait.solution import Samples, Solution
-from unigait.parallel import solve_side_by_side
 from unigait.solve import SolveResult, solve
 
 MIRROR = np.diag([1.0, -1.0, 1.0])
