@@ -84,7 +84,7 @@ def main() -> None:
     from unigait.problem.nodes import NodeFunctions
 
     core = NodeFunctions(sm).node_core("left", "right")
-    d = core_derivatives(core)
+    d = core_derivatives([core])[0]
     Z = np.vstack([rng.uniform(-0.3, 0.3, size=(n, args.states)), rng.normal(size=(2 * n, args.states)),
                    rng.normal(size=(6, args.states)) * 0.1])
     P = np.zeros((core.size1_in(1), args.states))  # anchor at the origin, flat contact frame

@@ -14,7 +14,9 @@ import hashlib
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
+import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -25,8 +27,9 @@ from unigait import __version__
 
 FLAGS = ("-O2", "-fPIC", "-shared", "-march=native")
 #: For functions of more than ``BIG`` instructions: gcc -O2 takes minutes on megabytes of
-#: straight-line code, -O1 a fraction of that for nearly the same speed.
-BIG_FLAGS = ("-O1", "-fPIC", "-shared", "-march=native")
+#: straight-line code; -Og compiles a node core's Hessian (205k instructions) in 10 s instead of
+#: 16 s at -O1, and it runs 13 % faster, to the same bits (measured on kid13).
+BIG_FLAGS = ("-Og", "-fPIC", "-shared", "-march=native")
 BIG = 50_000
 
 
@@ -52,34 +55,119 @@ def default_flags(fn: ca.Function) -> tuple[str, ...]:
     return BIG_FLAGS if size > BIG else FLAGS
 
 
-def _build_library(fn: ca.Function, cc: str, flags: tuple[str, ...], lib: Path | None) -> Path:
-    """Generate C for ``fn`` and compile it to ``lib`` (None: a path keyed by the source hash)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        cname = f"{fn.name()}.c"
-        gen = ca.CodeGenerator(cname, {"with_header": False})
-        gen.add(fn)
-        gen.generate(tmp + os.sep)
-        if lib is None:
-            source = Path(tmp, cname).read_bytes()
-            key = hashlib.sha256(source + __version__.encode() + " ".join(flags).encode()).hexdigest()[:16]
-            lib = cache_dir() / f"{fn.name()}_{key}.so"
-        if not lib.exists():
-            lib.parent.mkdir(parents=True, exist_ok=True)
-            partial = lib.with_suffix(f".{os.getpid()}.tmp")
-            subprocess.run([cc, *flags, Path(tmp, cname), "-o", partial, "-lm"], check=True,
-                           capture_output=True)
-            partial.replace(lib)  # atomic: a half-written library is never picked up
-    return lib
+def _generate(fn: ca.Function, directory: str) -> Path:
+    """Write ``fn``'s C source into ``directory``; its path."""
+    cname = f"{fn.name()}.c"
+    gen = ca.CodeGenerator(cname, {"with_header": False})
+    gen.add(fn)
+    gen.generate(directory + os.sep)
+    return Path(directory, cname)
+
+
+def _compile_all(jobs: list[tuple[Path, tuple[str, ...], Path]], cc: str, workers: int) -> None:
+    """Compile (source, flags, library) jobs with up to ``workers`` compilers at once, largest
+    source first; each library is written under a temporary name and renamed when complete, so a
+    half-written library is never picked up.  Progress on stderr; CalledProcessError (with the
+    compiler's output) if one fails (the others are stopped)."""
+    pending = sorted(jobs, key=lambda j: -j[0].stat().st_size)
+    running: list[tuple[subprocess.Popen, Path, Path, float]] = []
+    t0, done = time.perf_counter(), 0
+    try:
+        while pending or running:
+            while pending and len(running) < workers:
+                src, flags, lib = pending.pop(0)
+                lib.parent.mkdir(parents=True, exist_ok=True)
+                partial = lib.with_suffix(f".{os.getpid()}.tmp")
+                cmd = [cc, *flags, str(src), "-o", str(partial), "-lm"]
+                proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+                running.append((proc, partial, lib, time.perf_counter()))
+            proc, partial, lib, start = running[0]
+            for r in running:  # the first to finish
+                if r[0].poll() is not None:
+                    proc, partial, lib, start = r
+                    break
+            else:
+                time.sleep(0.05)
+                continue
+            running.remove((proc, partial, lib, start))
+            out = proc.stdout.read() if proc.stdout else b""
+            if proc.returncode != 0:
+                raise subprocess.CalledProcessError(proc.returncode, proc.args, out)
+            partial.replace(lib)
+            done += 1
+            print(f"unigait: compiled {lib.stem.rsplit('_', 1)[0]} ({done}/{len(jobs)}, "
+                  f"{time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
+    finally:
+        for proc, partial, _, _ in running:
+            proc.kill()
+            proc.wait()
+            partial.unlink(missing_ok=True)
+    if jobs:
+        print(f"unigait: {len(jobs)} libraries compiled in {time.perf_counter() - t0:.1f} s "
+              f"({workers} at a time), cached in {jobs[0][2].parent}", file=sys.stderr, flush=True)
+
+
+def workers() -> int:
+    """Compilers run at once: ``$UNIGAIT_JOBS`` or the cores this process may use."""
+    env = os.environ.get("UNIGAIT_JOBS")
+    if env:
+        return max(1, int(env))
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = FLAGS) -> ca.Function:
-    """Return ``fn`` compiled to native code (same name, inputs and outputs)."""
+    """Return ``fn`` compiled to native code (same name, inputs and outputs); the library is
+    keyed by a hash of its C source, the unigait version and the flags."""
     cc = compiler()
     if cc is None:
         warnings.warn(f"no C compiler found: {fn.name()} runs in CasADi's virtual machine (slower)")
         return fn
-    lib = _build_library(fn, cc, flags, None)
+    with tempfile.TemporaryDirectory() as tmp:
+        src = _generate(fn, tmp)
+        key = hashlib.sha256(src.read_bytes() + __version__.encode() + " ".join(flags).encode()).hexdigest()[:16]
+        lib = cache_dir() / f"{fn.name()}_{key}.so"
+        if not lib.exists():
+            _compile_all([(src, flags, lib)], cc, 1)
     return ca.external(fn.name(), str(lib))
+
+
+def _flags_tag(flags: tuple[str, ...] | None) -> str:
+    """What the flags contribute to a cache key (the default rule: both flag sets and BIG)."""
+    if flags:
+        return " ".join(flags)
+    return f"default {' '.join(FLAGS)} | {' '.join(BIG_FLAGS)} above {BIG}"
+
+
+def cached_functions(specs: list[tuple[str, bytes, Callable[[], ca.Function]]], *,
+                     flags: tuple[str, ...] | None = None) -> list[ca.Function]:
+    """Several ``cached_function`` at once: (name, identity, build) each; the missing libraries
+    are generated one by one, then compiled side by side (``workers()`` compilers at once)."""
+    cc = compiler()
+    if cc is None:
+        warnings.warn(f"no C compiler found: {', '.join(s[0] for s in specs)} run in CasADi's virtual "
+                      "machine (slower)")
+        return [build() for _, _, build in specs]
+    tag = _flags_tag(flags)
+    libs = []
+    for name, identity, _ in specs:
+        key = hashlib.sha256(identity + __version__.encode() + ca.__version__.encode() + tag.encode()).hexdigest()[:16]
+        libs.append(cache_dir() / f"{name}_{key}.so")
+    missing = [k for k, lib in enumerate(libs) if not lib.exists()]
+    if missing:
+        print(f"unigait: generating and compiling {len(missing)} derivative libraries (once per robot "
+              "and model, then cached)", file=sys.stderr, flush=True)
+        with tempfile.TemporaryDirectory() as tmp:
+            jobs = []
+            for k in missing:
+                name, _, build = specs[k]
+                fn = build()
+                if fn.name() != name:
+                    raise ValueError(f"built function is named {fn.name()!r}, expected {name!r}")
+                sub = Path(tmp, str(k))
+                sub.mkdir()
+                jobs.append((_generate(fn, str(sub)), flags or default_flags(fn), libs[k]))
+            _compile_all(jobs, cc, workers())
+    return [ca.external(name, str(lib)) for (name, _, _), lib in zip(specs, libs)]
 
 
 def cached_function(name: str, identity: bytes, build: Callable[[], ca.Function], *,
@@ -88,16 +176,4 @@ def cached_function(name: str, identity: bytes, build: Callable[[], ca.Function]
     library of the same ``identity`` (bytes that determine the function completely, e.g. the
     serialised function it is derived from and how) exists: then ``build`` is not called.  With
     no C compiler, ``build()`` itself (CasADi's virtual machine) and a warning."""
-    cc = compiler()
-    if cc is None:
-        warnings.warn(f"no C compiler found: {name} runs in CasADi's virtual machine (slower)")
-        return build()
-    tag = " ".join(flags) if flags else "default"
-    key = hashlib.sha256(identity + __version__.encode() + ca.__version__.encode() + tag.encode()).hexdigest()[:16]
-    lib = cache_dir() / f"{name}_{key}.so"
-    if not lib.exists():
-        fn = build()
-        if fn.name() != name:
-            raise ValueError(f"built function is named {fn.name()!r}, expected {name!r}")
-        _build_library(fn, cc, flags or default_flags(fn), lib)
-    return ca.external(name, str(lib))
+    return cached_functions([(name, identity, build)], flags=flags)[0]

@@ -9,7 +9,7 @@ column), g(x) = G(x, Y) and f(x) = F(x, Y) (light: no dynamics in them):
     mu  = d/dY (s F + l.G)                   (the multiplier of each core output).
 
 The cores' y, J_C = dy/dz and H_C = d2(mu.y)/dz2 are SX functions compiled to C once per robot
-(``unigait.codegen.cached_function``); the light derivatives come from CasADi on G and F; the
+(``unigait.codegen.cached_functions``); the light derivatives come from CasADi on G and F; the
 assembly is an MX graph of constant sparse matrices, so every sparsity is fixed when the oracle
 is built.  ``Oracle.nlpsol_input`` and ``Oracle.nlpsol_options`` hand the same NLP (same x, g
 rows and order, f) to ``ca.nlpsol``.
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from unigait.codegen import cached_function
+from unigait.codegen import cached_functions
 from unigait.problem.nlp import NLP
 
 
@@ -59,17 +59,19 @@ def _derivative_builders(core: ca.Function) -> dict:
     return {"y": value, "jac": jacobian, "hess": hessian}
 
 
-def core_derivatives(core: ca.Function, *, compiled: bool = True) -> CoreDerivatives:
-    """The value, Jacobian and Hessian functions of ``core``; compiled (and cached, keyed by the
-    serialised core) unless ``compiled`` is False (CasADi's VM: the same numbers, slower)."""
-    builders = _derivative_builders(core)
+def core_derivatives(cores: list[ca.Function], *, compiled: bool = True) -> list[CoreDerivatives]:
+    """The value, Jacobian and Hessian functions of each core; compiled (and cached, keyed by the
+    serialised core; the missing ones compiled side by side) unless ``compiled`` is False
+    (CasADi's VM: the same numbers, slower)."""
+    builders = [_derivative_builders(core) for core in cores]
     if not compiled:
-        return CoreDerivatives(**{k: b() for k, b in builders.items()})
+        return [CoreDerivatives(**{k: b() for k, b in bs.items()}) for bs in builders]
     # the cached libraries are keyed by the core and by how its derivatives are built
-    identity = core.serialize().encode() + inspect.getsource(_derivative_builders).encode()
-    return CoreDerivatives(**{
-        k: cached_function(f"{core.name()}_{k}", identity + k.encode(), b) for k, b in builders.items()
-    })
+    how = inspect.getsource(_derivative_builders).encode()
+    specs = [(f"{core.name()}_{k}", core.serialize().encode() + how + k.encode(), b)
+             for core, bs in zip(cores, builders) for k, b in bs.items()]
+    fns = iter(cached_functions(specs))
+    return [CoreDerivatives(**{k: next(fns) for k in bs}) for bs in builders]
 
 
 @dataclass
@@ -95,7 +97,8 @@ class Oracle:
         self.nlp, self.times = nlp, OracleTimes()
         lift = nlp.lifting
         t0 = time.perf_counter()
-        self.cores = {k: core_derivatives(lift.cores[k], compiled=compiled) for k in lift.keys()}
+        keys = lift.keys()
+        self.cores = dict(zip(keys, core_derivatives([lift.cores[k] for k in keys], compiled=compiled)))
         t1 = time.perf_counter()
         self.layout = lift.layout(nlp.x)
         self._light()

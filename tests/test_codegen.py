@@ -1,0 +1,55 @@
+"""The compiled-library cache: libraries compiled side by side, reused without rebuilding, and
+nothing left on disk when a compile fails."""
+
+from __future__ import annotations
+
+import subprocess
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from unigait.codegen import cached_functions, compiler
+
+pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
+
+
+def _specs(built: list[str]):
+    x = ca.SX.sym("x", 3)
+    exprs = {"cg_a": ca.sin(x) * x[0], "cg_b": ca.dot(x, x) * ca.exp(x), "cg_c": ca.cumsum(x) ** 3}
+
+    def builder(name):
+        def build():
+            built.append(name)
+            return ca.Function(name, [x], [exprs[name]])
+        return build
+
+    return [(name, f"test {name}".encode(), builder(name)) for name in exprs], exprs, x
+
+
+def test_libraries_are_compiled_once_and_match_the_virtual_machine(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("UNIGAIT_CACHE", str(tmp_path))
+    monkeypatch.setenv("UNIGAIT_JOBS", "2")
+    built: list[str] = []
+    specs, exprs, x = _specs(built)
+    fns = cached_functions(specs)
+    assert sorted(built) == ["cg_a", "cg_b", "cg_c"]
+    assert "3 libraries compiled" in capsys.readouterr().err
+    v = np.array([0.3, -1.2, 2.0])
+    for fn, name in zip(fns, exprs):
+        ref = ca.Function("ref", [x], [exprs[name]])(v)
+        assert np.allclose(np.array(fn(v)), np.array(ref), rtol=1e-14, atol=0)
+    assert len(list(tmp_path.glob("*.so"))) == 3
+    # the second time every library is found by its identity: nothing is built or compiled
+    again = cached_functions(specs)
+    assert sorted(built) == ["cg_a", "cg_b", "cg_c"]
+    assert capsys.readouterr().err == ""
+    assert np.allclose(np.array(again[1](v)), np.array(fns[1](v)))
+
+
+def test_a_failed_compile_leaves_no_library(tmp_path, monkeypatch):
+    monkeypatch.setenv("UNIGAIT_CACHE", str(tmp_path))
+    specs, _, _ = _specs([])
+    with pytest.raises(subprocess.CalledProcessError):
+        cached_functions(specs, flags=("-fPIC", "-shared", "--no-such-compiler-flag"))
+    assert list(tmp_path.iterdir()) == []
