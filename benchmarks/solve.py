@@ -27,22 +27,21 @@ import casadi as ca  # noqa: E402
 from unigait.gait.params import make_params
 from unigait.problem.cyclic import CyclicProblem
 from unigait.robot import load_robot
-from unigait.solve import DEFAULT_IPOPT, make_solver
+from unigait.solve import solve
 
 
-def ipopt_run(problem, x0) -> dict:
-    """unigait's own solve: IPOPT on the compiled structured oracle (``unigait.oracle``)."""
-    nlp = problem.nlp
-    opts = {**DEFAULT_IPOPT, **problem.ipopt(), "print_level": 0, "sb": "yes"}
-    t0 = time.perf_counter()
-    S = make_solver(nlp, opts)
-    t1 = time.perf_counter()
-    S(x0=x0, lbg=nlp.lbg, ubg=nlp.ubg)
-    t2 = time.perf_counter()
-    st = S.stats()
-    fun = sum(v for k, v in st.items() if k.startswith("t_wall_nlp_"))
-    return {"setup": t1 - t0, "solve": t2 - t1, "iters": st["iter_count"], "status": st["return_status"],
-            "fun_share": fun / max(t2 - t1, 1e-12)}
+def ipopt_run(problem, x0, *, screen: bool = True) -> dict:
+    """unigait's own solve: IPOPT on the compiled structured oracle (``unigait.oracle``), with the
+    problem's IPOPT options and (``screen``) its constraint screening (``GaitProblem.solve``);
+    without it, every row from the start."""
+    if screen:
+        res = problem.solve(x0, verbose=False)
+    else:
+        res = solve(problem.nlp, x0, verbose=False, ipopt=problem.ipopt())
+    fun = sum(v for k, v in res.stats.items() if k.startswith("t_wall_nlp_"))
+    return {"setup": res.stats["t_setup"], "solve": res.wall_time, "iters": res.iterations, "status": res.status,
+            "fun_share": fun / max(res.wall_time, 1e-12),
+            "rounds": res.stats.get("screen", {}).get("rounds", 1)}
 
 
 class FiniteDifferences(ca.Callback):
@@ -139,8 +138,9 @@ def main() -> None:
     robot = load_robot("kid13")
     over = {k: float(v) if "." in v else int(v) for k, v in (s.split("=") for s in args.set)}
     print(f"kid13 cyclic step, {platform.machine()}, {args.repeats} repeats (medians)")
-    print(f"{'preset':<8s} {'build+setup':>11s} {'IPOPT':>8s} {'iters':>6s} {'s/iter':>8s} {'f-eval share':>12s}"
-          f" {'FD-SQP':>10s} {'FD iters':>8s} {'ratio':>8s}")
+    print("IPOPT: screened (GaitProblem.screened_rows, the default) and, side by side, every row from the start")
+    print(f"{'preset':<8s} {'build+setup':>11s} {'IPOPT':>8s} {'iters':>6s} {'rounds':>6s} {'s/iter':>8s} "
+          f"{'f-eval share':>12s} {'all rows':>9s} {'iters':>6s} {'FD-SQP':>10s} {'FD iters':>8s} {'ratio':>8s}")
     for name in args.presets:
         params = make_params(name, overrides=over)
         runs = []
@@ -151,12 +151,16 @@ def main() -> None:
             build = time.perf_counter() - t0
             r = ipopt_run(problem, x0)
             r["setup"] += build
+            a = ipopt_run(problem, x0, screen=False)
+            r["all_solve"], r["all_iters"] = a["solve"], a["iters"]
             runs.append(r)
-        med = {k: statistics.median([r[k] for r in runs]) for k in ("setup", "solve", "iters", "fun_share")}
+        keys = ("setup", "solve", "iters", "rounds", "fun_share", "all_solve", "all_iters")
+        med = {k: statistics.median([r[k] for r in runs]) for k in keys}
         fd = fd_sqp_run(name, over, args.fd_limit)
         ratio = fd["solve"] / med["solve"]  # a lower bound when FD-SQP did not finish
-        print(f"{name:<8s} {med['setup']:9.2f} s {med['solve']:6.2f} s {med['iters']:6.0f} "
-              f"{med['solve'] / med['iters']:8.3f} {med['fun_share']:11.0%} {fd['solve']:8.1f} s "
+        print(f"{name:<8s} {med['setup']:9.2f} s {med['solve']:6.2f} s {med['iters']:6.0f} {med['rounds']:6.0f} "
+              f"{med['solve'] / med['iters']:8.3f} {med['fun_share']:11.0%} {med['all_solve']:7.2f} s "
+              f"{med['all_iters']:6.0f} {fd['solve']:8.1f} s "
               f"{fd['iters']:8d} {'>' if not fd['done'] else ' '}{ratio:7.1f}")
         print(f"         IPOPT: {runs[0]['status']};  FD-SQP: {fd['status']}")
 
@@ -169,7 +173,6 @@ def warm(presets: list[str], repeats: int) -> None:
     from pathlib import Path
 
     from unigait.plan import plan
-    from unigait.solve import solve
     from unigait.warm import WarmStart
 
     robot = load_robot("kid13")
@@ -186,12 +189,12 @@ def warm(presets: list[str], repeats: int) -> None:
         for _ in range(repeats):
             problem = CyclicProblem(robot, p1)
             x0 = problem.initial_guess()
-            r = solve(problem.nlp, x0, verbose=False, ipopt=problem.ipopt())
+            r = problem.solve(x0, verbose=False)
             cold.append((r.wall_time, r.iterations))
             t0 = time.perf_counter()
             xw, lam = ws.guess(problem)
             g = time.perf_counter() - t0
-            r = solve(problem.nlp, xw, verbose=False, lam_g0=lam, ipopt=problem.ipopt())
+            r = problem.solve(xw, verbose=False, lam_g0=lam)
             hot.append((r.wall_time, r.iterations, g))
         c = [statistics.median(v) for v in zip(*cold)]
         h = [statistics.median(v) for v in zip(*hot)]

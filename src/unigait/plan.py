@@ -17,7 +17,7 @@ from unigait import io
 from unigait.errors import UnigaitError
 from unigait.robot import Robot
 from unigait.solution import Solution
-from unigait.solve import SolveResult, solve
+from unigait.solve import SolveResult
 from unigait.warm import WarmStart, structure_key
 
 
@@ -100,7 +100,7 @@ def plan(robot: Robot, problem, out: Path, *, gait: dict, verbose: bool = True, 
         gait = {**gait, "warm_start": {"from": ws.source, "multipliers": lam_g0 is not None}}
     if x0 is None:
         x0 = problem.initial_guess()
-    result = solve(problem.nlp, x0, verbose=verbose, ipopt=problem.ipopt(ipopt), lam_g0=lam_g0)
+    result = problem.solve(x0, verbose=verbose, ipopt=ipopt, lam_g0=lam_g0)
     solution = Solution(problem.tr, result.x)
     with io.staged_directory(out) as tmp:
         meta = write_plan(tmp, robot, problem, solution, result, gait)

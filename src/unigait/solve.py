@@ -70,21 +70,95 @@ def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled:
                      {"ipopt": ipopt_options, "print_time": False, "expand": True})
 
 
+#: Rounds of a screened solve (``solve``): each one adds the left-out rows the last one violated.
+SCREEN_ROUNDS = 4
+#: A left-out row is taken in when its violation exceeds this [its own unit] (IPOPT's constr_viol_tol).
+SCREEN_TOL = 1e-8
+
+
+def screened_rows(nlp: NLP, names: tuple[str, ...]) -> np.ndarray:
+    """Mask (ng,) of the inequality rows named in ``names``."""
+    eq = nlp.lbg == nlp.ubg
+    return np.array([n in names for n in nlp.names]) & ~eq
+
+
 def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None = None,
-          oracle: bool = True, lam_g0: np.ndarray | None = None) -> SolveResult:
+          oracle: bool = True, lam_g0: np.ndarray | None = None, screen: tuple[str, ...] = ()) -> SolveResult:
     """Run IPOPT from x0 (nx,).  verbose: IPOPT's iteration table (iter, objective, inf_pr, ...)
     live.  oracle: derivatives from ``unigait.oracle`` (False: CasADi on the expanded NLP, slow to
     set up); ``stats["t_setup"]`` is the set-up wall time [s].  lam_g0 (ng,): constraint
     multipliers of a previous solve of the same rows: IPOPT warm-starts from (x0, lam_g0) with
-    ``unigait.warm.WARM_IPOPT`` (``ipopt`` still overrides)."""
+    ``unigait.warm.WARM_IPOPT`` (``ipopt`` still overrides).
+
+    screen: names of inequality rows left out of the first solve (constraint screening).  At its
+    solution every row is evaluated; the left-out rows it violates are taken in and the solve is
+    repeated from there, until none is violated (at most ``SCREEN_ROUNDS`` rounds, then all rows;
+    after a screened round that fails, one of every row from the same start).
+    A KKT point of the screened problem that satisfies the left-out rows is one of the whole
+    problem, with zero multipliers on them: the result is for the whole NLP (its rows, violations
+    and multipliers).  ``stats["screen"]``: rows left out at the end and the rounds taken."""
+    lam_g0 = None if lam_g0 is None else np.asarray(lam_g0, dtype=float).ravel()
+    if lam_g0 is not None and lam_g0.shape != (len(nlp.lbg),):
+        raise ValueError(f"lam_g0 has {lam_g0.size} rows; the NLP has {len(nlp.lbg)}")
+    out = screened_rows(nlp, tuple(screen)) if screen else np.zeros(len(nlp.lbg), dtype=bool)
+    if not out.any():
+        return _solve_rows(nlp, x0, verbose=verbose, ipopt=ipopt, oracle=oracle, lam_g0=lam_g0)
+    g_all = ca.Function("g_all", [nlp.x], [nlp.g])
+    lbg, ubg = nlp.lbg, nlp.ubg
+    x, lam, total, failed = np.asarray(x0, dtype=float), lam_g0, None, 0
+    for k in range(SCREEN_ROUNDS + 1):
+        if k == SCREEN_ROUNDS:
+            out[:] = False  # the last round: every row
+        sub = nlp.rows(~out)
+        try:
+            res = _solve_rows(sub, x, verbose=verbose, ipopt=ipopt, oracle=oracle,
+                              lam_g0=None if lam is None else lam[~out])
+        except SolveError as exc:
+            if not out.any():
+                raise
+            failed += exc.iterations
+            if verbose:
+                print(f"screening: the screened solve failed ({exc.status}); solving with every row", flush=True)
+            out[:] = False
+            continue
+        total = res if total is None else _add_round(total, res)
+        x = res.x
+        lam = np.zeros(len(lbg))
+        lam[~out] = res.lam_g
+        g = np.array(g_all(x)).ravel()
+        viol = np.maximum(lbg - g, 0) + np.maximum(g - ubg, 0)
+        late = out & (viol > SCREEN_TOL)
+        if not late.any():
+            break
+        if verbose:
+            print(f"screening: {int(late.sum())} left-out rows violated (worst {viol[late].max():.3g}); "
+                  "solving again with them", flush=True)
+        out &= ~late
+    worst = nlp.violations(g)
+    stats = {**total.stats, "screen": {"rows_left_out": int(out.sum()), "rounds": k + 1,
+                                       "failed_round_iterations": failed}}
+    return SolveResult(x, res.status, total.iterations + failed, total.wall_time, res.objective,
+                       worst[0]["violation"] if worst else 0.0, stats, lam)
+
+
+def _add_round(a: SolveResult, b: SolveResult) -> SolveResult:
+    """b's result with a's iterations, wall time and numeric timings added (screening rounds)."""
+    stats = dict(b.stats)
+    for key, v in a.stats.items():
+        if key.startswith(("t_", "n_")) and isinstance(v, (int, float)) and key in stats:
+            stats[key] = stats[key] + v
+    return SolveResult(b.x, b.status, a.iterations + b.iterations, a.wall_time + b.wall_time, b.objective,
+                       b.max_violation, stats, b.lam_g)
+
+
+def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, oracle: bool,
+                lam_g0: np.ndarray | None) -> SolveResult:
+    """One IPOPT solve of all of ``nlp``'s rows (see ``solve``)."""
     from unigait.warm import WARM_IPOPT
 
     opts = dict(DEFAULT_IPOPT)
     kw = {}
     if lam_g0 is not None:
-        lam_g0 = np.asarray(lam_g0, dtype=float).ravel()
-        if lam_g0.shape != (len(nlp.lbg),):
-            raise ValueError(f"lam_g0 has {lam_g0.size} rows; the NLP has {len(nlp.lbg)}")
         opts.update(WARM_IPOPT)
         kw["lam_g0"] = lam_g0
     opts.update(ipopt or {})

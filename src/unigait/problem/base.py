@@ -69,6 +69,9 @@ class GaitProblem:
     drop_dependent_rows = True
     #: joint angle limits on the B-spline control values (``terms.add_limits``), else on a grid
     hull_angle_limits = True
+    #: inequality rows left out of the first solve and checked at its solution (``solve``'s
+    #: ``screen``: constraint screening); none unless a kind measured a gain
+    screened_rows: tuple[str, ...] = ()
 
     def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, *,
                  nodefns: NodeFunctions | None = None, lifted: bool = True):
@@ -117,6 +120,16 @@ class GaitProblem:
     def ipopt(self, overrides: dict | None = None) -> dict:
         """IPOPT options for this problem: its kind's ``ipopt_options`` under the caller's."""
         return {**self.ipopt_options, **(overrides or {})}
+
+    def solve(self, x0: np.ndarray | None = None, *, verbose: bool = True, ipopt: dict | None = None,
+              lam_g0: np.ndarray | None = None):
+        """``unigait.solve.solve`` of this problem from x0 (nx,) (default: ``initial_guess()``) with
+        its kind's IPOPT options under ``ipopt`` and its ``screened_rows``; a SolveResult."""
+        from unigait.solve import solve
+
+        x0 = self.initial_guess() if x0 is None else x0
+        return solve(self.nlp, x0, verbose=verbose, ipopt=self.ipopt(ipopt), lam_g0=lam_g0,
+                     screen=self.screened_rows)
 
     def phase(self, name: str):
         return next(ph for ph in self.schedule.phases if ph.name == name)

@@ -38,6 +38,12 @@ class CyclicProblem(GaitProblem):
     # MUMPS with AMD ordering and no maximum-matching permutation: about half the factorisation
     # flops on the cyclic KKT matrix (5e7 against 1.1e8, largest front 258 against 356)
     ipopt_options = {"mumps_permuting_scaling": 0, "mumps_pivot_order": 0}
+    # torque limits and the wrench rows of the foot that carries what the dynamics leave are dense
+    # (each depends on every joint at its node: 40 % of the Jacobian's nonzeros in 2522 rows) and
+    # inactive at the presets' optima; left out of the first solve, checked after it (measured:
+    # dynamic 22 iterations, 0.71 s, against 26 and 1.39 s; static 43 and 1.65 s against 46 and
+    # 3.4 s; the same optima)
+    screened_rows = ("torque limit", "friction", "centre of pressure", "normal force")
 
     def __init__(self, robot: Robot, params: CyclicParams, *, nodefns: NodeFunctions | None = None,
                  lifted: bool = True):

@@ -19,6 +19,12 @@ class Block:
     phase: list[str]
     unit: list[str]
 
+    def select(self, rows) -> Block:
+        """The block of only ``rows`` (indices into this block's rows, in order)."""
+        rows = [int(r) for r in rows]
+        return Block([self.name[r] for r in rows], self.expr[rows], self.lb[rows], self.ub[rows], self.t[rows],
+                     [self.phase[r] for r in rows], [self.unit[r] for r in rows])
+
 
 class Rows:
     """Constraint rows of one instant, as symbolic (SX) expressions, before they are mapped over
@@ -190,11 +196,39 @@ class NLP:
             b = self.blocks[bi]
             dropped += [{"name": b.name[r], "t": float(b.t[r]), "phase": b.phase[r]} for r in sorted(rows)]
             kept = [r for r in range(len(b.lb)) if r not in rows]
-            self.blocks[bi] = Block([b.name[r] for r in kept], b.expr[kept], b.lb[kept], b.ub[kept], b.t[kept],
-                                    [b.phase[r] for r in kept], [b.unit[r] for r in kept])
+            self.blocks[bi] = b.select(kept)
         self.blocks = [b for b in self.blocks if len(b.lb)]
         self.dropped += dropped
         return dropped
+
+    def rows(self, keep: np.ndarray) -> NLP:
+        """The same x, lifting and cost with only the rows where ``keep`` (ng,) is True, in the
+        same order (the row mask of the result's rows inside this NLP's is ``keep``)."""
+        keep = np.asarray(keep, dtype=bool)
+        if keep.shape != (len(self.lbg),):
+            raise ValueError(f"keep has {keep.size} entries; the NLP has {len(self.lbg)} rows")
+        out = NLP(self.x, lifting=self.lifting)
+        out._f, out.dropped = self._f, list(self.dropped)
+        i = 0
+        for b in self.blocks:
+            k = len(b.lb)
+            rows = np.nonzero(keep[i:i + k])[0]
+            i += k
+            if len(rows) == k:
+                out.blocks.append(b)
+            elif len(rows):
+                out.blocks.append(b.select(rows))
+        return out
+
+    @property
+    def names(self) -> list[str]:
+        """Every row's name (ng,), in order."""
+        return [n for b in self.blocks for n in b.name]
+
+    @property
+    def phases(self) -> list[str]:
+        """Every row's phase (ng,), in order."""
+        return [ph for b in self.blocks for ph in b.phase]
 
     def describe(self) -> str:
         """Sizes and the constraint blocks: name, rows, equality or inequality."""

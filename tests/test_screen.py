@@ -1,0 +1,63 @@
+"""Constraint screening (``unigait.solve.solve(..., screen=...)``): rows left out of the first
+solve are checked at its solution and taken in when violated; the result is for every row."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from unigait.problem.nlp import NLP
+from unigait.solve import screened_rows, solve
+
+
+def toy(cap: float) -> NLP:
+    """min (x0 - 2)^2 + (x1 - 2)^2 with x0 <= cap ("cap", screenable) and x0 + x1 <= 10."""
+    x = ca.MX.sym("x", 2)
+    nlp = NLP(x)
+    nlp.minimize((x[0] - 2) ** 2 + (x[1] - 2) ** 2)
+    nlp.add("cap", x[0], -np.inf, cap, t=0.0, phase="all")
+    nlp.add("sum", x[0] + x[1], -np.inf, 10.0, t=0.0, phase="all")
+    nlp.equal("tie", x[1] - 2.0, t=0.0, phase="all")
+    return nlp
+
+
+def test_a_violated_left_out_row_is_taken_in():
+    res = solve(toy(1.0), np.zeros(2), verbose=False, screen=("cap",))
+    assert res.x == pytest.approx([1.0, 2.0], abs=1e-6)
+    assert res.stats["screen"] == {"rows_left_out": 0, "rounds": 2, "failed_round_iterations": 0}
+    assert res.lam_g.shape == (3,) and res.lam_g[0] > 0.1  # the cap binds: its multiplier is 2 (x0 - 2)
+    assert res.max_violation <= 1e-8
+
+
+def test_an_inactive_left_out_row_stays_out_with_a_zero_multiplier():
+    res = solve(toy(5.0), np.zeros(2), verbose=False, screen=("cap",))
+    assert res.x == pytest.approx([2.0, 2.0], abs=1e-6)
+    assert res.stats["screen"]["rows_left_out"] == 1 and res.stats["screen"]["rounds"] == 1
+    assert res.lam_g[0] == 0.0
+
+
+def test_only_inequality_rows_of_the_named_kinds_are_screened():
+    nlp = toy(1.0)
+    assert screened_rows(nlp, ("cap", "tie")).tolist() == [True, False, False]
+
+
+def test_screened_cyclic_step_is_a_kkt_point_of_the_whole_problem(kid13):
+    from unigait.gait.params import make_params
+    from unigait.oracle import Oracle
+    from unigait.problem.cyclic import CyclicProblem
+
+    problem = CyclicProblem(kid13, make_params("dynamic"))
+    x0 = problem.initial_guess()
+    screened = problem.solve(x0, verbose=False)
+    full = solve(problem.nlp, x0, verbose=False, ipopt=problem.ipopt())
+    assert screened.stats["screen"]["rows_left_out"] > 1000
+    assert screened.objective == pytest.approx(full.objective, rel=1e-5)
+    assert screened.max_violation <= 1e-6  # over every row, the left-out ones too
+    # stationarity of the whole problem's Lagrangian with the returned multipliers (zero on the
+    # rows left out): the screened optimum is a KKT point of every row
+    orc = Oracle(problem.nlp)
+    grad = np.array(orc.grad_f(screened.x, [])[1]).ravel()
+    J = orc.jac_g(screened.x, [])[1].sparse()
+    residual = grad + J.T @ screened.lam_g
+    assert np.max(np.abs(residual)) <= 1e-4 * np.max(np.abs(grad))
