@@ -112,9 +112,11 @@ def test_mirroring_samples_twice_is_the_identity(kid13, rng):
 
 
 # ---------------------------------------------------------------------------- a solved walk
-def test_walk_plan_passes_and_its_joins_hold(walk_plan_dir):
+def test_walk_plan_passes_and_its_joins_hold(walk_plan_dir, kid13):
     """The pieces meet in angle, rate and acceleration (the joins are linear equalities, held to
-    the solver's precision) and the whole walk passes the independent verifier."""
+    the solver's precision) and the whole walk passes the independent verifier.  After one cyclic
+    step the stop gait is the mirror image of the one solved from the step's start state: that
+    join holds to the precision of the step's periodicity rows (IPOPT's constr_viol_tol, 1e-8)."""
     import json
 
     from unigait import io
@@ -131,9 +133,10 @@ def test_walk_plan_passes_and_its_joins_hold(walk_plan_dir):
     c1 = next(pc for pc in pieces if pc["name"] == "c1")
     start = next(pc for pc in pieces if pc["name"] == "start")
     stop = next(pc for pc in pieces if pc["name"] == "stop")
+    assert not c1["mirrored"] and stop["mirrored"]
     for d in range(3):
         assert np.max(np.abs(ev["start"](start["t1"], d) - ev["c1"](c1["t0"], d))) < 1e-9
-        assert np.max(np.abs(ev["c1"](c1["t1"], d) - ev["stop"](stop["t0"], d))) < 1e-9
+        assert np.max(np.abs(ev["c1"](c1["t1"], d) - kid13.mirror_q(ev["stop"](stop["t0"], d)))) < 1e-8
     # the trajectory file is continuous across the joins: no jump larger than the motion makes
     traj = io.read_trajectory(walk_plan_dir / "trajectory.csv", plan["robot"]["joint_names"])
     q = np.column_stack([traj[f"q_{n}"] for n in plan["robot"]["joint_names"]])

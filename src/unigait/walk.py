@@ -28,7 +28,7 @@ from unigait.problem.cyclic import CyclicProblem
 from unigait.problem.sequence import JointState, SequenceProblem, standing_posture
 from unigait.robot import Robot
 from unigait.solution import Samples, Solution
-from unigait.solve import SolveResult, solve
+from unigait.solve import SolveResult
 
 MIRROR = np.diag([1.0, -1.0, 1.0])
 
@@ -125,7 +125,7 @@ def solve_result(problem, *, verbose: bool, ipopt: dict | None, label: str) -> S
     """IPOPT on ``problem`` from its initial guess, with a line before and after when verbose."""
     if verbose:
         print(f"-- {label}: {problem.nlp.x.shape[0]} variables", flush=True)
-    res = solve(problem.nlp, problem.initial_guess(), verbose=False, ipopt=problem.ipopt(ipopt))
+    res = problem.solve(verbose=False, ipopt=ipopt)
     if verbose:
         print(f"   {label}: {res.status}, {res.iterations} iterations, {res.wall_time:.1f} s", flush=True)
     return res
@@ -157,12 +157,13 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
         seq["start"] = SequenceProblem(robot, p, start_schedule(robot, p), JointState.at_rest(q0),
                                        state_at(csol, 0.0), heights=heights, nodefns=cyc.fns)
     if "stop" in parts:
-        odd = n % 2 == 1
-        stance = "right" if odd else "left"
-        first = state_at(csol, T) if odd else state_at(csol, 0.0)
-        # solved in its own frame (stance foot at x = 0) and placed: the same problem for every N
-        # of the same parity, whatever the rounding of footholds far along x would do
-        seq["stop"] = SequenceProblem(robot, p, stop_schedule(robot, p, stance=stance, x=0.0), first,
+        # solved in its own frame (stance foot at x = 0) from the cyclic step's start state and
+        # placed: the same problem for every N, whatever the rounding of footholds far along x
+        # would do.  After an odd N the walk stands on the other foot, in the mirror image of that
+        # state (the N-th step is not mirrored): the stop gait is then mirrored, as the even cyclic
+        # steps are, rather than solved again from the mirrored state (a problem that differs by
+        # rounding only, yet took 631 iterations instead of 90, or failed)
+        seq["stop"] = SequenceProblem(robot, p, stop_schedule(robot, p, stance="left", x=0.0), state_at(csol, 0.0),
                                       JointState.at_rest(q0), heights=heights, nodefns=cyc.fns)
     jobs = [lambda pr=pr, k=k: solve_result(pr, verbose=verbose, ipopt=ipopt, label=f"{k} gait") for k, pr in seq.items()]
     res = dict(zip(seq, solve_side_by_side(jobs, parallel=parallel)))
@@ -179,7 +180,7 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
     if "stop" in seq:
         stop = seq["stop"]
         x = x1 + n * L if "start" in parts else 0.0
-        pieces.append(Piece("stop", Solution(stop.tr, res["stop"].x), stop.schedule, res["stop"], t, x))
+        pieces.append(Piece("stop", Solution(stop.tr, res["stop"].x), stop.schedule, res["stop"], t, x, n % 2 == 1))
     return pieces
 
 
