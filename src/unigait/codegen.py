@@ -70,7 +70,7 @@ def _compile_all(jobs: list[tuple[Path, tuple[str, ...], Path]], cc: str, worker
     half-written library is never picked up.  Progress on stderr; CalledProcessError (with the
     compiler's output) if one fails (the others are stopped)."""
     pending = sorted(jobs, key=lambda j: -j[0].stat().st_size)
-    running: list[tuple[subprocess.Popen, Path, Path, float]] = []
+    running: list[tuple[subprocess.Popen, Path, Path, Path, float]] = []  # proc, log, partial, lib, start
     t0, done = time.perf_counter(), 0
     try:
         while pending or running:
@@ -78,27 +78,26 @@ def _compile_all(jobs: list[tuple[Path, tuple[str, ...], Path]], cc: str, worker
                 src, flags, lib = pending.pop(0)
                 lib.parent.mkdir(parents=True, exist_ok=True)
                 partial = lib.with_suffix(f".{os.getpid()}.tmp")
-                cmd = [cc, *flags, str(src), "-o", str(partial), "-lm"]
-                proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-                running.append((proc, partial, lib, time.perf_counter()))
-            proc, partial, lib, start = running[0]
-            for r in running:  # the first to finish
-                if r[0].poll() is not None:
-                    proc, partial, lib, start = r
-                    break
-            else:
+                log = src.with_suffix(".log")
+                with open(log, "wb") as out:  # a file, not a pipe: it never fills up and blocks
+                    proc = subprocess.Popen([cc, *flags, str(src), "-o", str(partial), "-lm"], stdout=out,
+                                            stderr=subprocess.STDOUT)
+                running.append((proc, log, partial, lib, time.perf_counter()))
+            finished = next((r for r in running if r[0].poll() is not None), None)
+            if finished is None:
                 time.sleep(0.05)
                 continue
-            running.remove((proc, partial, lib, start))
-            out = proc.stdout.read() if proc.stdout else b""
+            running.remove(finished)
+            proc, log, partial, lib, start = finished
             if proc.returncode != 0:
-                raise subprocess.CalledProcessError(proc.returncode, proc.args, out)
+                partial.unlink(missing_ok=True)
+                raise subprocess.CalledProcessError(proc.returncode, proc.args, log.read_bytes())
             partial.replace(lib)
             done += 1
             print(f"unigait: compiled {lib.stem.rsplit('_', 1)[0]} ({done}/{len(jobs)}, "
                   f"{time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
     finally:
-        for proc, partial, _, _ in running:
+        for proc, _, partial, _, _ in running:
             proc.kill()
             proc.wait()
             partial.unlink(missing_ok=True)
