@@ -225,11 +225,6 @@ class NLP:
         """Every row's name (ng,), in order."""
         return [n for b in self.blocks for n in b.name]
 
-    @property
-    def phases(self) -> list[str]:
-        """Every row's phase (ng,), in order."""
-        return [ph for b in self.blocks for ph in b.phase]
-
     def describe(self) -> str:
         """Sizes and the constraint blocks: name, rows, equality or inequality."""
         lines = [f"variables {self.x.shape[0]}, constraints {sum(len(b.lb) for b in self.blocks)}"]
