@@ -108,10 +108,10 @@ def _compile_all(jobs: list[tuple[Path, tuple[str, ...], Path]], cc: str, worker
 
 def workers() -> int:
     """Compilers run at once: ``$UNIGAIT_JOBS`` or the cores this process may use."""
+    from unigait.parallel import available_cores
+
     env = os.environ.get("UNIGAIT_JOBS")
-    if env:
-        return max(1, int(env))
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, int(env)) if env else available_cores()
 
 
 def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = FLAGS) -> ca.Function:

@@ -18,9 +18,14 @@ from collections.abc import Callable, Sequence
 from unigait.solve import SolveError, SolveResult
 
 
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the system has one)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
 def can_fork() -> bool:
     """True where problems can be solved side by side (fork exists and there are >= 2 cores)."""
-    return "fork" in multiprocessing.get_all_start_methods() and (os.cpu_count() or 1) >= 2
+    return "fork" in multiprocessing.get_all_start_methods() and available_cores() >= 2
 
 
 def _child(job: Callable[[], SolveResult], conn) -> None:
