@@ -98,3 +98,49 @@ def test_checks_can_fail():
     J = np.array([[1.0, 0.0], [0.0, 0.0], [2.0, 0.0]])
     assert zero_rows(J, ["a", "b", "c"]) == ["b"]
     assert rank_deficiency(J[[0, 2]]) == 1
+
+
+def test_flat_contact_under_lateral_coordination_is_regular(kid13):
+    """Both soles flat side by side with the lateral coordination holding (a foot lifting flat into
+    single support): the sole's six flat-contact rows repeat the coordination, its roll exactly
+    and its lateral position to first order, so with the coordination's rows they are rank
+    deficient by two; the coordinated form (``contact_residual(..., coordinated=True)``) is not,
+    and the roll it leaves out does hold there."""
+    import casadi as ca
+
+    from unigait.gait.schedule import Contact, Foothold
+    from unigait.problem import terms
+    from unigait.problem.ik import PoseIK
+    from unigait.problem.nodes import NODE_OUT, NodeFunctions
+    from unigait.model.model import SymbolicModel
+
+    p = make_params("paper-walk", model=WalkParams)
+    fns = NodeFunctions(SymbolicModel(kid13))
+    half = p.foot_distance / 2
+    z = terms.standing_base_height(kid13) - p.squat
+    # the pelvis upright, swayed over the left foot and forward: the legs' rolls then satisfy Eq. 9
+    q = PoseIK(fns.model).solve("left", np.array([0.0, half, 0.0]), (np.eye(3), np.array([0.02, 0.03, z])),
+                                (np.eye(3), np.array([0.0, -half, 0.0])), np.zeros(kid13.n))
+    lc = lambda v: ca.vertcat(*[v[i] - s * v[j] for i, j, s in lateral_pairs(kid13)])  # noqa: E731
+    assert np.abs(np.array(lc(q))).max() < 1e-9 and abs(q[kid13.index("left", "hip_roll")]) > 0.05
+    qs = ca.SX.sym("q", kid13.n)
+    out = dict(zip(NODE_OUT, fns.node("left", "right")(qs, np.zeros(kid13.n), np.zeros(kid13.n), np.zeros(6),
+                                                      [0.0, half, 0.0], np.zeros(4))))
+    hold = Foothold("right", 0.0, -half)
+
+    def jac_and_value(coordinated):
+        rows = terms.contact_residual(kid13, out, "right", Contact.FLAT, hold, coordinated=coordinated)
+        g = ca.vertcat(rows, lc(qs))
+        fn = ca.Function("f", [qs], [ca.jacobian(g, qs), rows])
+        return (np.array(v) for v in fn(q))
+
+    J_all, r_all = jac_and_value(False)
+    J_co, r_co = jac_and_value(True)
+    assert np.abs(r_all).max() < 1e-9 and np.abs(r_co).max() < 1e-9  # the posture satisfies both
+    assert rank_deficiency(J_all) == 2
+    assert rank_deficiency(J_co) == 0
+    # the roll the coordinated form leaves out holds wherever Eq. 9 and the kept rows do: along
+    # the kept rows' null space the roll's gradient vanishes
+    roll = ca.Function("roll", [qs], [ca.jacobian(terms.sole_R(out, "right")[2, 1], qs)])
+    N = np.linalg.svd(J_co)[2][J_co.shape[0]:].T  # (n, n - rows) null space of the kept rows
+    assert np.abs(np.array(roll(q)) @ N).max() < 1e-9

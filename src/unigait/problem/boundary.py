@@ -59,11 +59,18 @@ class Boundary:
         self._eq("toe-off at rest", terms.rolling_velocity(self.robot, mo[f"twist_{side}"], R, side, Contact.TOE),
                  t, ph, "m/s")
 
-    def at_rest(self, side: str, t: float, ph: Phase, who: str) -> None:
-        """Eqs. 4-5: the sole at rest with zero acceleration (``who``: "front", "rear", "lifting"...)."""
+    def at_rest(self, side: str, t: float, ph: Phase, who: str, *, coordinated: bool = False) -> None:
+        """Eqs. 4-5: the sole at rest with zero acceleration (``who``: "front", "rear", "lifting"...).
+        coordinated (see ``terms.contact_residual``): the sole is flat where the lateral
+        coordination holds; its roll rate and roll acceleration (about the foothold's x axis),
+        which the coordination's rates repeat exactly, are left out."""
         _, mo = self.at(t, ph)
-        self._eq(f"{who} foot at rest", mo[f"twist_{side}"], t, ph, "m/s")
-        self._eq(f"{who} foot no acceleration", mo[f"dtwist_{side}"], t, ph, "m/s^2")
+        tw, dtw = mo[f"twist_{side}"], mo[f"dtwist_{side}"]
+        if coordinated:  # angular rows about the foothold's y and z axes only
+            yz = ca.DM(ph.footholds[side].rotation()[:, 1:].T)  # (2, 3)
+            tw, dtw = (ca.vertcat(v[:3], ca.mtimes(yz, v[3:])) for v in (tw, dtw))
+        self._eq(f"{who} foot at rest", tw, t, ph, "m/s")
+        self._eq(f"{who} foot no acceleration", dtw, t, ph, "m/s^2")
 
     def flat(self, side: str, t: float, ph: Phase, who: str) -> None:
         """The sole's pitch is zero (its other flat-contact rows are the phase's contact rows)."""
@@ -81,12 +88,14 @@ class Boundary:
         w = self.tr.wrench(i, t).T / self.tr.weight
         self._eq(f"{who} foot unloaded", w[self.tr.intervals[i].components], t, ph, "m g")
 
-    def contact(self, side: str, t: float, ph: Phase) -> None:
+    def contact(self, side: str, t: float, ph: Phase, *, coordinated: bool = False) -> None:
         """The foot's contact of phase ``ph`` (flat, heel or toe) holds at t: used where the foot
-        leaves the ground, an instant no node of the next phase covers."""
+        leaves the ground, an instant no node of the next phase covers (``coordinated``: see
+        ``terms.contact_residual``)."""
         no, _ = self.at(t, ph)
         c = ph.contact[side]
-        self._eq(f"contact {c.value}", terms.contact_residual(self.robot, no, side, c, ph.footholds[side]), t, ph, "m")
+        self._eq(f"contact {c.value}", terms.contact_residual(self.robot, no, side, c, ph.footholds[side],
+                                                              coordinated=coordinated), t, ph, "m")
 
     # ------------------------------------------------------------------ joint state
     def state(self, t: float, ph: Phase, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, what: str) -> None:

@@ -30,7 +30,8 @@ class KickProblem(GaitProblem):
     fixed_ends = (True, True)
     # the stable posture at rest (q(t2) = q(t6), rates and accelerations zero) and the rest at
     # H_max repeat parts of the lateral coordination (Eq. 9) exactly: IPOPT's dependency detector
-    # drops those rows at the start (measured: 95 iterations, 27 s; without it 295 iterations)
+    # drops those rows at the start (measured: 95 iterations, 27 s; without it 295 iterations;
+    # 61 iterations since the lifting and landing foot's contacts take the coordinated form)
     ipopt_options = {"dependency_detector": "mumps"}
     # with B-spline parameters, or with the repeated linear rows dropped, IPOPT reaches the
     # kick's optimum (cost 261.44 in about 40 iterations) but its dual infeasibility then stalls
@@ -71,8 +72,11 @@ class KickProblem(GaitProblem):
             for d, unit in ((1, "rad/s"), (2, "rad/s^2")):
                 self.nlp.equal(f"stable posture at rest ({['', 'rates', 'accelerations'][d]})", tr.joints(t, d).T,
                                t=t, phase=name, unit=unit)
-        # the foot leaves the ground flat and unloaded at t2 (at rest: all joint rates are zero)
-        bc.contact(kick, t2, ph["shift"])
+        # the foot leaves the ground flat and unloaded at t2 (at rest: all joint rates are zero);
+        # like its landing at t6 (the path's contact rows at the start of 'back'), in the form
+        # that does not repeat the lateral coordination (terms.contact_residual)
+        co = kick in terms.coordinated_sides(s, s.phases.index(ph["shift"]), "end", p.lateral_coordination)
+        bc.contact(kick, t2, ph["shift"], coordinated=co)
         bc.unloaded("shift", t2, "kicking", ph["shift"])
         # Eq. 27: H_max with the robot at rest
         t3 = ev["t3_lifted"]

@@ -64,14 +64,12 @@ class SequenceProblem(GaitProblem):
 
     kind = "sequence"
     fixed_ends = (True, True)
-    # fixed joint states and feet at rest at liftoff and touchdown repeat parts of the lateral
-    # coordination (Eq. 9): exactly where the rows are linear (those are dropped, see
-    # GaitProblem.drop_dependent_rows), nearly elsewhere, so the equality Jacobian becomes nearly
-    # rank-deficient during the solve; a constant regularisation of it keeps every KKT matrix
-    # nonsingular (measured with the B-spline basis: start 177 iterations, stop 85; both still
-    # ran after 400 iterations without it; the cyclic step converges faster without it, so it is
-    # not the default)
-    ipopt_options = {"perturb_always_cd": "yes"}
+    # a foot lifting flat into single support (or landing flat from it) repeated the lateral
+    # coordination (Eq. 9) in its roll and, to first order, its lateral position, so the equality
+    # Jacobian was rank-deficient at the optimum; IPOPT needed a constant regularisation of it
+    # ("perturb_always_cd") and then crawled (paper walk: start 181 iterations, stop 95).  Those
+    # rows now take the coordinated form (``terms.contact_residual``) and the Jacobian is regular:
+    # start 70, stop 46, both to the full tolerance, with no regularisation
     # the angle limits on the control values are tighter than the grid where a start or stop
     # crouches near a limit: the start gait then took 973 iterations instead of 237
     hull_angle_limits = False
@@ -102,9 +100,11 @@ class SequenceProblem(GaitProblem):
             if before is not None:  # the foot leaves the ground inside this piece
                 if before.kind == "ds_toe":  # Eq. 1
                     bc.toe_off(sw, t_lift, before, p.toe_off_angle)
+                    bc.contact(sw, t_lift, before)
                 else:  # lifts flat from standing: at rest, zero acceleration
-                    bc.at_rest(sw, t_lift, before, "lifting")
-                bc.contact(sw, t_lift, before)
+                    co = sw in terms.coordinated_sides(s, s.phases.index(before), "end", p.lateral_coordination)
+                    bc.at_rest(sw, t_lift, before, "lifting", coordinated=co)
+                    bc.contact(sw, t_lift, before, coordinated=co)
                 bc.unloaded(before.name, t_lift, "lifting", before)
             bc.apex(sw, ev[f"s{k}.apex"], fall, terms.ankle_height(r, sw) + self.heights[k])  # Eq. 2
             t_td = ev[f"s{k}.touchdown"]
@@ -116,7 +116,8 @@ class SequenceProblem(GaitProblem):
                 bc.at_rest(sw, ev[f"s{k}.front_flat"], flat, "front")  # Eq. 4
             else:  # lands flat, at rest
                 flat = phases[f"s{k}.ds_flat"]
-                bc.at_rest(sw, t_td, flat, "landing")
+                co = sw in terms.coordinated_sides(s, s.phases.index(flat), "start", p.lateral_coordination)
+                bc.at_rest(sw, t_td, flat, "landing", coordinated=co)
                 bc.unloaded(flat.name, t_td, "landing", flat)
             if f"s{k}.ds_toe" in phases:  # Eq. 5: rear heel off
                 toe = phases[f"s{k}.ds_toe"]

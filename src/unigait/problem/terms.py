@@ -44,15 +44,30 @@ def ankle_height(robot: Robot, side: str) -> float:
     return float((sole.R.T @ (-sole.center))[2])
 
 
-def contact_residual(robot: Robot, out: dict, side: str, contact: Contact, hold: Foothold):
+def contact_residual(robot: Robot, out: dict, side: str, contact: Contact, hold: Foothold, *,
+                     coordinated: bool = False):
     """Equalities holding ``side``'s sole at ``hold``: 6 rows when flat, 5 on an edge (the foot is
-    free to pitch about the edge)."""
+    free to pitch about the edge).
+
+    coordinated: the sole is flat at an instant where the lateral coordination (Eq. 9) holds with
+    the other sole flat too (a foot lifting flat into single support, or landing flat from it).
+    The coordination keeps both soles parallel to the pelvis in roll, so the sole's roll repeats
+    the coordination exactly; its lateral position it repeats to first order (the parallelogram of
+    the legs keeps the feet one hip spacing apart), leaving that row's gradient a combination of
+    the others' while it still constrains, to second order, the pelvis yaw.  Both rows made every
+    start gait's equality Jacobian rank-deficient at its optimum (singular values ~1e-11) and
+    IPOPT crawl to it.  Here they are replaced by one regular row, the pelvis yaw relative to the
+    foothold; the sole is then within 0.1 mm of its lateral position (measured, start gait)."""
     R = sole_R(out, side)
     p = out[f"sole_p_{side}"]
     Rh = ca.DM(hold.rotation())
     xh, yh = Rh[:, 0], Rh[:, 1]
     if contact is Contact.FLAT:
         target = ca.DM([hold.x, hold.y, 0.0])
+        if coordinated:
+            Rb = ca.reshape(out["base_R"], 3, 3)
+            e = p - target
+            return ca.vertcat(ca.dot(e, xh), e[2], R[2, 0], ca.dot(R[:, 0], yh), ca.dot(Rb[:, 0], yh))
         return ca.vertcat(p - target, R[2, 0], R[2, 1], ca.dot(R[:, 0], yh))
     e_local = edge_point(robot, side, contact)
     e = p + R @ ca.DM(e_local)
@@ -66,6 +81,21 @@ def rolling_velocity(robot: Robot, twist: ca.MX, R: ca.MX, side: str, contact: C
     e = R @ ca.DM(edge_point(robot, side, contact))
     v_e = twist[:3] + ca.cross(twist[3:], e)
     return ca.vertcat(v_e, ca.dot(twist[3:], R[:, 0]), ca.dot(twist[3:], R[:, 2]))
+
+
+def coordinated_sides(schedule, i: int, where: str, lateral_coordination: bool) -> tuple[str, ...]:
+    """The foot that lifts flat at the end (``where`` = "end") of phase i, or lands flat at its
+    start ("start"), where phase i has both soles flat and the neighbouring phase is single
+    support under the lateral coordination: its flat contact rows there take the coordinated
+    form (``contact_residual``, ``Boundary.at_rest``).  () when there is none."""
+    phases = schedule.phases
+    j = i + 1 if where == "end" else i - 1
+    if not lateral_coordination or where not in ("start", "end") or not 0 <= j < len(phases):
+        return ()
+    ph, nb = phases[i], phases[j]
+    if len(nb.in_contact()) != 1 or any(c is not Contact.FLAT for c in ph.contact.values()):
+        return ()
+    return tuple(side for side in ph.contact if nb.contact[side] is Contact.NONE)
 
 
 def lateral_pairs(robot: Robot) -> list[tuple[int, int, float]]:
@@ -119,7 +149,8 @@ def add_limits(nlp: NLP, tr: Transcription, per_section: int = 16, *, hull: bool
 
 def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "interior", *, squat: float,
               zmp_margin: float, friction: float, swing_clearance: float = 0.0, foot_gap: float = 0.02,
-              skip_wrench: tuple[str, ...] = (), fixed_state: bool = False, obstacle: dict | None = None) -> None:
+              skip_wrench: tuple[str, ...] = (), fixed_state: bool = False, obstacle: dict | None = None,
+              coordinated: tuple[str, ...] = ()) -> None:
     """Every time-sampled constraint of one instant in phase ``ph`` (see the module docstring).
     out: the node outputs (SX) at that instant; q: its joint angles (SX, (n,)); where: "start",
     "interior" or "end" of the phase, or "contact" (a node that carries only the contact
@@ -132,7 +163,8 @@ def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "inter
     ``fixed_state``: the node's joint state is fixed by boundary constraints (a start or end at a
     given posture); rows that depend on it alone (contacts, squat, ZMP) are constants there and
     are left out (an active one would make the constraints degenerate); torque and wrench rows,
-    which depend on how the load is split, stay."""
+    which depend on how the load is split, stay.  ``coordinated``: feet whose flat contact here
+    adjoins a single support under the lateral coordination (``coordinated_sides``)."""
     if where == "contact":
         for side, c in ph.contact.items():
             if c is not Contact.NONE and side != ph.anchor:
@@ -160,7 +192,8 @@ def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "inter
                 add_lateral_clearance(rows, r, out, side, stance, ph.footholds[stance], foot_gap)
             continue
         if side != ph.anchor and where in ("start", "end") and not fixed_state:
-            rows.equal(f"contact {c.value}", contact_residual(r, out, side, c, hold), unit="m")
+            rows.equal(f"contact {c.value}", contact_residual(r, out, side, c, hold, coordinated=side in coordinated),
+                       unit="m")
         if side != ph.anchor and c is not Contact.FLAT and where == "interior":
             free = [1, 2] if c is Contact.HEEL else [0, 3]  # the corners off the ground edge
             rows.add("rolling sole above ground", world[2, free].T, 0.0, np.inf, unit="m")
