@@ -139,3 +139,40 @@ def test_problem_is_inspectable_before_solving(kid13):
         assert name in text
     x0 = pb.initial_guess()
     assert x0.shape == (pb.nlp.x.shape[0],) and np.all(np.isfinite(x0))
+
+
+def test_clearance_grid_covers_the_middle_of_the_swing(kid13):
+    """The swing clearance is bounded on a grid that starts and ends with the window the verifier
+    checks (CLEARANCE_WINDOW), no coarser than CLEARANCE_GRID points per spline section, and its
+    rows are the swing sole's corner heights (kinematics of q alone): at the initial guess they
+    agree with the nodes' sole poses."""
+    from unigait.constants import CLEARANCE_WINDOW
+    from unigait.solution import Solution
+
+    p = make_params("dynamic")
+    pb = CyclicProblem(kid13, p)
+    nlp, tr = pb.nlp, pb.tr
+    rows = np.array([n == "swing clearance" for n in nlp.names])
+    t = np.concatenate([b.t for b in nlp.blocks])[rows]
+    assert np.all(nlp.lbg[rows] == p.swing_clearance) and np.all(np.isinf(nlp.ubg[rows]))
+    ((t0, t1),) = set(terms.swing_windows(pb.schedule).values())
+    lo, hi = (t0 + f * (t1 - t0) for f in CLEARANCE_WINDOW)
+    ts = np.unique(t)
+    assert ts[0] == pytest.approx(lo) and ts[-1] == pytest.approx(hi)
+    assert np.diff(ts).max() <= np.diff(tr.knots).max() / terms.CLEARANCE_GRID + 1e-12
+    # the rows' values at the guess are the swing sole's corner heights from the node function's
+    # sole pose (an independent path: sole_p + sole_R @ corner)
+    from unigait.problem.nodes import NODE_OUT
+
+    x0 = pb.initial_guess()
+    g = np.array(ca.Function("g", [nlp.x], [nlp.g])(x0)).ravel()[rows]
+    S, side = Solution(tr, x0), pb.schedule.swing
+    for k in (0, len(ts) // 2, len(ts) - 1):
+        ph = pb.schedule.phase_at(ts[k])
+        hold = ph.footholds[ph.anchor]
+        q, dq, ddq = (S.joints(np.array([ts[k]]), d)[0] for d in range(3))
+        out = dict(zip(NODE_OUT, pb.fns.node(ph.anchor, side)(q, dq, ddq, np.zeros(6), [hold.x, hold.y, hold.yaw],
+                                                              np.zeros(4))))
+        R = np.array(out[f"sole_R_{side}"]).reshape(3, 3, order="F")
+        z = (np.array(out[f"sole_p_{side}"]).ravel() + kid13.legs[side].sole.corners_local() @ R.T)[:, 2]
+        np.testing.assert_allclose(g[4 * k:4 * k + 4], z, atol=1e-12)

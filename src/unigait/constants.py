@@ -5,5 +5,5 @@
 GRAVITY: float = 9.81
 
 #: The part of each swing (fractions of liftoff -> touchdown) where the swing sole keeps the
-#: gait's ``swing_clearance`` above the ground (planned at the nodes, verified at 1 kHz).
+#: gait's ``swing_clearance`` above the ground (planned on a grid, ``terms.add_clearance_grid``, verified at 1 kHz).
 CLEARANCE_WINDOW: tuple[float, float] = (0.2, 0.8)

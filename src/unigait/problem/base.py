@@ -171,7 +171,7 @@ class GaitProblem:
                 dW = tr.wrench(i, tq, 1)  # (len(tq), 6) [N/s, N m/s]
                 nlp.minimize(p.wrench_rate_weight * ca.sum1(ca.DM(wq) * ca.sum2(dW * dW)))
         terms.add_wrench_junctions(nlp, tr)
-        terms.raise_swing_clearance(nlp, self.schedule, p.swing_clearance)
+        terms.add_clearance_grid(nlp, tr, p.swing_clearance)
         if p.lateral_coordination:
             terms.add_lateral_coordination(nlp, tr, [ph.name for ph in self.schedule.phases if len(ph.in_contact()) == 1])
 

@@ -129,6 +129,24 @@ class NodeFunctions:
         """anchor side -> motion function (sole twists and their rates, ankle positions)."""
         return {s: self._build_motion(s) for s in SIDES}
 
+    def _build_corners(self, anchor_side: str) -> ca.Function:
+        m = self.model
+        q, dq, ddq, _, anchor, _ = self._symbols()
+        R_b, p_b, _, _ = self._kinematics(anchor_side, q, dq, ddq, anchor)
+        poses = m.body_poses(R_b, p_b, q)
+        z = []
+        for s in SIDES:
+            R, p = m.sole_frame(s, poses)
+            z.append((ca.repmat(p, 1, 4) + R @ ca.DM(m.robot.legs[s].sole.corners_local().T))[2, :].T)
+        return ca.Function(f"corners_{anchor_side}", [q, anchor], [ca.vertcat(*z)], ["q", "anchor"], ["z"])
+
+    @cached_property
+    def corners(self) -> dict[str, ca.Function]:
+        """anchor side -> (q (n,), anchor (3,)) -> heights (8,) [m] of the sole corners above the
+        ground, left then right, each in ``Sole.corners_local`` order: kinematics only, for
+        bounds on a grid denser than the nodes (``terms.add_clearance_grid``)."""
+        return {s: self._build_corners(s) for s in SIDES}
+
     # ------------------------------------------------------------- cores (for lifting)
     def node_core(self, anchor_side: str, given: str) -> ca.Function:
         """``node`` as a core function (see ``unigait.problem.lifting``): z = (q, dq, ddq, w_given)
@@ -152,6 +170,15 @@ class NodeFunctions:
             z, p = ca.SX.sym("z", 3 * n), ca.SX.sym("p", 3)
             out = self.motion[anchor_side](z[:n], z[n:2 * n], z[2 * n:], p)
             self._cores[key] = ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
+        return self._cores[key]
+
+
+    def corners_core(self, anchor_side: str) -> ca.Function:
+        """``corners`` as a core function: z = q (n,), p = anchor (3,) -> y = heights (8,)."""
+        key = f"corners_{anchor_side}"
+        if key not in self._cores:
+            z, p = ca.SX.sym("z", self.n), ca.SX.sym("p", 3)
+            self._cores[key] = ca.Function(key, [z, p], [self.corners[anchor_side](z, p)], ["z", "p"], ["y"])
         return self._cores[key]
 
 

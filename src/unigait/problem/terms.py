@@ -258,20 +258,36 @@ def swing_windows(schedule) -> dict[str, tuple[float, float]]:
     return out
 
 
-def raise_swing_clearance(nlp: NLP, schedule, height: float) -> None:
-    """Every swing-sole corner at least ``height`` [m] above the ground at the nodes in the middle
-    of its swing (``CLEARANCE_WINDOW``): with a bound of zero the optimum lets the pitched toe
-    graze the floor for half the swing, which a physics engine turns into impacts (the MuJoCo
-    replay of the dynamic preset fell from them).  Near liftoff and touchdown the bound stays 0."""
+#: Grid points per spline section where the swing sole's clearance is bounded (``add_clearance_grid``).
+CLEARANCE_GRID = 8
+
+
+def add_clearance_grid(nlp: NLP, tr: Transcription, height: float, per_section: int = CLEARANCE_GRID) -> None:
+    """Every swing-sole corner at least ``height`` [m] above the ground in the middle of its swing
+    (``CLEARANCE_WINDOW``), on a grid of ``per_section`` points per spline section that includes
+    the window's ends: with a bound of zero the optimum lets the pitched toe graze the floor for
+    half the swing, which a physics engine turns into impacts (the MuJoCo replay of the dynamic
+    preset fell from them).  Near liftoff and touchdown the bound is the nodes' zero.
+
+    The heights come from a kinematics-only core (``NodeFunctions.corners``, q alone), so the
+    grid costs little.  Bounded at the nodes only (3 per section), the sole sank up to 4.3 mm
+    below the bound between them, where the verifier checks at 1 kHz (static walk's stop gait:
+    a corner at 2.7 mm between nodes at 5.8 and 9.7 mm, 45 ms apart; dynamic start gait: 2.95 mm
+    at the window's end, 18 ms after its last node)."""
     if height <= 0:
         return
-    win, (lo, hi) = swing_windows(schedule), CLEARANCE_WINDOW
-    for b in nlp.blocks:
-        for k, (name, ph) in enumerate(zip(b.name, b.phase)):
-            if name == "swing sole above ground" and ph in win:
-                t0, t1 = win[ph]
-                if lo <= (b.t[k] - t0) / (t1 - t0) <= hi:
-                    b.lb[k] = max(b.lb[k], height)
+    lo, hi = CLEARANCE_WINDOW
+    sched = tr.schedule
+    for (t0, t1) in sorted(set(swing_windows(sched).values())):
+        a, z = t0 + lo * (t1 - t0), t0 + hi * (t1 - t0)
+        ends = np.unique(np.concatenate([[a, z], tr.knots[(tr.knots > a) & (tr.knots < z)]]))
+        t = np.unique(np.concatenate([np.linspace(u, v, per_section + 1) for u, v in zip(ends[:-1], ends[1:])]))
+        phases = [sched.phases.index(sched.phase_at(x)) for x in t]
+        side = next(s for s, c in sched.phases[phases[0]].contact.items() if c is Contact.NONE)
+        off = 0 if side == "left" else 4
+        Z = tr.corner_heights(t, phases)[off:off + 4, :]  # (4, len(t))
+        nlp.add("swing clearance", Z, height, np.inf, t=np.repeat(t, 4),
+                phase=[sched.phases[i].name for i in phases for _ in range(4)], unit="m")
 
 
 def add_lateral_coordination(nlp: NLP, tr: Transcription, phases: list[str]) -> None:

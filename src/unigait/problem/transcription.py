@@ -249,6 +249,26 @@ class Transcription:
                 if abs(ivs[i].t1 - ivs[i + 1].t0) < 1e-12 and (ivs[i].side == ivs[i + 1].side) == same_side]
 
     # ------------------------------------------------------------- node evaluation
+    def corner_heights(self, times: np.ndarray, phases: list[int]) -> ca.MX:
+        """Heights [m] of the sole corners above the ground at ``times`` (phase indices ``phases``
+        give the anchor): (8, len(times)), left sole's 4 then right's (``NodeFunctions.corners``)."""
+        cols: list = [None] * len(times)
+        groups: dict[str, list[int]] = {}
+        for j, p in enumerate(phases):
+            groups.setdefault(self.phase(p).anchor, []).append(j)
+        for anchor, idx in groups.items():
+            q = self.joints(np.array([times[j] for j in idx]), 0).T
+            holds = [self.phase(phases[j]).footholds[anchor] for j in idx]
+            anchors = np.array([[h.x, h.y, h.yaw] for h in holds]).T
+            if self.lifting is not None:
+                core = self.fns.corners_core(anchor)
+                Z = self.lifting.lift(core.name(), core, q, anchors)
+            else:
+                Z = self.fns.corners[anchor].map(len(idx))(q, ca.DM(anchors))
+            for c, j in enumerate(idx):
+                cols[j] = Z[:, c]
+        return ca.horzcat(*cols)
+
     def evaluate_nodes(self, times: np.ndarray, phases: list[int], *, motion: bool = False) -> dict[str, ca.MX]:
         """Outputs of the node (or motion) functions at ``times``: name -> MX (dim, len(times)),
         columns in the order of ``times``."""
