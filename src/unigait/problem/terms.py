@@ -259,7 +259,7 @@ def swing_windows(schedule) -> dict[str, tuple[float, float]]:
 
 
 #: Grid points per spline section where the swing sole's clearance is bounded (``add_clearance_grid``).
-CLEARANCE_GRID = 8
+CLEARANCE_GRID = 4
 
 
 def add_clearance_grid(nlp: NLP, tr: Transcription, height: float, per_section: int = CLEARANCE_GRID) -> None:
