@@ -172,7 +172,6 @@ class NodeFunctions:
             self._cores[key] = ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
         return self._cores[key]
 
-
     def corners_core(self, anchor_side: str) -> ca.Function:
         """``corners`` as a core function: z = q (n,), p = anchor (3,) -> y = heights (8,)."""
         key = f"corners_{anchor_side}"

@@ -69,7 +69,8 @@ class SequenceProblem(GaitProblem):
     # Jacobian was rank-deficient at the optimum; IPOPT needed a constant regularisation of it
     # ("perturb_always_cd") and then crawled (paper walk: start 181 iterations, stop 95).  Those
     # rows now take the coordinated form (``terms.contact_residual``) and the Jacobian is regular:
-    # start 70, stop 46, both to the full tolerance, with no regularisation
+    # start 70, stop 46 (92 and 44 with the clearance grid), both to the full tolerance, with no
+    # regularisation
     # the angle limits on the control values are tighter than the grid where a start or stop
     # crouches near a limit: the start gait then took 973 iterations instead of 237
     hull_angle_limits = False
