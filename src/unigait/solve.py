@@ -29,6 +29,14 @@ DEFAULT_IPOPT = {
 }
 
 
+#: MUMPS with the AMD ordering and without its maximum-matching permutation (IPOPT options): about
+#: half the factorisation flops on the cyclic step's KKT matrix (5e7 against 1.1e8, largest front
+#: 258 against 356); the start and stop gaits' linear solves 17.0 -> 9.4 s and 5.3 -> 2.9 s (paper
+#: walk, 92 -> 95 and 44 -> 44 iterations, same optima).  Not the default: the kick then takes 74
+#: iterations instead of 61 and longer (17.3 s against 16.0 s).
+MUMPS_AMD = {"mumps_permuting_scaling": 0, "mumps_pivot_order": 0}
+
+
 class SolveError(UnigaitError):
     def __init__(self, status: str, worst: list[dict], iterations: int):
         self.status, self.worst, self.iterations = status, worst, iterations

@@ -29,15 +29,14 @@ from unigait.problem.guess import (bent_posture, fit_joint_guess, pitched_about_
                                    smoothstep, wrench_guess)
 from unigait.problem.nodes import NodeFunctions
 from unigait.robot import Robot
+from unigait.solve import MUMPS_AMD
 
 
 class CyclicProblem(GaitProblem):
     """Build (not solve) the cyclic step of ``robot`` with parameters ``params``."""
 
     kind = "cyclic"
-    # MUMPS with AMD ordering and no maximum-matching permutation: about half the factorisation
-    # flops on the cyclic KKT matrix (5e7 against 1.1e8, largest front 258 against 356)
-    ipopt_options = {"mumps_permuting_scaling": 0, "mumps_pivot_order": 0}
+    ipopt_options = MUMPS_AMD  # about half the factorisation flops (unigait.solve.MUMPS_AMD)
     # torque limits and the wrench rows of the foot that carries what the dynamics leave are dense
     # (each depends on every joint at its node: 40 % of the Jacobian's nonzeros in 2522 rows) and
     # inactive at the presets' optima; left out of the first solve, checked after it (measured:

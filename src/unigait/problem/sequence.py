@@ -23,6 +23,7 @@ from unigait.problem.guess import (bent_posture, fit_joint_guess, pitched_about_
 from unigait.problem.ik import PoseIK
 from unigait.problem.nodes import NodeFunctions
 from unigait.robot import Robot
+from unigait.solve import MUMPS_AMD
 
 
 @dataclass(frozen=True)
@@ -70,7 +71,9 @@ class SequenceProblem(GaitProblem):
     # ("perturb_always_cd") and then crawled (paper walk: start 181 iterations, stop 95).  Those
     # rows now take the coordinated form (``terms.contact_residual``) and the Jacobian is regular:
     # start 70, stop 46 (92 and 44 with the clearance grid), both to the full tolerance, with no
-    # regularisation
+    # regularisation; MUMPS as for the cyclic step (unigait.solve.MUMPS_AMD): 26.1 -> 18.4 s and
+    # 9.0 -> 6.5 s
+    ipopt_options = MUMPS_AMD
     # the angle limits on the control values are tighter than the grid where a start or stop
     # crouches near a limit: the start gait then took 973 iterations instead of 237
     hull_angle_limits = False
