@@ -23,6 +23,7 @@ from unigait.gait.params import WalkParams
 from unigait.gait.schedule import Foothold, Phase, Polygon, Schedule
 from unigait.gait.sequence import other, start_schedule, stop_schedule
 from unigait.model.spatial import matrix_to_quat, quat_to_matrix
+from unigait.oracle import core_derivatives
 from unigait.parallel import solve_side_by_side
 from unigait.problem.cyclic import CyclicProblem
 from unigait.problem.sequence import JointState, SequenceProblem, standing_posture
@@ -165,6 +166,9 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
         # rounding only, yet took 631 iterations instead of 90, or failed)
         seq["stop"] = SequenceProblem(robot, p, stop_schedule(robot, p, stance="left", x=0.0), state_at(csol, 0.0),
                                       JointState.at_rest(q0), heights=heights, nodefns=cyc.fns)
+    # the derivative libraries both need, compiled (if missing) once here rather than by each
+    # process at the same time
+    core_derivatives(list({k: c for pr in seq.values() for k, c in pr.nlp.lifting.cores.items()}.values()))
     jobs = [lambda pr=pr, k=k: solve_result(pr, verbose=verbose, ipopt=ipopt, label=f"{k} gait") for k, pr in seq.items()]
     res = dict(zip(seq, solve_side_by_side(jobs, parallel=parallel)))
     pieces: list[Piece] = []
