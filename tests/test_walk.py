@@ -205,3 +205,42 @@ def test_step_over_an_obstacle(obstacle_plan_dir, tmp_path):
 def test_obstacle_under_a_foothold_is_refused(capsys, tmp_path):
     assert main(["plan", "cyclic", "--preset", "static", "--obstacle=0.1,0.03,0.04", "--out", str(tmp_path / "x")]) == 2
     assert "under the right foothold" in capsys.readouterr().err
+
+
+def test_sequence_guess_blends_into_the_cyclic_step(kid13):
+    """A start gait that joins the cyclic step at its end is guessed, over its last step's double
+    support, as the mirrored cyclic step (the step before it in a walk), and a stop gait over its
+    first instants as the cyclic step; before the blend both are the IK guess unchanged."""
+    from unigait.problem.cyclic import CyclicProblem
+    from unigait.problem.sequence import JointState, SequenceProblem, standing_posture
+    from unigait.solution import Solution
+    from unigait.walk import state_at
+
+    p = make_params("paper-walk", model=WalkParams)
+    cyc = CyclicProblem(kid13, p)
+    csol = Solution(cyc.tr, cyc.initial_guess())  # any cyclic motion will do for the guess
+    rest = JointState.at_rest(standing_posture(kid13, cyc.fns, p))
+    heights = {1: p.step_height, 2: p.step_height}
+    T = p.period
+
+    def guesses(schedule, first, last, end):
+        kw = dict(heights=heights, nodefns=cyc.fns)
+        plain = SequenceProblem(kid13, p, schedule, first, last, **kw)
+        joined = SequenceProblem(kid13, p, schedule, first, last, joins=(csol, end), **kw)
+        return plain, Solution(plain.tr, plain.initial_guess()), Solution(joined.tr, joined.initial_guess())
+
+    pb, plain, joined = guesses(start_schedule(kid13, p), rest, state_at(csol, 0.0), "end")
+    t1, a = pb.schedule.t1, pb.schedule.t1 - T
+    late = np.linspace(t1 - p.double_support * T, t1, 7)
+    want = kid13.mirror_q(csol.joints(late - a))
+    err_joined, err_plain = (np.abs(g.joints(late) - want).max() for g in (joined, plain))
+    assert err_joined < 1e-4 < err_plain  # measured: 5e-6 (the spline fit) and 0.012
+    early = np.linspace(0.0, a - 0.05, 7)
+    np.testing.assert_allclose(joined.joints(early), plain.joints(early), atol=0.02)
+
+    pb, plain, joined = guesses(stop_schedule(kid13, p, stance="left", x=0.0), state_at(csol, 0.0), rest, "start")
+    first = np.linspace(0.0, 0.05, 6)
+    assert np.abs(joined.joints(first) - csol.joints(first)).max() < 0.02
+    with pytest.raises(ValueError, match="joins"):
+        SequenceProblem(kid13, p, pb.schedule, state_at(csol, 0.0), rest, heights=heights, nodefns=cyc.fns,
+                        joins=(csol, "middle"))

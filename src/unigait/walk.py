@@ -156,7 +156,7 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
     seq = {}
     if "start" in parts:
         seq["start"] = SequenceProblem(robot, p, start_schedule(robot, p), JointState.at_rest(q0),
-                                       state_at(csol, 0.0), heights=heights, nodefns=cyc.fns)
+                                       state_at(csol, 0.0), heights=heights, nodefns=cyc.fns, joins=(csol, "end"))
     if "stop" in parts:
         # solved in its own frame (stance foot at x = 0) from the cyclic step's start state and
         # placed: the same problem for every N, whatever the rounding of footholds far along x
@@ -165,7 +165,7 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
         # steps are, rather than solved again from the mirrored state (a problem that differs by
         # rounding only, yet took 631 iterations instead of 90, or failed)
         seq["stop"] = SequenceProblem(robot, p, stop_schedule(robot, p, stance="left", x=0.0), state_at(csol, 0.0),
-                                      JointState.at_rest(q0), heights=heights, nodefns=cyc.fns)
+                                      JointState.at_rest(q0), heights=heights, nodefns=cyc.fns, joins=(csol, "start"))
     # the derivative libraries both need, compiled (if missing) once here rather than by each
     # process at the same time
     core_derivatives(list({k: c for pr in seq.values() for k, c in pr.nlp.lifting.cores.items()}.values()))

@@ -50,6 +50,19 @@ def fit_joint_guess(tr: Transcription, targets, q_start: np.ndarray, per_section
     return tr.spline.fit(ts, np.array(qs))
 
 
+def blend_joint_guess(tr: Transcription, C: np.ndarray, q_of, weight, per_section: int = 6) -> np.ndarray:
+    """Joint coefficients (n_coeffs, n) of a spline fit to (1 - w) q_C(t) + w q_of(t), with
+    q_C the spline of coefficients C, w = weight(t) in [0, 1] and q_of(t) (n,) [rad] (called
+    only where w > 0), sampled as ``fit_joint_guess`` samples."""
+    ts = np.unique(np.concatenate([np.linspace(a, b, per_section + 1) for a, b in zip(tr.knots[:-1], tr.knots[1:])]))
+    qs = tr.spline.evaluate(C, ts, 0)
+    for i, t in enumerate(ts):
+        w = float(weight(t))
+        if w > 0:
+            qs[i] = (1 - w) * qs[i] + w * np.asarray(q_of(t))
+    return tr.spline.fit(ts, qs)
+
+
 def bent_posture(robot) -> np.ndarray:
     """A knees-bent start for the IK iterations: hips and ankles flexed, knees bent."""
     q = np.zeros(robot.n)

@@ -18,11 +18,12 @@ from unigait.gait.params import CyclicParams
 from unigait.gait.schedule import Contact, Foothold, Schedule
 from unigait.problem import terms
 from unigait.problem.base import GaitProblem
-from unigait.problem.guess import (bent_posture, fit_joint_guess, pitched_about_edge, rolling_sole, rot_y,
-                                   smoothstep, wrench_guess)
+from unigait.problem.guess import (bent_posture, blend_joint_guess, fit_joint_guess, pitched_about_edge,
+                                   rolling_sole, rot_y, smoothstep, wrench_guess)
 from unigait.problem.ik import PoseIK
 from unigait.problem.nodes import NodeFunctions
 from unigait.robot import Robot
+from unigait.solution import Solution
 from unigait.solve import MUMPS_AMD
 
 
@@ -80,8 +81,15 @@ class SequenceProblem(GaitProblem):
 
     def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, first: JointState,
                  last: JointState, *, heights: dict[int, float], nodefns: NodeFunctions | None = None,
-                 lifted: bool = True):
-        self.first, self.last, self.heights = first, last, heights
+                 lifted: bool = True, joins: tuple[Solution, str] | None = None):
+        """joins: (the cyclic step, "end" or "start") when this sequence ends in the cyclic step's
+        toe-off state (a start gait: its last period is then guessed as the mirrored cyclic step,
+        the step before it in a walk) or begins there (a stop gait: its first period as the
+        cyclic step), blended over that step's single support into the IK guess
+        (``initial_guess``)."""
+        if joins is not None and joins[1] not in ("start", "end"):
+            raise ValueError(f"joins[1] = {joins[1]!r}: must be 'start' or 'end'")
+        self.first, self.last, self.heights, self.joins = first, last, heights, joins
         super().__init__(robot, params, schedule, nodefns=nodefns, lifted=lifted)
 
     def _steps(self) -> list[int]:
@@ -188,8 +196,24 @@ class SequenceProblem(GaitProblem):
             return ph.anchor, np.array([anchor.x, anchor.y, anchor.yaw]), base, sole
 
         C = fit_joint_guess(tr, targets, self.first.q)
+        if self.joins is not None:
+            C = self._blend_cyclic(C)
         W = wrench_guess(tr, s)
         return self.tr.pack(C, W)
+
+    def _blend_cyclic(self, C: np.ndarray) -> np.ndarray:
+        """The IK guess C blended into the cyclic step over the single support of the step that
+        joins it (see ``__init__``'s ``joins``).  Measured, paper walk: start gait 95 -> 48
+        iterations, stop 44 -> 41, the same optima; dynamic: start 49 -> 38, stop 44 -> 39."""
+        cyc, end = self.joins
+        T, s = self.params.period, self.schedule
+        ramp = (1 - self.params.double_support) * T  # the step's single support [s]
+        if end == "end":
+            a = s.t1 - T
+            return blend_joint_guess(self.tr, C, lambda t: self.robot.mirror_q(cyc.joints(np.array([t - a]))[0]),
+                                     lambda t: smoothstep(np.clip((t - a) / ramp, 0.0, 1.0)) if t >= a else 0.0)
+        return blend_joint_guess(self.tr, C, lambda t: cyc.joints(np.array([t - s.t0]))[0],
+                                 lambda t: 1 - smoothstep(np.clip((t - s.t0) / ramp, 0.0, 1.0)))
 
     def base_position(self, state: JointState, ph) -> np.ndarray:
         """Pelvis position (3,) [m] of a joint state with ``ph``'s anchor foot on its foothold."""
