@@ -416,6 +416,13 @@ class Sampler:
         return tuple(self.evaluate(coeffs, r) for r in self.derivatives)
 
 
+def section_grid(knots: Sequence[float] | np.ndarray, per_section: int) -> np.ndarray:
+    """Sample times (N * per_section + 1,) [s]: every section of ``knots`` (N + 1,) cut into
+    ``per_section`` equal parts, the knots included."""
+    k = np.asarray(knots, dtype=float)
+    return np.unique(np.concatenate([np.linspace(a, b, per_section + 1) for a, b in zip(k[:-1], k[1:])]))
+
+
 def gauss_legendre(knots: Sequence[float], n_per_section: int) -> tuple[np.ndarray, np.ndarray]:
     """Composite Gauss-Legendre quadrature over ``[t_0, t_N]``.
 

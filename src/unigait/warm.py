@@ -21,7 +21,7 @@ import numpy as np
 
 from unigait.errors import UnigaitError
 from unigait.io import PlanFileError, read_plan
-from unigait.spline import QuarticSpline
+from unigait.spline import QuarticSpline, section_grid
 
 #: IPOPT options of a primal-dual warm start (measured on the dynamic preset after a 10 % speed
 #: change: 16-17 iterations against 43-48 cold; a primal-only start with the default barrier
@@ -103,10 +103,7 @@ class WarmStart:
         if C.shape[1] != tr.n:
             raise WarmStartError(f"{self.source}: has {C.shape[1]} joints; this robot has {tr.n}")
 
-        def samples(knots: np.ndarray) -> np.ndarray:
-            return np.unique(np.concatenate([np.linspace(a, b, FIT_SAMPLES + 1) for a, b in zip(knots[:-1], knots[1:])]))
-
-        t = samples(tr.knots)
+        t = section_grid(tr.knots, FIT_SAMPLES)
         parts = [tr.spline.fit(t, spline.evaluate(C, self.previous_time(s, t)))]
         names = ["fx", "fy", "fz", "mx", "my", "mz"]
         for iv, ws in zip(tr.intervals, tr.wsplines):
@@ -118,7 +115,7 @@ class WarmStart:
             if comps != want:
                 raise WarmStartError(f"{self.source}: the {iv.side} foot's wrench in {iv.phase} has components "
                                      f"{comps}, this problem's {want}")
-            tw = samples(ws.knots)
+            tw = section_grid(ws.knots, FIT_SAMPLES)
             parts.append(ws.fit(tw, wspline.evaluate(W, self.previous_time(s, tw))))
         x0 = tr.pack(parts[0], parts[1:])
         lam = None

@@ -145,8 +145,7 @@ class GaitProblem:
         def rows_of(rows, ph, out, q, where, given):
             # the wrench-variable foot's rows are on the dense grid (add_wrench_grid)
             fixed = (where == "start" and ph is first and self.fixed_ends[0]) or (where == "end" and self.fixed_ends[1])
-            coordinated = terms.coordinated_sides(self.schedule, self.schedule.phases.index(ph), where,
-                                                  p.lateral_coordination)
+            coordinated = terms.coordinated_sides(self.schedule, ph, where, p.lateral_coordination)
             terms.path_rows(rows, r, ph, out, q, where, squat=p.squat, zmp_margin=p.zmp_margin,
                             friction=p.friction, foot_gap=p.foot_gap, skip_wrench=(given,) if given else (),
                             fixed_state=fixed, obstacle=self.obstacle, coordinated=coordinated)

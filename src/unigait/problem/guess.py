@@ -9,6 +9,7 @@ from unigait.gait.schedule import Contact, Foothold, Phase, Schedule
 from unigait.problem.ik import PoseIK
 from unigait.problem.nodes import other
 from unigait.problem.transcription import Transcription
+from unigait.spline import section_grid
 
 
 def smoothstep(u: np.ndarray | float) -> np.ndarray | float:
@@ -41,7 +42,7 @@ def fit_joint_guess(tr: Transcription, targets, q_start: np.ndarray, per_section
     and a spline fit.  Returns joint coefficients (n_coeffs, n)."""
     ik = PoseIK(tr.fns.model)
     r = tr.robot
-    ts = np.unique(np.concatenate([np.linspace(a, b, per_section + 1) for a, b in zip(tr.knots[:-1], tr.knots[1:])]))
+    ts = section_grid(tr.knots, per_section)
     qs, q = [], q_start
     for t in ts:
         anchor_side, anchor, base, sole = targets(t)
@@ -54,7 +55,7 @@ def blend_joint_guess(tr: Transcription, C: np.ndarray, q_of, weight, per_sectio
     """Joint coefficients (n_coeffs, n) of a spline fit to (1 - w) q_C(t) + w q_of(t), with
     q_C the spline of coefficients C, w = weight(t) in [0, 1] and q_of(t) (n,) [rad] (called
     only where w > 0), sampled as ``fit_joint_guess`` samples."""
-    ts = np.unique(np.concatenate([np.linspace(a, b, per_section + 1) for a, b in zip(tr.knots[:-1], tr.knots[1:])]))
+    ts = section_grid(tr.knots, per_section)
     qs = tr.spline.evaluate(C, ts, 0)
     for i, t in enumerate(ts):
         w = float(weight(t))

@@ -75,7 +75,7 @@ class KickProblem(GaitProblem):
         # the foot leaves the ground flat and unloaded at t2 (at rest: all joint rates are zero);
         # like its landing at t6 (the path's contact rows at the start of 'back'), in the form
         # that does not repeat the lateral coordination (terms.contact_residual)
-        co = kick in terms.coordinated_sides(s, s.phases.index(ph["shift"]), "end", p.lateral_coordination)
+        co = kick in terms.coordinated_sides(s, ph["shift"], "end", p.lateral_coordination)
         bc.contact(kick, t2, ph["shift"], coordinated=co)
         bc.unloaded("shift", t2, "kicking", ph["shift"])
         # Eq. 27: H_max with the robot at rest

@@ -105,11 +105,16 @@ class NodeFunctions:
             )
         return self._nodes[key]
 
-    def _build_motion(self, anchor_side: str) -> ca.Function:
-        m = self.model
+    def _poses(self, anchor_side: str):
+        """(q, dq, ddq, anchor) symbols and the world poses of every body with ``anchor_side``'s
+        sole on its foothold."""
         q, dq, ddq, _, anchor, _ = self._symbols()
         R_b, p_b, _, _ = self._kinematics(anchor_side, q, dq, ddq, anchor)
-        poses = m.body_poses(R_b, p_b, q)
+        return q, dq, ddq, anchor, self.model.body_poses(R_b, p_b, q)
+
+    def _build_motion(self, anchor_side: str) -> ca.Function:
+        m = self.model
+        q, dq, ddq, anchor, poses = self._poses(anchor_side)
         x, dx = ca.vertcat(q, dq), ca.vertcat(dq, ddq)
         out = []
         ankles = []
@@ -131,9 +136,7 @@ class NodeFunctions:
 
     def _build_corners(self, anchor_side: str) -> ca.Function:
         m = self.model
-        q, dq, ddq, _, anchor, _ = self._symbols()
-        R_b, p_b, _, _ = self._kinematics(anchor_side, q, dq, ddq, anchor)
-        poses = m.body_poses(R_b, p_b, q)
+        q, _, _, anchor, poses = self._poses(anchor_side)
         z = []
         for s in SIDES:
             R, p = m.sole_frame(s, poses)

@@ -114,7 +114,7 @@ class SequenceProblem(GaitProblem):
                     bc.toe_off(sw, t_lift, before, p.toe_off_angle)
                     bc.contact(sw, t_lift, before)
                 else:  # lifts flat from standing: at rest, zero acceleration
-                    co = sw in terms.coordinated_sides(s, s.phases.index(before), "end", p.lateral_coordination)
+                    co = sw in terms.coordinated_sides(s, before, "end", p.lateral_coordination)
                     bc.at_rest(sw, t_lift, before, "lifting", coordinated=co)
                     bc.contact(sw, t_lift, before, coordinated=co)
                 bc.unloaded(before.name, t_lift, "lifting", before)
@@ -128,7 +128,7 @@ class SequenceProblem(GaitProblem):
                 bc.at_rest(sw, ev[f"s{k}.front_flat"], flat, "front")  # Eq. 4
             else:  # lands flat, at rest
                 flat = phases[f"s{k}.ds_flat"]
-                co = sw in terms.coordinated_sides(s, s.phases.index(flat), "start", p.lateral_coordination)
+                co = sw in terms.coordinated_sides(s, flat, "start", p.lateral_coordination)
                 bc.at_rest(sw, t_td, flat, "landing", coordinated=co)
                 bc.unloaded(flat.name, t_td, "landing", flat)
             if f"s{k}.ds_toe" in phases:  # Eq. 5: rear heel off

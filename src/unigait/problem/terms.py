@@ -17,6 +17,7 @@ from unigait.problem.nlp import NLP, Rows
 from unigait.problem.transcription import Transcription
 from unigait.robot import Robot
 from unigait.robot.tree import forward_kinematics
+from unigait.spline import section_grid
 
 
 def sole_R(out: dict, side: str):
@@ -83,16 +84,16 @@ def rolling_velocity(robot: Robot, twist: ca.MX, R: ca.MX, side: str, contact: C
     return ca.vertcat(v_e, ca.dot(twist[3:], R[:, 0]), ca.dot(twist[3:], R[:, 2]))
 
 
-def coordinated_sides(schedule, i: int, where: str, lateral_coordination: bool) -> tuple[str, ...]:
-    """The foot that lifts flat at the end (``where`` = "end") of phase i, or lands flat at its
-    start ("start"), where phase i has both soles flat and the neighbouring phase is single
+def coordinated_sides(schedule, ph: Phase, where: str, lateral_coordination: bool) -> tuple[str, ...]:
+    """The foot that lifts flat at the end (``where`` = "end") of phase ``ph``, or lands flat at
+    its start ("start"), where ``ph`` has both soles flat and the neighbouring phase is single
     support under the lateral coordination: its flat contact rows there take the coordinated
     form (``contact_residual``, ``Boundary.at_rest``).  () when there is none."""
     phases = schedule.phases
-    j = i + 1 if where == "end" else i - 1
+    j = phases.index(ph) + (1 if where == "end" else -1)
     if not lateral_coordination or where not in ("start", "end") or not 0 <= j < len(phases):
         return ()
-    ph, nb = phases[i], phases[j]
+    nb = phases[j]
     if len(nb.in_contact()) != 1 or any(c is not Contact.FLAT for c in ph.contact.values()):
         return ()
     return tuple(side for side in ph.contact if nb.contact[side] is Contact.NONE)
@@ -133,7 +134,7 @@ def add_limits(nlp: NLP, tr: Transcription, per_section: int = 16, *, hull: bool
     costs 0.8 % more and takes 37 iterations instead of 26.)"""
     r = tr.robot
     vmax = (1.0 - VELOCITY_GUARD) * r.velocity
-    t = np.unique(np.concatenate([np.linspace(a, b, per_section + 1) for a, b in zip(tr.knots[:-1], tr.knots[1:])]))
+    t = section_grid(tr.knots, per_section)
     names = [tr.schedule.phase_at(x).name for x in t]
     if hull and tr.P is not None:
         tg = tr.spline.greville()
@@ -280,8 +281,7 @@ def add_clearance_grid(nlp: NLP, tr: Transcription, height: float, per_section: 
     sched = tr.schedule
     for (t0, t1) in sorted(set(swing_windows(sched).values())):
         a, z = t0 + lo * (t1 - t0), t0 + hi * (t1 - t0)
-        ends = np.unique(np.concatenate([[a, z], tr.knots[(tr.knots > a) & (tr.knots < z)]]))
-        t = np.unique(np.concatenate([np.linspace(u, v, per_section + 1) for u, v in zip(ends[:-1], ends[1:])]))
+        t = section_grid(np.unique(np.concatenate([[a, z], tr.knots[(tr.knots > a) & (tr.knots < z)]])), per_section)
         phases = [sched.phases.index(sched.phase_at(x)) for x in t]
         side = next(s for s, c in sched.phases[phases[0]].contact.items() if c is Contact.NONE)
         off = 0 if side == "left" else 4

@@ -249,6 +249,10 @@ class Transcription:
                 if abs(ivs[i].t1 - ivs[i + 1].t0) < 1e-12 and (ivs[i].side == ivs[i + 1].side) == same_side]
 
     # ------------------------------------------------------------- node evaluation
+    def _anchors(self, side: str, phases: list[int]) -> np.ndarray:
+        """(3, len(phases)): x, y [m], yaw [rad] of ``side``'s foothold in each phase."""
+        return np.array([[h.x, h.y, h.yaw] for h in (self.phase(p).footholds[side] for p in phases)]).T
+
     def corner_heights(self, times: np.ndarray, phases: list[int]) -> ca.MX:
         """Heights [m] of the sole corners above the ground at ``times`` (phase indices ``phases``
         give the anchor): (8, len(times)), left sole's 4 then right's (``NodeFunctions.corners``)."""
@@ -258,8 +262,7 @@ class Transcription:
             groups.setdefault(self.phase(p).anchor, []).append(j)
         for anchor, idx in groups.items():
             q = self.joints(np.array([times[j] for j in idx]), 0).T
-            holds = [self.phase(phases[j]).footholds[anchor] for j in idx]
-            anchors = np.array([[h.x, h.y, h.yaw] for h in holds]).T
+            anchors = self._anchors(anchor, [phases[j] for j in idx])
             if self.lifting is not None:
                 core = self.fns.corners_core(anchor)
                 Z = self.lifting.lift(core.name(), core, q, anchors)
@@ -285,9 +288,7 @@ class Transcription:
         for (anchor, given, iv), idx in groups.items():
             ts = np.array([times[j] for j in idx])
             q, dq, ddq = (self.joints(ts, d).T for d in (0, 1, 2))
-            anchors = ca.DM(np.array([[self.phase(phases[j]).footholds[anchor].x,
-                                       self.phase(phases[j]).footholds[anchor].y,
-                                       self.phase(phases[j]).footholds[anchor].yaw] for j in idx]).T)
+            anchors = ca.DM(self._anchors(anchor, [phases[j] for j in idx]))
             if motion:
                 if self.lifting is not None:
                     core = self.fns.motion_core(anchor)
