@@ -27,8 +27,9 @@ from unigait import __version__
 
 FLAGS = ("-O2", "-fPIC", "-shared", "-march=native")
 #: For functions of more than ``BIG`` instructions: gcc -O2 takes minutes on megabytes of
-#: straight-line code; -Og compiles a node core's Hessian (205k instructions) in 10 s instead of
-#: 16 s at -O1, and it runs 13 % faster, to the same bits (measured on kid13).
+#: straight-line code; -Og compiled a node core's Hessian (then 205k instructions) in 10 s instead
+#: of 16 s at -O1, and it ran 13 % faster, to the same bits (measured on kid13).  Built as the
+#: Jacobian of the gradient it is 161k instructions, about 7 s.
 BIG_FLAGS = ("-Og", "-fPIC", "-shared", "-march=native")
 BIG = 50_000
 

@@ -8,6 +8,10 @@ column), g(x) = G(x, Y) and f(x) = F(x, Y) (light: no dynamics in them):
     H   = [I; T]^T  d2/d(x,Y)2 (s F + l.G)  [I; T]  +  S^T blockdiag(H_C(Z_e, mu_e)) S,
     mu  = d/dY (s F + l.G)                   (the multiplier of each core output).
 
+T itself is never formed (it is about 5 times denser than blockdiag(J_C)): J = G_x + (G_Y J_C) S,
+grad f = F_x + S^T (J_C^T F_Y), and H = H_xx + A + A^T + S^T (J_C^T H_YY J_C + H_C) S with
+A = (H_xY J_C) S, so the light and the core curvature meet in Z before one product with S.
+
 The cores' y, J_C = dy/dz and H_C = d2(mu.y)/dz2 are SX functions compiled to C once per robot
 (``unigait.codegen.cached_functions``); the light derivatives come from CasADi on G and F; the
 assembly is an MX graph of constant sparse matrices, so every sparsity is fixed when the oracle
@@ -54,7 +58,7 @@ def _derivative_builders(core: ca.Function) -> dict:
 
     def hessian():
         # the Jacobian of the gradient, not ca.hessian (symmetric colouring): a node core's Hessian
-        # is then 161k instructions instead of 205k and runs 29 % faster (kid13, compiled -Og)
+        # is then 161k instructions instead of 205k and runs in 56 us instead of 92 us (kid13, -Og)
         H = ca.jacobian(ca.gradient(ca.dot(mu, core(z, p)), z), z)
         return ca.Function(f"{name}_hess", [z, p, mu], [ca.tril2symm(ca.tril(H))], ["z", "p", "mu"], ["hess"])
 
