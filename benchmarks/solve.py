@@ -3,6 +3,9 @@ finite-difference derivatives: CasADi's sqpmethod with forward differences and a
 side by side in one run.
 
     .venv/bin/python benchmarks/solve.py [--presets static dynamic] [--repeats 5] [--fd-limit 600]
+    .venv/bin/python benchmarks/solve.py --warm [--repeats 5]         # re-plan after +10 % speed
+    .venv/bin/python benchmarks/solve.py --walk 2 4 8 16             # whole walks, and the kick
+    .venv/bin/python benchmarks/solve.py --warm --walk 2 [--repeats 5]  # a walk re-planned warm
 
 For each preset: problem build + solver set-up time (the compiled oracle, cached on disk after
 the first run), IPOPT wall time, iterations and time per iteration (medians over the repeats), and IPOPT's own split between
@@ -127,8 +130,12 @@ def main() -> None:
     ap.add_argument("--walk", nargs="*", type=int, default=[],
                     help="also plan the paper-walk for these numbers of cyclic steps (e.g. 2 4 8 16) and the kick")
     ap.add_argument("--warm", action="store_true",
-                    help="instead: re-plan each preset after a 10 %% speed change, warm-started against cold")
+                    help="instead: re-plan each preset (with --walk: the paper-walk of N steps) after a 10 %% "
+                         "speed change, warm-started against cold")
     args = ap.parse_args()
+    if args.warm and args.walk:
+        warm_walks(args.walk, args.repeats)
+        return
     if args.warm:
         warm(args.presets, args.repeats)
         return
@@ -199,6 +206,50 @@ def warm(presets: list[str], repeats: int) -> None:
         c = [statistics.median(v) for v in zip(*cold)]
         h = [statistics.median(v) for v in zip(*hot)]
         print(f"{name:<8s} {c[0]:6.2f} s {c[1]:6.0f} {h[0]:6.2f} s {h[1]:6.0f} {h[2]:5.2f} s {c[0] / h[0]:6.1f}")
+
+
+def warm_walks(steps: list[int], repeats: int) -> None:
+    """The paper-walk of N cyclic steps planned (cold), then re-planned at 1.1 x its speed:
+    warm-started from the first plan (every piece: ``unigait.warm.pieces_from_dir``) against
+    cold, side by side (start and stop gaits in parallel where the machine can), medians of
+    ``repeats``.  'plan': building and solving the pieces (wall clock); 'total': with writing
+    and verifying."""
+    import tempfile
+    from pathlib import Path
+
+    from unigait.gait.params import WalkParams
+    from unigait.verify import verify_plan
+    from unigait.walk import plan_walk
+
+    robot = load_robot("kid13")
+    print(f"kid13 paper-walk re-plan after +10 % speed, {platform.machine()}, {os.cpu_count()} cores, "
+          f"{repeats} repeats (medians); iterations: start / cyclic / stop")
+    print(f"{'N':>4s} {'cold plan':>10s} {'total':>8s} {'iterations':>12s} {'warm plan':>10s} {'total':>8s} "
+          f"{'iterations':>12s} {'ratio':>6s} {'verify':>7s}")
+
+    def run(p, out, warm_start=None):
+        t0 = time.perf_counter()
+        res = plan_walk(robot, p, out, verbose=False, verify_fn=verify_plan, warm_start=warm_start)
+        total = time.perf_counter() - t0
+        meta = json.loads((out / "plan.json").read_text())
+        its = meta["solver"]["pieces"]
+        return (meta["gait"]["planning_wall_time_s"], total, its["start"]["iterations"], its["c1"]["iterations"],
+                its["stop"]["iterations"], res.verification["pass"])
+
+    for n in steps:
+        p0 = make_params("paper-walk", model=WalkParams, overrides={"steps": n})
+        p1 = make_params("paper-walk", model=WalkParams, overrides={"steps": n, "speed": 1.1 * p0.speed})
+        with tempfile.TemporaryDirectory() as tmp:
+            run(p0, Path(tmp) / "p0")
+            cold, hot = [], []
+            for k in range(repeats):
+                cold.append(run(p1, Path(tmp) / f"cold{k}"))
+                hot.append(run(p1, Path(tmp) / f"warm{k}", Path(tmp) / "p0"))
+        c = [statistics.median(v) for v in zip(*cold)]
+        h = [statistics.median(v) for v in zip(*hot)]
+        ok = all(r[-1] for r in cold + hot)
+        print(f"{n:4d} {c[0]:8.1f} s {c[1]:6.1f} s {c[2]:4.0f}/{c[3]:3.0f}/{c[4]:3.0f} {h[0]:8.1f} s {h[1]:6.1f} s "
+              f"{h[2]:4.0f}/{h[3]:3.0f}/{h[4]:3.0f} {c[0] / h[0]:6.1f} {'passed' if ok else 'FAILED':>7s}", flush=True)
 
 
 def walks(steps: list[int]) -> None:

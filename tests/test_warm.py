@@ -12,7 +12,7 @@ from unigait.cli import main
 from unigait.gait.params import CyclicParams
 from unigait.io import PlanFileError
 from unigait.problem.cyclic import CyclicProblem
-from unigait.warm import WarmStart, WarmStartError, structure_key
+from unigait.warm import WarmStart, WarmStartError, pieces_from_dir, structure_key
 
 
 def params_of(plan_dir, **over) -> CyclicParams:
@@ -83,3 +83,52 @@ def test_refusals_name_the_problem(kid13, static_plan_dir, walk_plan_dir, kick_p
                  "--no-report", "--out", str(tmp_path / "out")])
     assert code == 2 and not (tmp_path / "out").exists()
     assert "nothing" in capsys.readouterr().err
+
+
+def walk_iterations(plan_dir) -> dict[str, int]:
+    return {k: v["iterations"] for k, v in json.loads((plan_dir / "plan.json").read_text())["solver"]["pieces"].items()}
+
+
+def test_walk_pieces_map_onto_their_own_phases(walk_plan_dir, static_plan_dir):
+    """A walk's plan gives its three solved pieces, each in its own time (phases from 0), with the
+    multipliers of its rows."""
+    pieces = pieces_from_dir(walk_plan_dir)
+    assert set(pieces) == {"start", "cyclic", "stop"}
+    assert {ws.kind for ws in pieces.values()} == {"sequence", "cyclic"}
+    for ws in pieces.values():
+        assert min(t0 for t0, _ in ws.phases.values()) == pytest.approx(0.0, abs=1e-12)
+        assert ws.lam_g is not None and ws.structure
+    assert "shift" in pieces["start"].phases and "ssp_rise" in pieces["cyclic"].phases
+    with pytest.raises(WarmStartError, match="not a walk"):
+        pieces_from_dir(static_plan_dir)
+
+
+def test_replan_of_the_same_walk_is_immediate(walk_plan_dir, tmp_path):
+    """The same walk from its own plan: every piece starts at its solution with its multipliers
+    and converges in a few iterations (fails if a piece's mapping, phases or multipliers are
+    wrong: cold, each took tens)."""
+    out = tmp_path / "again"
+    params = json.loads((walk_plan_dir / "plan.json").read_text())["gait"]["parameters"]
+    code = main(["plan", "walk", "--steps", str(params["steps"]), "--warm-start", str(walk_plan_dir), "--quiet",
+                 "--no-report", "--out", str(out)])
+    assert code == 0
+    meta = json.loads((out / "plan.json").read_text())
+    assert meta["verification"]["pass"]
+    assert meta["gait"]["warm_start"]["pieces"] == {k: {"multipliers": True} for k in ("start", "c1", "stop")}
+    cold, warm = walk_iterations(walk_plan_dir), walk_iterations(out)
+    assert all(warm[k] <= 10 < cold[k] for k in cold), (warm, cold)
+
+
+def test_walk_replan_after_a_speed_change(walk_plan_dir, tmp_path):
+    """10 % faster from the walk's plan: every piece warm-started, fewer iterations than the
+    previous cold plan took, and the verifier passes (times: benchmarks/solve.py --warm)."""
+    out = tmp_path / "faster"
+    params = json.loads((walk_plan_dir / "plan.json").read_text())["gait"]["parameters"]
+    code = main(["plan", "walk", "--steps", str(params["steps"]), "--set", f"speed={1.1 * params['speed']}",
+                 "--warm-start", str(walk_plan_dir), "--quiet", "--no-report", "--out", str(out)])
+    assert code == 0
+    meta = json.loads((out / "plan.json").read_text())
+    assert meta["verification"]["pass"]
+    assert set(meta["gait"]["warm_start"]["pieces"]) == {"start", "c1", "stop"}
+    cold, warm = walk_iterations(walk_plan_dir), walk_iterations(out)
+    assert all(warm[k] < cold[k] for k in cold), (warm, cold)

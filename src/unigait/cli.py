@@ -115,7 +115,8 @@ def _plan_sequence(args: argparse.Namespace) -> int:
           flush=True)
     ipopt = {"max_iter": args.max_iter} if args.max_iter else None
     return _planned(plan_walk(robot, params, Path(args.out), kind=args.gait_kind, verbose=not args.quiet,
-                              verify_fn=verify_plan, ipopt=ipopt, preset=args.preset), args)
+                              verify_fn=verify_plan, ipopt=ipopt, preset=args.preset, warm_start=args.warm_start),
+                    args)
 
 
 def _plan_kick(args: argparse.Namespace) -> int:
@@ -211,6 +212,10 @@ def build_parser() -> argparse.ArgumentParser:
         if kind == "walk":
             sp.add_argument("--steps", type=int, default=None, help="cyclic steps between start and stop (default 4)")
         common(sp, f"out/{kind}")
+        sp.add_argument("--warm-start", metavar="DIR", default=None,
+                        help="start from a previous walk, start or stop plan directory (re-planning after a "
+                             "parameter change): each of its solved pieces (start gait, cyclic step, stop gait) "
+                             "starts the same piece here, with its multipliers when the rows are the same")
         sp.set_defaults(func=_plan_sequence)
     kick = plan.add_parser("kick", help="kick a ball from standing (paper Sect. 6.2)")
     kick.add_argument("--preset", default="paper-kick", choices=["paper-kick"],

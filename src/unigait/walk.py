@@ -30,6 +30,7 @@ from unigait.problem.sequence import JointState, SequenceProblem, standing_postu
 from unigait.robot import Robot
 from unigait.solution import Samples, Solution
 from unigait.solve import SolveResult
+from unigait.warm import WALK_PIECES, WarmStart, structure_key
 
 MIRROR = np.diag([1.0, -1.0, 1.0])
 
@@ -89,6 +90,7 @@ class Piece:
     dx: float = 0.0
     mirrored: bool = False
     crosses_box: bool = False  # the cyclic step whose swing passes over the obstacle
+    structure: str | None = None  # unigait.warm.structure_key of the solved problem's rows
 
     def phases(self) -> list[Phase]:
         out = []
@@ -122,33 +124,44 @@ def state_at(sol: Solution, t: float) -> JointState:
     return JointState(*(sol.joints(np.array([t]), d)[0] for d in range(3)))
 
 
-def solve_result(problem, *, verbose: bool, ipopt: dict | None, label: str) -> SolveResult:
-    """IPOPT on ``problem`` from its initial guess, with a line before and after when verbose."""
+def solve_result(problem, *, verbose: bool, ipopt: dict | None, label: str,
+                 warm: WarmStart | None = None) -> SolveResult:
+    """IPOPT on ``problem`` from its initial guess, or from ``warm`` (a previous plan's piece:
+    its splines and, for the same rows, its multipliers), with a line before and after when
+    verbose."""
+    x0 = lam = None
+    if warm is not None:
+        x0, lam = warm.guess(problem)
     if verbose:
-        print(f"-- {label}: {problem.nlp.x.shape[0]} variables", flush=True)
-    res = problem.solve(verbose=False, ipopt=ipopt)
+        how = "" if warm is None else f", warm-started{' with multipliers' if lam is not None else ''}"
+        print(f"-- {label}: {problem.nlp.x.shape[0]} variables{how}", flush=True)
+    res = problem.solve(x0, verbose=False, ipopt=ipopt, lam_g0=lam)
     if verbose:
         print(f"   {label}: {res.status}, {res.iterations} iterations, {res.wall_time:.1f} s", flush=True)
     return res
 
 
-def solve_piece(problem, *, verbose: bool, ipopt: dict | None, label: str) -> tuple[Solution, SolveResult]:
-    res = solve_result(problem, verbose=verbose, ipopt=ipopt, label=label)
+def solve_piece(problem, *, verbose: bool, ipopt: dict | None, label: str,
+                warm: WarmStart | None = None) -> tuple[Solution, SolveResult]:
+    res = solve_result(problem, verbose=verbose, ipopt=ipopt, label=label, warm=warm)
     return Solution(problem.tr, res.x), res
 
 
 def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dict | None = None,
-                parts: tuple[str, ...] = ("start", "cyclic", "stop"), parallel: bool | None = None) -> list[Piece]:
+                parts: tuple[str, ...] = ("start", "cyclic", "stop"), parallel: bool | None = None,
+                warm: dict[str, WarmStart] | None = None) -> list[Piece]:
     """Solve the cyclic step, then the start and stop gaits that join it; the walk's pieces in
     order.  ``parts`` may leave out the start or the stop (``plan start`` / ``plan stop``).
     ``parallel``: solve the start and stop gaits at the same time (``unigait.parallel``; default
-    where the machine can)."""
+    where the machine can).  ``warm``: previous pieces ("start", "cyclic", "stop";
+    ``unigait.warm.pieces_from_dir``) to start those problems from; the others start cold."""
+    warm = warm or {}
     L, T = p.step_length, p.period
     x1 = p.start_step + L  # the stance foot of the first cyclic step
     n = p.steps if "cyclic" in parts else 0
     p_cyc, p, k_box = obstacle_in_cyclic_step(robot, p, x1, n)
     cyc = CyclicProblem(robot, p_cyc)
-    csol, cres = solve_piece(cyc, verbose=verbose, ipopt=ipopt, label="cyclic step")
+    csol, cres = solve_piece(cyc, verbose=verbose, ipopt=ipopt, label="cyclic step", warm=warm.get("cyclic"))
     q0 = standing_posture(robot, cyc.fns, p)
     heights = {1: p.step_height, 2: p.step_height}
     # the start and stop gaits depend only on the cyclic step: built here, solved side by side
@@ -169,22 +182,25 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
     # the derivative libraries both need, compiled (if missing) once here rather than by each
     # process at the same time
     core_derivatives(list({k: c for pr in seq.values() for k, c in pr.nlp.lifting.cores.items()}.values()))
-    jobs = [lambda pr=pr, k=k: solve_result(pr, verbose=verbose, ipopt=ipopt, label=f"{k} gait") for k, pr in seq.items()]
+    jobs = [lambda pr=pr, k=k: solve_result(pr, verbose=verbose, ipopt=ipopt, label=f"{k} gait", warm=warm.get(k))
+            for k, pr in seq.items()]
     res = dict(zip(seq, solve_side_by_side(jobs, parallel=parallel)))
     pieces: list[Piece] = []
     t = 0.0
     if "start" in seq:
         start = seq["start"]
-        pieces.append(Piece("start", Solution(start.tr, res["start"].x), start.schedule, res["start"]))
+        pieces.append(Piece("start", Solution(start.tr, res["start"].x), start.schedule, res["start"],
+                            structure=structure_key(start.nlp)))
         t = start.schedule.t1
     for k in range(1, n + 1):
         pieces.append(Piece(f"c{k}", csol, cyc.schedule, cres if k == 1 else None, t, x1 + (k - 1) * L, k % 2 == 0,
-                            k == k_box))
+                            k == k_box, structure_key(cyc.nlp) if k == 1 else None))
         t += T
     if "stop" in seq:
         stop = seq["stop"]
         x = x1 + n * L if "start" in parts else 0.0
-        pieces.append(Piece("stop", Solution(stop.tr, res["stop"].x), stop.schedule, res["stop"], t, x, n % 2 == 1))
+        pieces.append(Piece("stop", Solution(stop.tr, res["stop"].x), stop.schedule, res["stop"], t, x, n % 2 == 1,
+                            structure=structure_key(stop.nlp)))
     return pieces
 
 
@@ -223,6 +239,13 @@ def combined_schedule(pieces: list[Piece], extra: dict | None = None) -> Schedul
                     stance, other(stance), extra=dict(extra or {}))
 
 
+def _solver_state(pc: Piece) -> dict:
+    """A solved piece's multipliers with the key of its rows, for a warm start (``unigait.warm``)."""
+    if pc.result is None or pc.result.lam_g is None or pc.structure is None:
+        return {}
+    return {"solver_state": {"structure": pc.structure, "lam_g": pc.result.lam_g.tolist()}}
+
+
 def write_walk(directory: Path, robot: Robot, pieces: list[Piece], gait: dict,
                samples: Samples | None = None) -> dict:
     """Every file of a walk's plan directory (see the README's output contract).  ``samples``:
@@ -235,7 +258,8 @@ def write_walk(directory: Path, robot: Robot, pieces: list[Piece], gait: dict,
     io.write_trajectory(directory / "trajectory.csv", robot.joint_names, samples)
     io.write_json(directory / "solution.json", {
         "pieces": [{"name": pc.name, "time_offset_s": pc.dt, "x_offset_m": pc.dx, "mirrored": pc.mirrored,
-                    "t0": pc.schedule.t0, "t1": pc.schedule.t1, **pc.solution.to_dict()} for pc in pieces],
+                    "t0": pc.schedule.t0, "t1": pc.schedule.t1, **pc.solution.to_dict(), **_solver_state(pc)}
+                   for pc in pieces],
         "about": "each piece's splines in its own time and frame: world = mirror (y -> -y, legs swapped by the "
                  "robot's mirror map) if mirrored, then + x_offset_m; time = t + time_offset_s"})
     solved = [pc for pc in pieces if pc.result is not None]
@@ -258,16 +282,25 @@ def write_walk(directory: Path, robot: Robot, pieces: list[Piece], gait: dict,
 
 
 def plan_walk(robot: Robot, p: WalkParams, out: Path, *, kind: str = "walk", verbose: bool = True,
-              verify_fn=None, ipopt: dict | None = None, preset: str | None = None, parallel: bool | None = None):
+              verify_fn=None, ipopt: dict | None = None, preset: str | None = None, parallel: bool | None = None,
+              warm_start: str | Path | None = None):
     """Solve, write and verify a walk (or, with kind "start"/"stop", that gait alone) to ``out``.
-    ``parallel``: see ``walk_pieces``."""
+    ``parallel``: see ``walk_pieces``.  ``warm_start``: a previous walk, start or stop plan
+    directory; each of its solved pieces starts the same piece here (``unigait.warm``)."""
     from unigait.plan import PlanResult, VerificationError, summarize
+    from unigait.warm import pieces_from_dir
 
     parts = {"walk": ("start", "cyclic", "stop"), "start": ("start",), "stop": ("stop",)}[kind]
+    warm = pieces_from_dir(warm_start) if warm_start is not None else None
     t0 = time.perf_counter()
-    pieces = walk_pieces(robot, p, verbose=verbose, ipopt=ipopt, parts=parts, parallel=parallel)
+    pieces = walk_pieces(robot, p, verbose=verbose, ipopt=ipopt, parts=parts, parallel=parallel, warm=warm)
     gait = {"kind": kind, "preset": preset, "parameters": p.model_dump(),
             "pieces": [pc.name for pc in pieces], "planning_wall_time_s": time.perf_counter() - t0}
+    if warm is not None:  # which pieces started warm, and which of them with multipliers
+        keys = {name: key for key, (name, _) in WALK_PIECES.items()}
+        gait["warm_start"] = {"from": str(warm_start), "pieces": {
+            pc.name: {"multipliers": bool(pc.result.stats.get("warm_start"))}
+            for pc in pieces if pc.result is not None and keys.get(pc.name) in warm}}
     box = next((pc.schedule.extra.get("obstacle") for pc in pieces if pc.schedule.extra.get("obstacle")), None)
     if box is not None:  # the cyclic step's box, in the world: at the step that crosses it
         pc = next(pc for pc in pieces if pc.crosses_box)

@@ -61,26 +61,29 @@ class WarmStart:
 
     @classmethod
     def from_dir(cls, directory: str | Path) -> WarmStart:
-        """Read plan.json and solution.json of a plan directory (PlanFileError names a bad file)."""
+        """Read plan.json and solution.json of a plan directory of one problem (a cyclic step, a
+        kick; PlanFileError names a bad file).  A walk's directory: ``pieces_from_dir``."""
         d = Path(directory)
-        meta = read_plan(d)
-        path = d / "solution.json"
+        meta, sol = _read(d)
+        if isinstance(sol, dict) and "pieces" in sol:
+            raise WarmStartError(f"{d}: a {meta['gait'].get('kind')} plan of several pieces cannot "
+                                 "warm-start one problem; use a cyclic or kick plan (a walk's plan "
+                                 "warm-starts `plan walk`, `plan start` and `plan stop`)")
+        phases = {p["name"]: (float(p["t0"]), float(p["t1"])) for p in meta["phases"]}
+        return cls._from_solution(str(d), meta["gait"]["kind"], phases, sol, d / "solution.json")
+
+    @classmethod
+    def _from_solution(cls, source: str, kind: str, phases: dict[str, tuple[float, float]], sol: dict,
+                       path: Path) -> WarmStart:
         try:
-            sol = json.loads(path.read_text())
-            if isinstance(sol, dict) and "pieces" in sol:
-                raise WarmStartError(f"{d}: a {meta['gait'].get('kind')} plan of several pieces cannot "
-                                     "warm-start one problem; use a cyclic or kick plan")
             joints = QuarticSpline.from_dict(sol["joints"])
             wrenches = {(w["phase"], w["side"]): (w["components"], *QuarticSpline.from_dict(w["spline"]))
                         for w in sol["wrenches"]}
-        except FileNotFoundError:
-            raise PlanFileError(f"{path}: missing (a warm start needs the previous solution)") from None
-        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+            state = sol.get("solver_state") or {}
+            lam = np.asarray(state["lam_g"], dtype=float) if "lam_g" in state else None
+        except (KeyError, TypeError, ValueError) as exc:
             raise PlanFileError(f"{path}: not a unigait solution ({type(exc).__name__}: {exc})") from None
-        state = sol.get("solver_state") or {}
-        lam = np.asarray(state["lam_g"], dtype=float) if "lam_g" in state else None
-        phases = {p["name"]: (float(p["t0"]), float(p["t1"])) for p in meta["phases"]}
-        return cls(str(d), meta["gait"]["kind"], phases, joints, wrenches, state.get("structure"), lam)
+        return cls(source, kind, phases, joints, wrenches, state.get("structure"), lam)
 
     # ---------------------------------------------------------------- mapping
     def previous_time(self, schedule, t: np.ndarray) -> np.ndarray:
@@ -122,3 +125,52 @@ class WarmStart:
         if self.lam_g is not None and self.structure == structure_key(problem.nlp):
             lam = self.lam_g
         return x0, lam
+
+
+#: The pieces of a walk's plan that were solved, by the name ``pieces_from_dir`` gives them, and
+#: their problem kind.  The cyclic step is solved once and placed as every ``c<k>``: its first.
+WALK_PIECES = {"start": ("start", "sequence"), "cyclic": ("c1", "cyclic"), "stop": ("stop", "sequence")}
+
+
+def _read(d: Path) -> tuple[dict, dict]:
+    """(plan.json, solution.json) of a plan directory."""
+    meta = read_plan(d)
+    path = d / "solution.json"
+    try:
+        sol = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise PlanFileError(f"{path}: missing (a warm start needs the previous solution)") from None
+    except json.JSONDecodeError as exc:
+        raise PlanFileError(f"{path}: not a unigait solution (JSONDecodeError: {exc})") from None
+    if not isinstance(sol, dict):
+        raise PlanFileError(f"{path}: not a unigait solution (a JSON {type(sol).__name__})")
+    return meta, sol
+
+
+def pieces_from_dir(directory: str | Path) -> dict[str, WarmStart]:
+    """The solved pieces of a walk's plan directory (``plan walk``, ``plan start`` or ``plan
+    stop``), each a ``WarmStart`` in its own time: "start", "cyclic" and "stop", those present.
+    Each piece's phases are the plan's phases named ``<piece>.<phase>``, shifted back by the
+    piece's time offset."""
+    d = Path(directory)
+    meta, sol = _read(d)
+    if "pieces" not in sol:
+        raise WarmStartError(f"{d}: a {meta['gait'].get('kind')} plan, not a walk's; a walk, start or stop "
+                             "gait warm-starts from a plan of `plan walk`, `plan start` or `plan stop`")
+    pieces = {pc.get("name"): pc for pc in sol["pieces"] if isinstance(pc, dict)}
+    out = {}
+    for key, (name, kind) in WALK_PIECES.items():
+        pc = pieces.get(name)
+        if pc is None:
+            continue
+        try:
+            off = float(pc["time_offset_s"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise PlanFileError(f"{d / 'solution.json'}: piece {name!r} has no time offset ({exc})") from None
+        prefix = f"{name}."
+        phases = {p["name"][len(prefix):]: (float(p["t0"]) - off, float(p["t1"]) - off)
+                  for p in meta["phases"] if p["name"].startswith(prefix)}
+        out[key] = WarmStart._from_solution(f"{d} ({name})", kind, phases, pc, d / "solution.json")
+    if not out:
+        raise WarmStartError(f"{d}: has none of the pieces {[n for n, _ in WALK_PIECES.values()]}")
+    return out
