@@ -89,9 +89,9 @@ def walk_iterations(plan_dir) -> dict[str, int]:
     return {k: v["iterations"] for k, v in json.loads((plan_dir / "plan.json").read_text())["solver"]["pieces"].items()}
 
 
-def test_walk_pieces_map_onto_their_own_phases(walk_plan_dir, static_plan_dir):
+def test_walk_pieces_map_onto_their_own_phases(walk_plan_dir, static_plan_dir, kick_plan_dir):
     """A walk's plan gives its three solved pieces, each in its own time (phases from 0), with the
-    multipliers of its rows."""
+    multipliers of its rows; a cyclic plan gives the cyclic piece; a kick's is refused."""
     pieces = pieces_from_dir(walk_plan_dir)
     assert set(pieces) == {"start", "cyclic", "stop"}
     assert {ws.kind for ws in pieces.values()} == {"sequence", "cyclic"}
@@ -99,8 +99,10 @@ def test_walk_pieces_map_onto_their_own_phases(walk_plan_dir, static_plan_dir):
         assert min(t0 for t0, _ in ws.phases.values()) == pytest.approx(0.0, abs=1e-12)
         assert ws.lam_g is not None and ws.structure
     assert "shift" in pieces["start"].phases and "ssp_rise" in pieces["cyclic"].phases
-    with pytest.raises(WarmStartError, match="not a walk"):
-        pieces_from_dir(static_plan_dir)
+    cyclic = pieces_from_dir(static_plan_dir)
+    assert set(cyclic) == {"cyclic"} and cyclic["cyclic"].kind == "cyclic"
+    with pytest.raises(WarmStartError, match="kick plan"):
+        pieces_from_dir(kick_plan_dir)
 
 
 def test_replan_of_the_same_walk_is_immediate(walk_plan_dir, tmp_path):

@@ -151,12 +151,15 @@ def pieces_from_dir(directory: str | Path) -> dict[str, WarmStart]:
     """The solved pieces of a walk's plan directory (``plan walk``, ``plan start`` or ``plan
     stop``), each a ``WarmStart`` in its own time: "start", "cyclic" and "stop", those present.
     Each piece's phases are the plan's phases named ``<piece>.<phase>``, shifted back by the
-    piece's time offset."""
+    piece's time offset.  A cyclic step's plan gives the "cyclic" piece alone."""
     d = Path(directory)
     meta, sol = _read(d)
     if "pieces" not in sol:
-        raise WarmStartError(f"{d}: a {meta['gait'].get('kind')} plan, not a walk's; a walk, start or stop "
-                             "gait warm-starts from a plan of `plan walk`, `plan start` or `plan stop`")
+        kind = meta["gait"].get("kind")
+        if kind != "cyclic":
+            raise WarmStartError(f"{d}: a {kind} plan; a walk, start or stop gait warm-starts from a plan of "
+                                 "`plan walk`, `plan start`, `plan stop` or `plan cyclic`")
+        return {"cyclic": WarmStart.from_dir(d)}
     pieces = {pc.get("name"): pc for pc in sol["pieces"] if isinstance(pc, dict)}
     out = {}
     for key, (name, kind) in WALK_PIECES.items():
