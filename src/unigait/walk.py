@@ -30,7 +30,7 @@ from unigait.problem.sequence import JointState, SequenceProblem, standing_postu
 from unigait.robot import Robot
 from unigait.solution import Samples, Solution
 from unigait.solve import SolveResult
-from unigait.warm import WALK_PIECES, WarmStart, structure_key
+from unigait.warm import WALK_PIECES, WarmStart, pieces_from_dir, structure_key
 
 MIRROR = np.diag([1.0, -1.0, 1.0])
 
@@ -125,15 +125,12 @@ def state_at(sol: Solution, t: float) -> JointState:
 
 
 def solve_result(problem, *, verbose: bool, ipopt: dict | None, label: str,
-                 warm: WarmStart | None = None) -> SolveResult:
-    """IPOPT on ``problem`` from its initial guess, or from ``warm`` (a previous plan's piece:
-    its splines and, for the same rows, its multipliers), with a line before and after when
-    verbose."""
-    x0 = lam = None
-    if warm is not None:
-        x0, lam = warm.guess(problem)
+                 start: tuple[np.ndarray, np.ndarray | None] | None = None) -> SolveResult:
+    """IPOPT on ``problem`` from its initial guess, or from ``start`` = (x0, lam_g0 or None): a
+    warm start (``WarmStart.guess``), with a line before and after when verbose."""
+    x0, lam = start if start is not None else (None, None)
     if verbose:
-        how = "" if warm is None else f", warm-started{' with multipliers' if lam is not None else ''}"
+        how = "" if start is None else f", warm-started{' with multipliers' if lam is not None else ''}"
         print(f"-- {label}: {problem.nlp.x.shape[0]} variables{how}", flush=True)
     res = problem.solve(x0, verbose=False, ipopt=ipopt, lam_g0=lam)
     if verbose:
@@ -143,7 +140,8 @@ def solve_result(problem, *, verbose: bool, ipopt: dict | None, label: str,
 
 def solve_piece(problem, *, verbose: bool, ipopt: dict | None, label: str,
                 warm: WarmStart | None = None) -> tuple[Solution, SolveResult]:
-    res = solve_result(problem, verbose=verbose, ipopt=ipopt, label=label, warm=warm)
+    res = solve_result(problem, verbose=verbose, ipopt=ipopt, label=label,
+                       start=warm.guess(problem) if warm is not None else None)
     return Solution(problem.tr, res.x), res
 
 
@@ -182,7 +180,9 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
     # the derivative libraries both need, compiled (if missing) once here rather than by each
     # process at the same time
     core_derivatives(list({k: c for pr in seq.values() for k, c in pr.nlp.lifting.cores.items()}.values()))
-    jobs = [lambda pr=pr, k=k: solve_result(pr, verbose=verbose, ipopt=ipopt, label=f"{k} gait", warm=warm.get(k))
+    # warm starts mapped here, before the stop gait's process is forked
+    starts = {k: warm[k].guess(pr) for k, pr in seq.items() if k in warm}
+    jobs = [lambda pr=pr, k=k: solve_result(pr, verbose=verbose, ipopt=ipopt, label=f"{k} gait", start=starts.get(k))
             for k, pr in seq.items()]
     res = dict(zip(seq, solve_side_by_side(jobs, parallel=parallel)))
     pieces: list[Piece] = []
@@ -285,10 +285,10 @@ def plan_walk(robot: Robot, p: WalkParams, out: Path, *, kind: str = "walk", ver
               verify_fn=None, ipopt: dict | None = None, preset: str | None = None, parallel: bool | None = None,
               warm_start: str | Path | None = None):
     """Solve, write and verify a walk (or, with kind "start"/"stop", that gait alone) to ``out``.
-    ``parallel``: see ``walk_pieces``.  ``warm_start``: a previous walk, start or stop plan
-    directory; each of its solved pieces starts the same piece here (``unigait.warm``)."""
+    ``parallel``: see ``walk_pieces``.  ``warm_start``: a previous walk, start, stop or cyclic
+    plan directory; each of its solved pieces starts the same piece here
+    (``unigait.warm.pieces_from_dir``)."""
     from unigait.plan import PlanResult, VerificationError, summarize
-    from unigait.warm import pieces_from_dir
 
     parts = {"walk": ("start", "cyclic", "stop"), "start": ("start",), "stop": ("stop",)}[kind]
     warm = pieces_from_dir(warm_start) if warm_start is not None else None
