@@ -134,3 +134,19 @@ def test_walk_replan_after_a_speed_change(walk_plan_dir, tmp_path):
     assert set(meta["gait"]["warm_start"]["pieces"]) == {"start", "c1", "stop"}
     cold, warm = walk_iterations(walk_plan_dir), walk_iterations(out)
     assert all(warm[k] < cold[k] for k in cold), (warm, cold)
+
+
+def test_misleading_multipliers_are_given_up(kid13, static_plan_dir, monkeypatch):
+    """A primal-dual warm start that reaches unigait.warm.WARM_MAX_ITER is given up: the same
+    guess is solved again without the multipliers, and the result says so and counts both."""
+    import unigait.warm
+    from unigait.solve import solve
+
+    problem = CyclicProblem(kid13, params_of(static_plan_dir))
+    x0, lam = WarmStart.from_dir(static_plan_dir).guess(problem)
+    monkeypatch.setattr(unigait.warm, "WARM_MAX_ITER", 2)
+    r = solve(problem.nlp, x0, verbose=False, lam_g0=-100.0 * lam)  # wrong signs, far too large
+    fb = r.stats["warm_fallback"]
+    assert fb["status"] == "Maximum_Iterations_Exceeded" and fb["iterations"] == 2
+    assert r.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and not r.stats["warm_start"]
+    assert r.iterations > fb["iterations"] and r.max_violation < 1e-6

@@ -101,6 +101,9 @@ def plan(robot: Robot, problem, out: Path, *, gait: dict, verbose: bool = True, 
     if x0 is None:
         x0 = problem.initial_guess()
     result = problem.solve(x0, verbose=verbose, ipopt=ipopt, lam_g0=lam_g0)
+    if "warm_fallback" in result.stats:  # the multipliers were given up (unigait.solve)
+        gait = {**gait, "warm_start": {**gait["warm_start"], "multipliers": False,
+                                       "given_up": result.stats["warm_fallback"]}}
     solution = Solution(problem.tr, result.x)
     with io.staged_directory(out) as tmp:
         meta = write_plan(tmp, robot, problem, solution, result, gait)

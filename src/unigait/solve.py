@@ -96,7 +96,8 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
     live.  oracle: derivatives from ``unigait.oracle`` (False: CasADi on the expanded NLP, slow to
     set up); ``stats["t_setup"]`` is the set-up wall time [s].  lam_g0 (ng,): constraint
     multipliers of a previous solve of the same rows: IPOPT warm-starts from (x0, lam_g0) with
-    ``unigait.warm.WARM_IPOPT`` (``ipopt`` still overrides).
+    ``unigait.warm.WARM_IPOPT`` (``ipopt`` still overrides), for at most ``unigait.warm.WARM_MAX_ITER``
+    iterations; past them (or where it fails) from x0 alone (``stats["warm_fallback"]``).
 
     screen: names of inequality rows left out of the first solve (constraint screening).  At its
     solution every row is evaluated; the left-out rows it violates are taken in and the solve is
@@ -161,15 +162,37 @@ def _add_round(a: SolveResult, b: SolveResult) -> SolveResult:
 
 def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, oracle: bool,
                 lam_g0: np.ndarray | None) -> SolveResult:
-    """One IPOPT solve of all of ``nlp``'s rows (see ``solve``)."""
-    from unigait.warm import WARM_IPOPT
+    """One IPOPT solve of all of ``nlp``'s rows (see ``solve``).  With ``lam_g0``, a primal-dual
+    warm start capped at ``WARM_MAX_ITER`` iterations; where it fails or reaches the cap, the
+    same x0 is solved again without the multipliers (``stats["warm_fallback"]``: what the
+    primal-dual attempt did; its iterations and wall time are in the result's)."""
+    from unigait.warm import WARM_IPOPT, WARM_MAX_ITER
 
-    opts = dict(DEFAULT_IPOPT)
-    kw = {}
-    if lam_g0 is not None:
-        opts.update(WARM_IPOPT)
-        kw["lam_g0"] = lam_g0
-    opts.update(ipopt or {})
+    if lam_g0 is None:
+        return _solve_once(nlp, x0, verbose=verbose, opts={**DEFAULT_IPOPT, **(ipopt or {})}, oracle=oracle)
+    opts = {**DEFAULT_IPOPT, **WARM_IPOPT, **(ipopt or {})}
+    opts["max_iter"] = min(int(opts["max_iter"]), WARM_MAX_ITER)
+    t0 = time.perf_counter()
+    try:
+        return _solve_once(nlp, x0, verbose=verbose, opts=opts, oracle=oracle, lam_g0=lam_g0)
+    except SolveError as exc:
+        spent = time.perf_counter() - t0
+        if verbose:
+            print(f"warm start: {exc.status} after {exc.iterations} iterations with the previous multipliers; "
+                  "solving again from the same guess without them", flush=True)
+        res = _solve_once(nlp, x0, verbose=verbose, opts={**DEFAULT_IPOPT, **(ipopt or {})}, oracle=oracle)
+        stats = {**res.stats, "warm_fallback": {"status": exc.status, "iterations": exc.iterations,
+                                                "wall_time_s": spent}}
+        return SolveResult(res.x, res.status, res.iterations + exc.iterations, res.wall_time + spent,
+                           res.objective, res.max_violation, stats, res.lam_g)
+
+
+def _solve_once(nlp: NLP, x0: np.ndarray, *, verbose: bool, opts: dict, oracle: bool,
+                lam_g0: np.ndarray | None = None) -> SolveResult:
+    """IPOPT with the options ``opts`` from x0 (and the multipliers lam_g0); SolveError unless it
+    converged to a feasible point."""
+    opts = dict(opts)
+    kw = {} if lam_g0 is None else {"lam_g0": lam_g0}
     opts["print_level"] = 5 if verbose else 0
     opts["sb"] = "yes"
     t_setup = time.perf_counter()

@@ -134,7 +134,9 @@ def solve_result(problem, *, verbose: bool, ipopt: dict | None, label: str,
         print(f"-- {label}: {problem.nlp.x.shape[0]} variables{how}", flush=True)
     res = problem.solve(x0, verbose=False, ipopt=ipopt, lam_g0=lam)
     if verbose:
-        print(f"   {label}: {res.status}, {res.iterations} iterations, {res.wall_time:.1f} s", flush=True)
+        fb = res.stats.get("warm_fallback")
+        given_up = f" ({fb['iterations']} of them with the previous multipliers, given up)" if fb else ""
+        print(f"   {label}: {res.status}, {res.iterations} iterations{given_up}, {res.wall_time:.1f} s", flush=True)
     return res
 
 
@@ -299,7 +301,8 @@ def plan_walk(robot: Robot, p: WalkParams, out: Path, *, kind: str = "walk", ver
     if warm is not None:  # which pieces started warm, and which of them with multipliers
         keys = {name: key for key, (name, _) in WALK_PIECES.items()}
         gait["warm_start"] = {"from": str(warm_start), "pieces": {
-            pc.name: {"multipliers": bool(pc.result.stats.get("warm_start"))}
+            pc.name: {"multipliers": bool(pc.result.stats.get("warm_start")),
+                      **({"given_up": pc.result.stats["warm_fallback"]} if "warm_fallback" in pc.result.stats else {})}
             for pc in pieces if pc.result is not None and keys.get(pc.name) in warm}}
     box = next((pc.schedule.extra.get("obstacle") for pc in pieces if pc.schedule.extra.get("obstacle")), None)
     if box is not None:  # the cyclic step's box, in the world: at the step that crosses it

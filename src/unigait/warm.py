@@ -28,6 +28,12 @@ from unigait.spline import QuarticSpline, section_grid
 #: parameter needs 18-26, and the monotone barrier strategy 30-34).
 WARM_IPOPT = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-5,
               "warm_start_mult_bound_push": 1e-5, "warm_start_slack_bound_push": 1e-5}
+#: Iterations a primal-dual warm start may take before it is given up for a primal-only one from
+#: the same guess (``unigait.solve``).  The previous multipliers can mislead: the dynamic walk's
+#: stop gait after a step-length change (0.20 -> 0.18 m) took 355 iterations with them, 24
+#: without them and 42 cold; after speed and step-height changes they save up to a third
+#: (start gait 31 -> 23, 22 -> 17 iterations) and no warm start that converged took more than 33.
+WARM_MAX_ITER = 60
 #: Samples per section of the refit (a quartic per section: 13 samples determine it exactly).
 FIT_SAMPLES = 12
 
