@@ -339,3 +339,20 @@ def test_solved_plan_keeps_its_swing_clearance(plan_dir):
     (plan_dir / "plan.json").write_text(json.dumps(plan))
     c = _check(verify_plan(plan_dir), f"swing clearance ({(h + 0.01) * 1e3:g} mm, mid-swing)")
     assert not c["pass"] and 0.009 < c["worst"] < 0.011
+
+
+def test_long_plans_are_verified_in_two_halves_alike(walk_plan_dir, monkeypatch):
+    """The walk (over PARALLEL_ROWS samples) is checked in two halves side by side where the
+    machine can: the same report, check for check, as one pass over every sample."""
+    import unigait.verify as V
+    from unigait.parallel import can_fork
+
+    names = json.loads((walk_plan_dir / "plan.json").read_text())["robot"]["joint_names"]
+    n = len(io.read_trajectory(walk_plan_dir / "trajectory.csv", names)["t"])
+    assert n >= V.PARALLEL_ROWS
+    split = verify_plan(walk_plan_dir)
+    monkeypatch.setattr(V, "PARALLEL_ROWS", n + 1)
+    whole = verify_plan(walk_plan_dir)
+    assert split["checks"] == whole["checks"] and split["pass"]
+    if not can_fork():
+        pytest.skip("one core or no fork: both runs took the serial path")

@@ -1,11 +1,12 @@
-"""Solve independent problems side by side: each extra problem in a forked child process.
+"""Run independent jobs side by side: each extra job in a forked child process.
 
 A walk's start and stop gaits depend only on the cyclic step's solution, so they can be solved at
-the same time on a machine with two cores.  The problems are built in the parent before the fork
-(a child inherits them and needs no rebuild); a child sends back only numbers (x, multipliers,
-statistics) or the reason it failed, and the parent re-raises that as the same ``SolveError``.
-Where ``fork`` does not exist (Windows, and macOS by default) or there is one core, the problems
-are solved one after another.
+the same time on a machine with two cores; the verifier's per-sample pass over a long plan is
+split the same way.  The jobs' inputs are built in the parent before the fork (a child inherits
+them and needs no rebuild); a child sends back only numbers (x, multipliers, statistics, arrays)
+or the reason it failed, and the parent re-raises that as the same ``UnigaitError`` (e.g. a
+``SolveError``).  Where ``fork`` does not exist (Windows, and macOS by default) or there is one
+core, the jobs run one after another.  (No CasADi here: the verifier uses this module.)
 """
 
 from __future__ import annotations
@@ -14,8 +15,9 @@ import multiprocessing
 import os
 import traceback
 from collections.abc import Callable, Sequence
+from typing import Any
 
-from unigait.solve import SolveError, SolveResult
+from unigait.errors import UnigaitError
 
 
 def available_cores() -> int:
@@ -28,12 +30,12 @@ def can_fork() -> bool:
     return "fork" in multiprocessing.get_all_start_methods() and available_cores() >= 2
 
 
-def _child(job: Callable[[], SolveResult], conn) -> None:
-    """Send ("ok", result) or ("raise", exception): a SolveError as it is (it pickles by its
-    fields), anything else as a RuntimeError carrying the child's traceback."""
+def _child(job: Callable[[], Any], conn) -> None:
+    """Send ("ok", result) or ("raise", exception): a UnigaitError as it is (a SolveError pickles
+    by its fields), anything else as a RuntimeError carrying the child's traceback."""
     try:
         msg = ("ok", job())
-    except SolveError as exc:
+    except UnigaitError as exc:
         msg = ("raise", exc)
     except BaseException:
         msg = ("raise", RuntimeError(f"a solve in a child process failed:\n{traceback.format_exc()}"))
@@ -41,11 +43,12 @@ def _child(job: Callable[[], SolveResult], conn) -> None:
     conn.close()
 
 
-def solve_side_by_side(jobs: Sequence[Callable[[], SolveResult]], *, parallel: bool | None = None) -> list[SolveResult]:
-    """Run every ``jobs[i]()`` (a solve returning a ``SolveResult``) and return their results in
-    order: jobs[1:] in forked children while the parent runs jobs[0], when ``parallel`` (default:
-    ``can_fork()``); else one after another.  A failed job raises its ``SolveError`` (or a
-    RuntimeError with the child's traceback) after every job has finished."""
+def solve_side_by_side(jobs: Sequence[Callable[[], Any]], *, parallel: bool | None = None) -> list[Any]:
+    """Run every ``jobs[i]()`` (e.g. a solve returning a ``SolveResult``; any picklable result)
+    and return their results in order: jobs[1:] in forked children while the parent runs
+    jobs[0], when ``parallel`` (default: ``can_fork()``); else one after another.  A failed job
+    raises its ``UnigaitError`` (or a RuntimeError with the child's traceback) after every job
+    has finished."""
     if parallel is None:
         parallel = can_fork()
     if not parallel or len(jobs) < 2:

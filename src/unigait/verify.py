@@ -106,38 +106,57 @@ def _load(directory: Path):
     return plan, model, names, perm, sole_fid, tr, by_name, holds, params, feet
 
 
+#: Samples from which the verifier's per-sample pass is split over two processes where the
+#: machine can (``unigait.parallel``): a walk of 16 steps has about 10k (1 kHz), a cyclic step 501.
+PARALLEL_ROWS = 2000
+
+
 def _rows(model, data, perm, sole_fid, tr, names, anchor):
-    """Per-row Pinocchio pass: sole poses, dynamics residual, ZMP, CoM, anchor acceleration check."""
+    """Per-row Pinocchio pass: sole poses, dynamics residual, ZMP, CoM, anchor acceleration check;
+    on long plans in two halves side by side (``PARALLEL_ROWS``)."""
+    from unigait.parallel import can_fork, solve_side_by_side
+
     N, n = len(tr["t"]), len(names)
     P = np.column_stack([tr[f"base_{k}"] for k in ("x", "y", "z", "qx", "qy", "qz", "qw")])
     Q, DQ, DDQ, TAU = (np.column_stack([tr[f"{p}_{names[i]}"] for i in perm]) for p in ("q", "dq", "ddq", "tau"))
     W = {s: np.column_stack([tr[f"{s}_{k}"] for k in ("fx", "fy", "fz", "mx", "my", "mz")]) for s in SIDES}
-    out = {"R": np.zeros((N, 2, 3, 3)), "p": np.zeros((N, 2, 3)), "res": np.zeros((N, 6 + n)),
-           "zmp": np.zeros((N, 2)), "com": np.zeros((N, 3)), "acc": np.zeros(N)}
-    for k in range(N):
-        quat = P[k, 3:] / np.linalg.norm(P[k, 3:])
-        q = np.concatenate([P[k, :3], quat, Q[k]])
-        pin.computeJointJacobians(model, data, q)
-        J = {s: pin.getFrameJacobian(model, data, sole_fid[s], pin.LOCAL_WORLD_ALIGNED) for s in SIDES}
-        fa = sole_fid[anchor[k]]
-        Ja = pin.getFrameJacobian(model, data, fa, pin.LOCAL)
-        for i, s in enumerate(SIDES):
-            M = data.oMf[sole_fid[s]]
-            out["R"][k, i], out["p"][k, i] = M.rotation, M.translation
-        v = np.concatenate([-np.linalg.solve(Ja[:, :6], Ja[:, 6:] @ DQ[k]), DQ[k]])
-        a = np.concatenate([np.zeros(6), DDQ[k]])
-        pin.forwardKinematics(model, data, q, v, a)
-        a[:6] = -np.linalg.solve(Ja[:, :6], pin.getFrameAcceleration(model, data, fa, pin.LOCAL).vector)
-        pin.forwardKinematics(model, data, q, v, a)  # double check: the anchor sole is at rest
-        out["acc"][k] = np.linalg.norm(pin.getFrameAcceleration(model, data, fa, pin.LOCAL).vector)
-        tau_full = pin.rnea(model, data, q, v, a)
-        out["res"][k] = tau_full - J["left"].T @ W["left"][k] - J["right"].T @ W["right"][k]
-        out["res"][k, 6:] -= TAU[k]
-        Rb = pin.Quaternion(quat[3], *quat[:3]).toRotationMatrix()  # (w, x, y, z)
-        F = Rb @ tau_full[:3]
-        Mo = Rb @ tau_full[3:6] + np.cross(P[k, :3], F)
-        out["zmp"][k] = [-Mo[1] / F[2], Mo[0] / F[2]] if F[2] > 1e-9 else [np.nan, np.nan]  # no ZMP in flight
-        out["com"][k] = pin.centerOfMass(model, data, q)
+
+    def part(k0: int, k1: int) -> dict:
+        m = k1 - k0
+        out = {"R": np.zeros((m, 2, 3, 3)), "p": np.zeros((m, 2, 3)), "res": np.zeros((m, 6 + n)),
+               "zmp": np.zeros((m, 2)), "com": np.zeros((m, 3)), "acc": np.zeros(m)}
+        for j, k in enumerate(range(k0, k1)):
+            quat = P[k, 3:] / np.linalg.norm(P[k, 3:])
+            q = np.concatenate([P[k, :3], quat, Q[k]])
+            pin.computeJointJacobians(model, data, q)
+            J = {s: pin.getFrameJacobian(model, data, sole_fid[s], pin.LOCAL_WORLD_ALIGNED) for s in SIDES}
+            fa = sole_fid[anchor[k]]
+            Ja = pin.getFrameJacobian(model, data, fa, pin.LOCAL)
+            for i, s in enumerate(SIDES):
+                M = data.oMf[sole_fid[s]]
+                out["R"][j, i], out["p"][j, i] = M.rotation, M.translation
+            v = np.concatenate([-np.linalg.solve(Ja[:, :6], Ja[:, 6:] @ DQ[k]), DQ[k]])
+            a = np.concatenate([np.zeros(6), DDQ[k]])
+            pin.forwardKinematics(model, data, q, v, a)
+            a[:6] = -np.linalg.solve(Ja[:, :6], pin.getFrameAcceleration(model, data, fa, pin.LOCAL).vector)
+            pin.forwardKinematics(model, data, q, v, a)  # double check: the anchor sole is at rest
+            out["acc"][j] = np.linalg.norm(pin.getFrameAcceleration(model, data, fa, pin.LOCAL).vector)
+            tau_full = pin.rnea(model, data, q, v, a)
+            out["res"][j] = tau_full - J["left"].T @ W["left"][k] - J["right"].T @ W["right"][k]
+            out["res"][j, 6:] -= TAU[k]
+            Rb = pin.Quaternion(quat[3], *quat[:3]).toRotationMatrix()  # (w, x, y, z)
+            F = Rb @ tau_full[:3]
+            Mo = Rb @ tau_full[3:6] + np.cross(P[k, :3], F)
+            out["zmp"][j] = [-Mo[1] / F[2], Mo[0] / F[2]] if F[2] > 1e-9 else [np.nan, np.nan]  # no ZMP in flight
+            out["com"][j] = pin.centerOfMass(model, data, q)
+        return out
+
+    if N >= PARALLEL_ROWS and can_fork():
+        h = N // 2
+        halves = solve_side_by_side([lambda: part(0, h), lambda: part(h, N)])
+        out = {k: np.concatenate([halves[0][k], halves[1][k]]) for k in halves[0]}
+    else:
+        out = part(0, N)
     return out, P, Q, DQ, DDQ, TAU, W
 
 
