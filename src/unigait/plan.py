@@ -18,7 +18,7 @@ from unigait.errors import UnigaitError
 from unigait.robot import Robot
 from unigait.solution import Solution
 from unigait.solve import SolveResult
-from unigait.warm import WarmStart, structure_key
+from unigait.warm import WarmStart, structure_key, warm_record
 
 
 class VerificationError(UnigaitError):
@@ -97,13 +97,11 @@ def plan(robot: Robot, problem, out: Path, *, gait: dict, verbose: bool = True, 
     if warm_start is not None:
         ws = warm_start if isinstance(warm_start, WarmStart) else WarmStart.from_dir(warm_start)
         x0, lam_g0 = ws.guess(problem)
-        gait = {**gait, "warm_start": {"from": ws.source, "multipliers": lam_g0 is not None}}
     if x0 is None:
         x0 = problem.initial_guess()
     result = problem.solve(x0, verbose=verbose, ipopt=ipopt, lam_g0=lam_g0)
-    if "warm_fallback" in result.stats:  # the multipliers were given up (unigait.solve)
-        gait = {**gait, "warm_start": {**gait["warm_start"], "multipliers": False,
-                                       "given_up": result.stats["warm_fallback"]}}
+    if warm_start is not None:
+        gait = {**gait, "warm_start": {"from": ws.source, **warm_record(result.stats)}}
     solution = Solution(problem.tr, result.x)
     with io.staged_directory(out) as tmp:
         meta = write_plan(tmp, robot, problem, solution, result, gait)

@@ -168,8 +168,9 @@ def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, 
     primal-dual attempt did; its iterations and wall time are in the result's)."""
     from unigait.warm import WARM_IPOPT, WARM_MAX_ITER
 
+    cold = {**DEFAULT_IPOPT, **(ipopt or {})}
     if lam_g0 is None:
-        return _solve_once(nlp, x0, verbose=verbose, opts={**DEFAULT_IPOPT, **(ipopt or {})}, oracle=oracle)
+        return _solve_once(nlp, x0, verbose=verbose, opts=cold, oracle=oracle)
     opts = {**DEFAULT_IPOPT, **WARM_IPOPT, **(ipopt or {})}
     opts["max_iter"] = min(int(opts["max_iter"]), WARM_MAX_ITER)
     t0 = time.perf_counter()
@@ -180,7 +181,7 @@ def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, 
         if verbose:
             print(f"warm start: {exc.status} after {exc.iterations} iterations with the previous multipliers; "
                   "solving again from the same guess without them", flush=True)
-        res = _solve_once(nlp, x0, verbose=verbose, opts={**DEFAULT_IPOPT, **(ipopt or {})}, oracle=oracle)
+        res = _solve_once(nlp, x0, verbose=verbose, opts=cold, oracle=oracle)
         stats = {**res.stats, "warm_fallback": {"status": exc.status, "iterations": exc.iterations,
                                                 "wall_time_s": spent}}
         return SolveResult(res.x, res.status, res.iterations + exc.iterations, res.wall_time + spent,

@@ -30,7 +30,7 @@ from unigait.problem.sequence import JointState, SequenceProblem, standing_postu
 from unigait.robot import Robot
 from unigait.solution import Samples, Solution
 from unigait.solve import SolveResult
-from unigait.warm import WALK_PIECES, WarmStart, pieces_from_dir, structure_key
+from unigait.warm import WALK_PIECES, WarmStart, pieces_from_dir, structure_key, warm_record
 
 MIRROR = np.diag([1.0, -1.0, 1.0])
 
@@ -301,8 +301,7 @@ def plan_walk(robot: Robot, p: WalkParams, out: Path, *, kind: str = "walk", ver
     if warm is not None:  # which pieces started warm, and which of them with multipliers
         keys = {name: key for key, (name, _) in WALK_PIECES.items()}
         gait["warm_start"] = {"from": str(warm_start), "pieces": {
-            pc.name: {"multipliers": bool(pc.result.stats.get("warm_start")),
-                      **({"given_up": pc.result.stats["warm_fallback"]} if "warm_fallback" in pc.result.stats else {})}
+            pc.name: warm_record(pc.result.stats)
             for pc in pieces if pc.result is not None and keys.get(pc.name) in warm}}
     box = next((pc.schedule.extra.get("obstacle") for pc in pieces if pc.schedule.extra.get("obstacle")), None)
     if box is not None:  # the cyclic step's box, in the world: at the step that crosses it

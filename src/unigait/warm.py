@@ -75,8 +75,7 @@ class WarmStart:
             raise WarmStartError(f"{d}: a {meta['gait'].get('kind')} plan of several pieces cannot "
                                  "warm-start one problem; use a cyclic or kick plan (a walk's plan "
                                  "warm-starts `plan walk`, `plan start` and `plan stop`)")
-        phases = {p["name"]: (float(p["t0"]), float(p["t1"])) for p in meta["phases"]}
-        return cls._from_solution(str(d), meta["gait"]["kind"], phases, sol, d / "solution.json")
+        return cls._from_solution(str(d), meta["gait"]["kind"], _phases(meta), sol, d / "solution.json")
 
     @classmethod
     def _from_solution(cls, source: str, kind: str, phases: dict[str, tuple[float, float]], sol: dict,
@@ -138,6 +137,21 @@ class WarmStart:
 WALK_PIECES = {"start": ("start", "sequence"), "cyclic": ("c1", "cyclic"), "stop": ("stop", "sequence")}
 
 
+def warm_record(stats: dict) -> dict:
+    """What a warm-started solve did with the previous multipliers, for plan.json: used or not,
+    and what the primal-dual attempt did where it was given up (``unigait.solve``)."""
+    out = {"multipliers": bool(stats.get("warm_start"))}
+    if "warm_fallback" in stats:
+        out["given_up"] = stats["warm_fallback"]
+    return out
+
+
+def _phases(meta: dict, prefix: str = "", offset: float = 0.0) -> dict[str, tuple[float, float]]:
+    """name -> (t0, t1) [s] of plan.json's phases named ``prefix<name>``, ``offset`` earlier."""
+    return {p["name"][len(prefix):]: (float(p["t0"]) - offset, float(p["t1"]) - offset)
+            for p in meta["phases"] if p["name"].startswith(prefix)}
+
+
 def _read(d: Path) -> tuple[dict, dict]:
     """(plan.json, solution.json) of a plan directory."""
     meta = read_plan(d)
@@ -165,7 +179,7 @@ def pieces_from_dir(directory: str | Path) -> dict[str, WarmStart]:
         if kind != "cyclic":
             raise WarmStartError(f"{d}: a {kind} plan; a walk, start or stop gait warm-starts from a plan of "
                                  "`plan walk`, `plan start`, `plan stop` or `plan cyclic`")
-        return {"cyclic": WarmStart.from_dir(d)}
+        return {"cyclic": WarmStart._from_solution(str(d), kind, _phases(meta), sol, d / "solution.json")}
     pieces = {pc.get("name"): pc for pc in sol["pieces"] if isinstance(pc, dict)}
     out = {}
     for key, (name, kind) in WALK_PIECES.items():
@@ -176,10 +190,8 @@ def pieces_from_dir(directory: str | Path) -> dict[str, WarmStart]:
             off = float(pc["time_offset_s"])
         except (KeyError, TypeError, ValueError) as exc:
             raise PlanFileError(f"{d / 'solution.json'}: piece {name!r} has no time offset ({exc})") from None
-        prefix = f"{name}."
-        phases = {p["name"][len(prefix):]: (float(p["t0"]) - off, float(p["t1"]) - off)
-                  for p in meta["phases"] if p["name"].startswith(prefix)}
-        out[key] = WarmStart._from_solution(f"{d} ({name})", kind, phases, pc, d / "solution.json")
+        out[key] = WarmStart._from_solution(f"{d} ({name})", kind, _phases(meta, f"{name}.", off), pc,
+                                            d / "solution.json")
     if not out:
         raise WarmStartError(f"{d}: has none of the pieces {[n for n, _ in WALK_PIECES.values()]}")
     return out
