@@ -17,7 +17,12 @@ fatrop through ``nlpsol``'s ``cache`` option.
 Measured (README, Benchmarks): on the paper walk's start gait fatrop's first search direction had
 not finished after 90 s (BLASFEO dsyrk in its AugSystemSolver; 500 to 820 path rows per stage
 against 60 to 90 variables), where IPOPT takes 48 iterations, 6.9 s (81 and 16.4 s on the power
-basis).  It monkeypatches unigait internals, so it may need updating as they change.
+basis), also with IPOPT's gradient-based scaling applied first.  A random OCP of the same shape
+(``fatrop_toy.py``) is 10 times faster with fatrop than with IPOPT; what this problem has and the
+toy has not are equality rows on a stage's states alone (the boundary events at knots, printed
+with ``pure``).  It monkeypatches unigait internals, so it may need updating as they change.
+
+    timeout 200 .venv/bin/python benchmarks/spikes/fatrop_start.py paper-walk start fatrop 0 time pure
 """
 import sys, time, json, numpy as np, scipy.sparse as sp, casadi as ca
 import unigait
@@ -154,18 +159,39 @@ for k in range(K):
     rperm += path; ngs.append(len(path))
 # rows without variables?
 assert len(rperm) == ng, (len(rperm), ng)
+# IPOPT's gradient-based scaling at x0 (fatrop has none): rows whose largest derivative exceeds
+# 100 scaled down to 100, the gap rows kept as they are (their x_{k+1} coefficient must stay 1)
+gap_rows = np.zeros(ng, bool); gap_rows[list(gap_var)] = True
+rowmax = np.asarray(abs(J).max(axis=1).todense()).ravel()
+D = np.where(gap_rows, D, np.minimum(1.0, 100.0 / np.maximum(rowmax, 1e-300)))
+gf0 = np.array(orc.grad_f(x0, [])[1]).ravel()
+obj_scale = float(min(1.0, 100.0 / max(np.abs(gf0).max(), 1e-300)))
+print("objective scale %.3g, rows scaled down %d" % (obj_scale, int(((D < 1) & ~gap_rows).sum())))
 xperm, rperm = np.array(xperm), np.array(rperm)
 assert len(np.unique(xperm)) == nx
 inv_x = np.empty(nx, int); inv_x[xperm] = np.arange(nx)
 inv_r = np.empty(ng, int); inv_r[rperm] = np.arange(ng)
 print("stages", K, "nx", nxs, "\nnu", nus, "\nng", ngs, flush=True)
+neq_stage = [int(sum(eq[i] for i in np.nonzero((smax == k) & (smin == k))[0])) for k in range(K)]
+print("path equalities per stage", neq_stage)
+pure = []
+for k in range(K):
+    rows_k = [i for i in np.nonzero((smax == k) & (smin == k))[0] if eq[i]]
+    n_pure = sum(1 for i in rows_k if is_state[Jp.indices[Jp.indptr[i]:Jp.indptr[i + 1]]].all())
+    pure.append(n_pure)
+print("pure-state path equalities per stage", pure)
+if "pure" in sys.argv:
+    for k in range(K):
+        rows_k = [i for i in np.nonzero((smax == k) & (smin == k))[0] if eq[i] and is_state[Jp.indices[Jp.indptr[i]:Jp.indptr[i + 1]]].all()]
+        if rows_k: print(k, sorted(set(names[rows_k])))
+print("stages with more path equalities than controls:", [(k, neq_stage[k], nus[k]) for k in range(K) if neq_stage[k] > nus[k]])
 Dp = ca.DM(D[rperm])
 xf, pp = ca.MX.sym("x", nx), ca.MX.sym("p", 0)
 lf, lgf = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
 xo = xf[inv_x.tolist()]
 Ff = ca.Function("F", [orc.x], [orc.f]); Fg = ca.Function("G", [orc.x], [orc.g])
-fexpr = Ff(xo); gexpr = Dp * Fg(xo)[rperm.tolist()]
-fgrad = orc.grad_f(xo, pp)[1][xperm.tolist()]
+fexpr = obj_scale * Ff(xo); gexpr = Dp * Fg(xo)[rperm.tolist()]
+fgrad = obj_scale * orc.grad_f(xo, pp)[1][xperm.tolist()]
 gj, Jo = orc.jac_g(xo, pp)
 Jf = (ca.diag(Dp) @ Jo[rperm.tolist(), :])[:, xperm.tolist()]
 # the gap rows' x_{k+1} entries exactly 1 (they are 1 up to rounding after the row scaling)
@@ -183,10 +209,10 @@ print("identity entries", int(_isI.sum()), "of", sum(nxs))
 mask = ca.DM(_Js, (~_isI).astype(float)); ones = ca.DM(_Js, _isI.astype(float))
 Jf = Jf * mask + ones
 lam_o = (Dp * lgf)[inv_r.tolist()]
-Hu = orc.hess_lag(xo, pp, lf, lam_o)
+Hu = orc.hess_lag(xo, pp, obj_scale * lf, lam_o)
 Hfull = Hu + Hu.T - ca.diag(ca.diag(Hu))
 Hf = Hfull[xperm.tolist(), xperm.tolist()]
-gradL = (lf * orc.grad_f(xo, pp)[1] + ca.mtimes(Jo.T, lam_o))[xperm.tolist()]
+gradL = (obj_scale * lf * orc.grad_f(xo, pp)[1] + ca.mtimes(Jo.T, lam_o))[xperm.tolist()]
 cache = {"nlp_grad_f": ca.Function("nlp_grad_f", [xf, pp], [fgrad], ["x", "p"], ["grad_f_x"]),
          "nlp_jac_g": ca.Function("nlp_jac_g", [xf, pp], [gexpr, Jf], ["x", "p"], ["g", "jac_g_x"]),
          "nlp_grad": ca.Function("nlp_grad", [xf, pp, lf, lgf], [fexpr, gexpr, gradL, ca.MX(0, 1)], ["x", "p", "lam_f", "lam_g"], ["f", "g", "grad_gamma_x", "grad_gamma_p"]),
@@ -240,5 +266,5 @@ st = solver.stats()
 xs = np.array(sol["x"]).ravel()[inv_x]
 g = np.array(Fg(xs)).ravel()
 viol = np.maximum(np.maximum(lbg - g, g - ubg), 0)
-print(mode, "success", st.get("success"), st.get("return_status"), "iters", st.get("iter_count"), "wall %.2f" % wall, "f %.6f" % float(sol["f"]), "max viol %.2e" % viol.max(), names[viol.argmax()])
+print(mode, "success", st.get("success"), st.get("return_status"), "iters", st.get("iter_count"), "wall %.2f" % wall, "f %.6f" % (float(sol["f"]) / obj_scale), "max viol %.2e" % viol.max(), names[viol.argmax()])
 print({k: v for k, v in st.items() if "time" in k or "t_wall" in k})
