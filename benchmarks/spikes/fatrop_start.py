@@ -20,7 +20,10 @@ against 60 to 90 variables), where IPOPT takes 48 iterations, 6.9 s (81 and 16.4
 basis), also with IPOPT's gradient-based scaling applied first.  A random OCP of the same shape
 (``fatrop_toy.py``) is 10 times faster with fatrop than with IPOPT; what this problem has and the
 toy has not are equality rows on a stage's states alone (the boundary events at knots, printed
-with ``pure``).  It monkeypatches unigait internals, so it may need updating as they change.
+with ``pure``), but with them left out (``drop-pure``: a different problem, for the diagnosis
+only) the first search direction did not finish either; an indefinite Hessian (the toy's is
+positive definite) is still to rule out.  It monkeypatches unigait internals, so it may need
+updating as they change.
 
     timeout 200 .venv/bin/python benchmarks/spikes/fatrop_start.py paper-walk start fatrop 0 time pure
 """
@@ -156,9 +159,11 @@ for k in range(K):
         for i in gn:
             D[i] = 1.0 / J[i, gap_var[i]]
     path = [i for i in np.nonzero((smax == k) & (smin == k))[0]]
+    if "drop-pure" in sys.argv:  # diagnosis only: a different problem
+        path = [i for i in path if not (eq[i] and is_state[Jp.indices[Jp.indptr[i]:Jp.indptr[i + 1]]].all())]
     rperm += path; ngs.append(len(path))
 # rows without variables?
-assert len(rperm) == ng, (len(rperm), ng)
+assert len(rperm) == ng or "drop-pure" in sys.argv, (len(rperm), ng)
 # IPOPT's gradient-based scaling at x0 (fatrop has none): rows whose largest derivative exceeds
 # 100 scaled down to 100, the gap rows kept as they are (their x_{k+1} coefficient must stay 1)
 gap_rows = np.zeros(ng, bool); gap_rows[list(gap_var)] = True
@@ -170,7 +175,8 @@ print("objective scale %.3g, rows scaled down %d" % (obj_scale, int(((D < 1) & ~
 xperm, rperm = np.array(xperm), np.array(rperm)
 assert len(np.unique(xperm)) == nx
 inv_x = np.empty(nx, int); inv_x[xperm] = np.arange(nx)
-inv_r = np.empty(ng, int); inv_r[rperm] = np.arange(ng)
+ngf = len(rperm)  # rows handed to fatrop (all of them, unless drop-pure)
+Psel = sp.csr_matrix((np.ones(ngf), (np.arange(ngf), rperm)), shape=(ngf, ng))
 print("stages", K, "nx", nxs, "\nnu", nus, "\nng", ngs, flush=True)
 neq_stage = [int(sum(eq[i] for i in np.nonzero((smax == k) & (smin == k))[0])) for k in range(K)]
 print("path equalities per stage", neq_stage)
@@ -187,7 +193,7 @@ if "pure" in sys.argv:
 print("stages with more path equalities than controls:", [(k, neq_stage[k], nus[k]) for k in range(K) if neq_stage[k] > nus[k]])
 Dp = ca.DM(D[rperm])
 xf, pp = ca.MX.sym("x", nx), ca.MX.sym("p", 0)
-lf, lgf = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+lf, lgf = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ngf)
 xo = xf[inv_x.tolist()]
 Ff = ca.Function("F", [orc.x], [orc.f]); Fg = ca.Function("G", [orc.x], [orc.g])
 fexpr = obj_scale * Ff(xo); gexpr = Dp * Fg(xo)[rperm.tolist()]
@@ -199,7 +205,7 @@ _Js = ca.Function("tmp", [xf, pp], [Jf]).sparsity_out(0)
 _jr, _jc = map(np.array, _Js.get_triplet())
 _cs = np.concatenate([[k] * (nxs[k] + nus[k]) for k in range(K)])
 _coff = np.concatenate([[0], np.cumsum([nxs[k] + nus[k] for k in range(K)])])
-_rs = np.empty(ng, int); _rg = np.full(ng, -1); _o = 0
+_rs = np.empty(ngf, int); _rg = np.full(ngf, -1); _o = 0
 for k in range(K):
     if k + 1 < K:
         _rs[_o:_o + nxs[k + 1]] = k; _rg[_o:_o + nxs[k + 1]] = np.arange(nxs[k + 1]); _o += nxs[k + 1]
@@ -208,7 +214,7 @@ _isI = (_rg[_jr] >= 0) & (_cs[_jc] == _rs[_jr] + 1) & (_jc - _coff[np.minimum(_r
 print("identity entries", int(_isI.sum()), "of", sum(nxs))
 mask = ca.DM(_Js, (~_isI).astype(float)); ones = ca.DM(_Js, _isI.astype(float))
 Jf = Jf * mask + ones
-lam_o = (Dp * lgf)[inv_r.tolist()]
+lam_o = ca.mtimes(ca.DM(Psel.T), Dp * lgf)
 Hu = orc.hess_lag(xo, pp, obj_scale * lf, lam_o)
 Hfull = Hu + Hu.T - ca.diag(ca.diag(Hu))
 Hf = Hfull[xperm.tolist(), xperm.tolist()]
@@ -230,7 +236,7 @@ opts = {"structure_detection": "manual", "N": K - 1, "nx": nxs, "nu": nus, "ng":
         "print_time": False, "cache": cache, 
         "fatrop": {"print_level": int(sys.argv[4]) if len(sys.argv) > 4 else 0, "tol": 1e-6, "max_iter": 1000}}
 Js = cache["nlp_jac_g"].sparsity_out(1); jr, jc = map(np.array, Js.get_triplet())
-row_stage = np.empty(ng, int); row_gap = np.zeros(ng, bool); o = 0
+row_stage = np.empty(ngf, int); row_gap = np.zeros(ngf, bool); o = 0
 for k in range(K):
     if k + 1 < K:
         row_stage[o:o + nxs[k + 1]] = k; row_gap[o:o + nxs[k + 1]] = True; o += nxs[k + 1]
@@ -239,7 +245,7 @@ col_stage = st_of
 col_off = np.concatenate([[0], np.cumsum([nxs[k] + nus[k] for k in range(K)])])
 okk = (col_stage[jc] == row_stage[jr])
 # gap: next-stage state diagonal
-rowpos = np.empty(ng, int)
+rowpos = np.empty(ngf, int)
 o = 0
 for k in range(K):
     if k + 1 < K:
@@ -251,7 +257,7 @@ print("bad Jacobian entries", int(bad.sum()), [(int(a), int(b), int(row_stage[a]
 if bad.any():
     print(collections.Counter([names[rperm[a]] for a in jr[bad]]))
 if "time" in sys.argv:
-    lam0 = np.random.default_rng(0).normal(size=ng)
+    lam0 = np.random.default_rng(0).normal(size=ngf)
     for nm, fn in cache.items():
         a = [x0[xperm], []] + ([1.0, lam0] if fn.n_in() == 4 else [])
         fn(*a); tt = time.perf_counter(); fn(*a); print(nm, "%.1f ms" % (1e3 * (time.perf_counter() - tt)), flush=True)
