@@ -21,8 +21,8 @@ basis), also with IPOPT's gradient-based scaling applied first.  A random OCP of
 (``fatrop_toy.py``) is 10 times faster with fatrop than with IPOPT; what this problem has and the
 toy has not are equality rows on a stage's states alone (the boundary events at knots, printed
 with ``pure``), but with them left out (``drop-pure``: a different problem, for the diagnosis
-only) the first search direction did not finish either; an indefinite Hessian (the toy's is
-positive definite) is still to rule out.  It monkeypatches unigait internals, so it may need
+only) the first search direction did not finish either, nor with the Hessian convexified
+(``convexify=eigen-clip``).  It monkeypatches unigait internals, so it may need
 updating as they change.
 
     timeout 200 .venv/bin/python benchmarks/spikes/fatrop_start.py paper-walk start fatrop 0 time pure
@@ -232,7 +232,8 @@ blk = np.searchsorted(tr.offsets, np.arange(nx), side="right") - 1
 xo_r, xo_c = xperm[hr[cross]], xperm[hc[cross]]
 import collections
 print(collections.Counter([(int(blk[a]), int(stage[a]), int(blk[b]), int(stage[b])) for a, b in zip(xo_r, xo_c)]).most_common(12))
-opts = {"structure_detection": "manual", "N": K - 1, "nx": nxs, "nu": nus, "ng": ngs, "equality": eq[rperm].tolist(),
+convexify = next((a.split("=", 1)[1] for a in sys.argv if a.startswith("convexify=")), None)
+opts = {**({"convexify_strategy": convexify} if convexify else {}), "structure_detection": "manual", "N": K - 1, "nx": nxs, "nu": nus, "ng": ngs, "equality": eq[rperm].tolist(),
         "print_time": False, "cache": cache, 
         "fatrop": {"print_level": int(sys.argv[4]) if len(sys.argv) > 4 else 0, "tol": 1e-6, "max_iter": 1000}}
 Js = cache["nlp_jac_g"].sparsity_out(1); jr, jc = map(np.array, Js.get_triplet())
