@@ -22,7 +22,10 @@ basis), also with IPOPT's gradient-based scaling applied first.  A random OCP of
 toy has not are equality rows on a stage's states alone (the boundary events at knots, printed
 with ``pure``), but with them left out (``drop-pure``: a different problem, for the diagnosis
 only) the first search direction did not finish either, nor with the Hessian convexified
-(``convexify=eigen-clip``).  It monkeypatches unigait internals, so it may need
+(``convexify=eigen-clip``).  ``drop=NAME,...`` leaves path rows out by name prefix (diagnosis):
+with only the gap rows and the wrench rows fatrop iterates; the contact rows together with the
+lateral coordination, or the boundary events at knots together, make it hang, each group alone
+does not (``max_iter=3`` and ``timeout 45`` make such a bisection quick).  It monkeypatches unigait internals, so it may need
 updating as they change.
 
     timeout 200 .venv/bin/python benchmarks/spikes/fatrop_start.py paper-walk start fatrop 0 time pure
@@ -159,11 +162,14 @@ for k in range(K):
         for i in gn:
             D[i] = 1.0 / J[i, gap_var[i]]
     path = [i for i in np.nonzero((smax == k) & (smin == k))[0]]
+    drop = next((a.split("=", 1)[1].split(",") for a in sys.argv if a.startswith("drop=")), [])
+    if drop:  # diagnosis only: a different problem without the path rows of these names
+        path = [i for i in path if not any(names[i].startswith(d) for d in drop)]
     if "drop-pure" in sys.argv:  # diagnosis only: a different problem
         path = [i for i in path if not (eq[i] and is_state[Jp.indices[Jp.indptr[i]:Jp.indptr[i + 1]]].all())]
     rperm += path; ngs.append(len(path))
 # rows without variables?
-assert len(rperm) == ng or "drop-pure" in sys.argv, (len(rperm), ng)
+assert len(rperm) == ng or "drop-pure" in sys.argv or any(a.startswith("drop=") for a in sys.argv), (len(rperm), ng)
 # IPOPT's gradient-based scaling at x0 (fatrop has none): rows whose largest derivative exceeds
 # 100 scaled down to 100, the gap rows kept as they are (their x_{k+1} coefficient must stay 1)
 gap_rows = np.zeros(ng, bool); gap_rows[list(gap_var)] = True
@@ -235,7 +241,8 @@ print(collections.Counter([(int(blk[a]), int(stage[a]), int(blk[b]), int(stage[b
 convexify = next((a.split("=", 1)[1] for a in sys.argv if a.startswith("convexify=")), None)
 opts = {**({"convexify_strategy": convexify} if convexify else {}), "structure_detection": "manual", "N": K - 1, "nx": nxs, "nu": nus, "ng": ngs, "equality": eq[rperm].tolist(),
         "print_time": False, "cache": cache, 
-        "fatrop": {"print_level": int(sys.argv[4]) if len(sys.argv) > 4 else 0, "tol": 1e-6, "max_iter": 1000}}
+        "fatrop": {"print_level": int(sys.argv[4]) if len(sys.argv) > 4 else 0, "tol": 1e-6,
+                   "max_iter": int(next((a.split("=", 1)[1] for a in sys.argv if a.startswith("max_iter=")), 1000))}}
 Js = cache["nlp_jac_g"].sparsity_out(1); jr, jc = map(np.array, Js.get_triplet())
 row_stage = np.empty(ngf, int); row_gap = np.zeros(ngf, bool); o = 0
 for k in range(K):
