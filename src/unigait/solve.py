@@ -21,9 +21,9 @@ FEAS_TOL = 1e-6
 #: IPOPT's defaults here.  ``tol`` 1e-4 and ``constr_viol_tol`` 1e-6 (were 1e-6 and 1e-8): every
 #: plan still passes the independent verifier, whose tightest tolerances on solved rows are 1e-4 m
 #: (ZMP, centre of pressure) and 1e-6 rad (periodicity, a linear row IPOPT meets exactly), and
-#: the costs agree to 1e-6 relative.  Measured, one run each: dynamic preset 26 -> 24 iterations
-#: (static 41 either way), the paper walk of 2 steps 12.1 -> 11.2 s, the dynamic walk 9.3 -> 8.5 s,
-#: the kick 61 -> 59 iterations (``benchmarks/solve.py`` for the medians)
+#: the costs agree to 1e-6 relative.  Dynamic preset 26 -> 24 iterations (static 41 either way),
+#: the kick 61 -> 59, the paper walk's start gait 69 -> 58 in the +10 % speed re-plan; wall times
+#: moved within the machine's noise (``benchmarks/solve.py``)
 DEFAULT_IPOPT = {
     "tol": 1e-4,
     "constr_viol_tol": 1e-6,
