@@ -26,6 +26,15 @@ def test_presets_match_the_paper():
     assert (k.ball_x, k.ball_y, k.kick_speed) == pytest.approx((0.02, 0.065, 2.0))
 
 
+def test_kick_defaults_are_the_planned_kick():
+    """KickParams() from Python is the kick the CLI plans (paper-kick, verified in CI): the
+    walking defaults it would otherwise inherit plan a kick the verifier rejects."""
+    from unigait.gait.params import KickParams
+
+    assert KickParams().model_dump() == make_params("paper-kick", model=KickParams).model_dump()
+    assert make_params(None, model=KickParams).model_dump() == KickParams().model_dump()
+
+
 def test_overrides_and_gait_file(tmp_path):
     f = tmp_path / "g.toml"
     f.write_text("speed = 0.3\nstep_height = 0.03\n")

@@ -121,6 +121,12 @@ class KickParams(CyclicParams):
     brake_time: float = Field(0.2, ge=0.05, le=2.0, description="from the ball to x_max, slowing to zero [s]")
     return_time: float = Field(0.6, ge=0.1, le=3.0, description="back to the stable posture, landing flat [s]")
     back_time: float = Field(0.8, ge=0.2, le=3.0, description="weight shift back to standing [s]")
+    # the kick's own defaults where the walking ones do not plan a kick: with them (no wrench-rate
+    # weight, 3 nodes, 5 mm swing clearance) the solve converges but the verifier fails (the swing
+    # sole 3 mm under the ground between nodes, the CoP 3 cm outside); these are paper-kick's
+    wrench_rate_weight: float = Field(1e-3, ge=0.0, le=1e3, description="weight of the squared rate of the double-support wrench variable, in the cost [N^2 m^2 s^2 / N^2]: spreads weight shifts over their phase")
+    swing_clearance: float = Field(0.0, ge=0.0, le=0.05, description="least height of every swing-sole corner above the ground in the middle of the swing [m] (the kick's toe passes the ball on the ground: 0)")
+    nodes: int = Field(4, ge=1, le=8, description="Gauss-Legendre nodes per section (cost and constraints) [-]")
 
 
 PRESETS: dict[str, dict[str, Any]] = {
