@@ -242,7 +242,10 @@ convexify = next((a.split("=", 1)[1] for a in sys.argv if a.startswith("convexif
 opts = {**({"convexify_strategy": convexify} if convexify else {}), "structure_detection": "manual", "N": K - 1, "nx": nxs, "nu": nus, "ng": ngs, "equality": eq[rperm].tolist(),
         "print_time": False, "cache": cache, 
         "fatrop": {"print_level": int(sys.argv[4]) if len(sys.argv) > 4 else 0, "tol": 1e-6,
-                   "max_iter": int(next((a.split("=", 1)[1] for a in sys.argv if a.startswith("max_iter=")), 1000))}}
+                   "max_iter": int(next((a.split("=", 1)[1] for a in sys.argv if a.startswith("max_iter=")), 1000)),
+                   # fatrop options as NAME:VALUE (e.g. fopt=linsol_it_ref:false,linsol_perturbed_mode:true)
+                   **{kv.split(":")[0]: json.loads(kv.split(":")[1]) for a in sys.argv if a.startswith("fopt=")
+                      for kv in a.split("=", 1)[1].split(",")}}}
 Js = cache["nlp_jac_g"].sparsity_out(1); jr, jc = map(np.array, Js.get_triplet())
 row_stage = np.empty(ngf, int); row_gap = np.zeros(ngf, bool); o = 0
 for k in range(K):
