@@ -6,6 +6,7 @@ side by side in one run.
     .venv/bin/python benchmarks/solve.py --warm [--repeats 5]         # re-plan after +10 % speed
     .venv/bin/python benchmarks/solve.py --walk 2 4 8 16             # whole walks, and the kick
     .venv/bin/python benchmarks/solve.py --warm --walk 2 [--repeats 5]  # a walk re-planned warm
+    .venv/bin/python benchmarks/solve.py --hessian [--repeats 5]      # exact Hessian against L-BFGS
 
 For each preset: problem build + solver set-up time (the compiled oracle, cached on disk after
 the first run), IPOPT wall time, iterations and time per iteration (medians over the repeats), and IPOPT's own split between
@@ -132,7 +133,13 @@ def main() -> None:
     ap.add_argument("--warm", action="store_true",
                     help="instead: re-plan each preset (with --walk: the paper-walk of N steps) after a 10 %% "
                          "speed change, warm-started against cold")
+    ap.add_argument("--hessian", action="store_true",
+                    help="instead: each preset with IPOPT's exact Hessian (the oracle's) against its limited-memory "
+                         "quasi-Newton approximation (L-BFGS), side by side")
     args = ap.parse_args()
+    if args.hessian:
+        hessians(args.presets, args.repeats)
+        return
     if args.warm and args.walk:
         warm_walks(args.walk, args.repeats)
         return
@@ -170,6 +177,36 @@ def main() -> None:
               f"{med['all_iters']:6.0f} {fd['solve']:8.1f} s "
               f"{fd['iters']:8d} {'>' if not fd['done'] else ' '}{ratio:7.1f}")
         print(f"         IPOPT: {runs[0]['status']};  FD-SQP: {fd['status']}")
+
+
+def hessians(presets: list[str], repeats: int) -> None:
+    """Each preset from the same cold guess, with the exact Lagrangian Hessian (unigait's default)
+    and with IPOPT's limited-memory quasi-Newton approximation (``hessian_approximation``
+    limited-memory: the oracle's first derivatives only), side by side, medians of ``repeats``:
+    IPOPT wall time, iterations, how the solve ended and the cost where it converged.  Every row
+    from the start (no constraint screening: a failed screened round would be solved again)."""
+    from unigait.solve import SolveError
+
+    robot = load_robot("kid13")
+    print(f"kid13 cyclic step, {platform.machine()}, {repeats} repeats (medians); "
+          "iteration limit 1000; every row from the start for both")
+    print(f"{'preset':<8s} {'Hessian':<15s} {'IPOPT':>8s} {'iters':>6s} {'cost':>10s}  status")
+    for name in presets:
+        problem = CyclicProblem(robot, make_params(name))
+        x0 = problem.initial_guess()
+        for label, extra in (("exact", {}), ("limited-memory", {"hessian_approximation": "limited-memory"})):
+            runs = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                try:
+                    r = solve(problem.nlp, x0, verbose=False, ipopt=problem.ipopt(extra))
+                    runs.append((time.perf_counter() - t0, r.wall_time, r.iterations, r.objective, r.status))
+                except SolveError as exc:
+                    wall = time.perf_counter() - t0
+                    runs.append((wall, wall, exc.iterations, float("nan"), exc.status))
+            wall = statistics.median(r[1] for r in runs)
+            its = statistics.median(r[2] for r in runs)
+            print(f"{name:<8s} {label:<15s} {wall:6.2f} s {its:6.0f} {runs[0][3]:10.4f}  {runs[0][4]}", flush=True)
 
 
 def warm(presets: list[str], repeats: int) -> None:
