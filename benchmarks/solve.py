@@ -200,13 +200,11 @@ def hessians(presets: list[str], repeats: int) -> None:
                 t0 = time.perf_counter()
                 try:
                     r = solve(problem.nlp, x0, verbose=False, ipopt=problem.ipopt(extra))
-                    runs.append((time.perf_counter() - t0, r.wall_time, r.iterations, r.objective, r.status))
-                except SolveError as exc:
-                    wall = time.perf_counter() - t0
-                    runs.append((wall, wall, exc.iterations, float("nan"), exc.status))
-            wall = statistics.median(r[1] for r in runs)
-            its = statistics.median(r[2] for r in runs)
-            print(f"{name:<8s} {label:<15s} {wall:6.2f} s {its:6.0f} {runs[0][3]:10.4f}  {runs[0][4]}", flush=True)
+                    runs.append((r.wall_time, r.iterations, r.objective, r.status))
+                except SolveError as exc:  # not converged: its wall time with the set-up
+                    runs.append((time.perf_counter() - t0, exc.iterations, float("nan"), exc.status))
+            wall, its = (statistics.median(r[i] for r in runs) for i in (0, 1))
+            print(f"{name:<8s} {label:<15s} {wall:6.2f} s {its:6.0f} {runs[0][2]:10.4f}  {runs[0][3]}", flush=True)
 
 
 def warm(presets: list[str], repeats: int) -> None:

@@ -145,6 +145,15 @@ for i in np.nonzero(smax > smin)[0]:
     gap_var[i] = int(nxt[0])
 assert len(set(gap_var.values())) == len(gap_var)
 is_state = np.zeros(nx, bool); is_state[list(gap_var.values())] = True
+
+
+def pure_state_equality(i: int) -> bool:
+    """Row i is an equality on its stage's states alone (no control in it)."""
+    return bool(eq[i] and is_state[Jp.indices[Jp.indptr[i]:Jp.indptr[i + 1]]].all())
+
+
+drop = next((a.split("=", 1)[1].split(",") for a in sys.argv if a.startswith("drop=")), [])
+diagnosis = bool(drop) or "drop-pure" in sys.argv  # rows left out: a different problem
 xperm, rperm, nxs, nus, ngs = [], [], [], [], []
 D = np.ones(ng)
 gaps_into = {k: [] for k in range(K)}
@@ -162,14 +171,12 @@ for k in range(K):
         for i in gn:
             D[i] = 1.0 / J[i, gap_var[i]]
     path = [i for i in np.nonzero((smax == k) & (smin == k))[0]]
-    drop = next((a.split("=", 1)[1].split(",") for a in sys.argv if a.startswith("drop=")), [])
-    if drop:  # diagnosis only: a different problem without the path rows of these names
+    if drop:  # diagnosis only: without the path rows of these names
         path = [i for i in path if not any(names[i].startswith(d) for d in drop)]
-    if "drop-pure" in sys.argv:  # diagnosis only: a different problem
-        path = [i for i in path if not (eq[i] and is_state[Jp.indices[Jp.indptr[i]:Jp.indptr[i + 1]]].all())]
+    if "drop-pure" in sys.argv:  # diagnosis only
+        path = [i for i in path if not pure_state_equality(i)]
     rperm += path; ngs.append(len(path))
-# rows without variables?
-assert len(rperm) == ng or "drop-pure" in sys.argv or any(a.startswith("drop=") for a in sys.argv), (len(rperm), ng)
+assert len(rperm) == ng or diagnosis, (len(rperm), ng)  # every row in one stage
 # IPOPT's gradient-based scaling at x0 (fatrop has none): rows whose largest derivative exceeds
 # 100 scaled down to 100, the gap rows kept as they are (their x_{k+1} coefficient must stay 1)
 gap_rows = np.zeros(ng, bool); gap_rows[list(gap_var)] = True
@@ -181,20 +188,32 @@ print("objective scale %.3g, rows scaled down %d" % (obj_scale, int(((D < 1) & ~
 xperm, rperm = np.array(xperm), np.array(rperm)
 assert len(np.unique(xperm)) == nx
 inv_x = np.empty(nx, int); inv_x[xperm] = np.arange(nx)
-ngf = len(rperm)  # rows handed to fatrop (all of them, unless drop-pure)
+ngf = len(rperm)  # rows handed to fatrop (all of them, unless diagnosis)
 Psel = sp.csr_matrix((np.ones(ngf), (np.arange(ngf), rperm)), shape=(ngf, ng))
+# fatrop's layout, once: each variable's stage and each stage's first variable; each row's stage
+# and, for a gap row into stage k + 1, the position of its state there (-1: a path row)
+col_stage = np.concatenate([[k] * (nxs[k] + nus[k]) for k in range(K)])
+col_off = np.concatenate([[0], np.cumsum([nxs[k] + nus[k] for k in range(K)])])
+row_stage = np.empty(ngf, int); row_pos = np.full(ngf, -1); o = 0
+for k in range(K):
+    if k + 1 < K:
+        row_stage[o:o + nxs[k + 1]] = k; row_pos[o:o + nxs[k + 1]] = np.arange(nxs[k + 1]); o += nxs[k + 1]
+    row_stage[o:o + ngs[k]] = k; o += ngs[k]
+
+
+def on_identity(jr: np.ndarray, jc: np.ndarray) -> np.ndarray:
+    """Jacobian entries (rows jr, columns jc, fatrop order) on a gap row's x_{k+1} diagonal."""
+    nxt = np.minimum(row_stage[jr] + 1, K - 1)
+    return (row_pos[jr] >= 0) & (col_stage[jc] == row_stage[jr] + 1) & (jc - col_off[nxt] == row_pos[jr])
+
+
 print("stages", K, "nx", nxs, "\nnu", nus, "\nng", ngs, flush=True)
 neq_stage = [int(sum(eq[i] for i in np.nonzero((smax == k) & (smin == k))[0])) for k in range(K)]
 print("path equalities per stage", neq_stage)
-pure = []
-for k in range(K):
-    rows_k = [i for i in np.nonzero((smax == k) & (smin == k))[0] if eq[i]]
-    n_pure = sum(1 for i in rows_k if is_state[Jp.indices[Jp.indptr[i]:Jp.indptr[i + 1]]].all())
-    pure.append(n_pure)
-print("pure-state path equalities per stage", pure)
+pure = [[i for i in np.nonzero((smax == k) & (smin == k))[0] if pure_state_equality(i)] for k in range(K)]
+print("pure-state path equalities per stage", [len(r) for r in pure])
 if "pure" in sys.argv:
-    for k in range(K):
-        rows_k = [i for i in np.nonzero((smax == k) & (smin == k))[0] if eq[i] and is_state[Jp.indices[Jp.indptr[i]:Jp.indptr[i + 1]]].all()]
+    for k, rows_k in enumerate(pure):
         if rows_k: print(k, sorted(set(names[rows_k])))
 print("stages with more path equalities than controls:", [(k, neq_stage[k], nus[k]) for k in range(K) if neq_stage[k] > nus[k]])
 Dp = ca.DM(D[rperm])
@@ -207,19 +226,11 @@ fgrad = obj_scale * orc.grad_f(xo, pp)[1][xperm.tolist()]
 gj, Jo = orc.jac_g(xo, pp)
 Jf = (ca.diag(Dp) @ Jo[rperm.tolist(), :])[:, xperm.tolist()]
 # the gap rows' x_{k+1} entries exactly 1 (they are 1 up to rounding after the row scaling)
-_Js = ca.Function("tmp", [xf, pp], [Jf]).sparsity_out(0)
-_jr, _jc = map(np.array, _Js.get_triplet())
-_cs = np.concatenate([[k] * (nxs[k] + nus[k]) for k in range(K)])
-_coff = np.concatenate([[0], np.cumsum([nxs[k] + nus[k] for k in range(K)])])
-_rs = np.empty(ngf, int); _rg = np.full(ngf, -1); _o = 0
-for k in range(K):
-    if k + 1 < K:
-        _rs[_o:_o + nxs[k + 1]] = k; _rg[_o:_o + nxs[k + 1]] = np.arange(nxs[k + 1]); _o += nxs[k + 1]
-    _rs[_o:_o + ngs[k]] = k; _o += ngs[k]
-_isI = (_rg[_jr] >= 0) & (_cs[_jc] == _rs[_jr] + 1) & (_jc - _coff[np.minimum(_rs[_jr] + 1, K - 1)] == _rg[_jr])
-print("identity entries", int(_isI.sum()), "of", sum(nxs))
-mask = ca.DM(_Js, (~_isI).astype(float)); ones = ca.DM(_Js, _isI.astype(float))
-Jf = Jf * mask + ones
+Js = ca.Function("tmp", [xf, pp], [Jf]).sparsity_out(0)
+jr, jc = map(np.array, Js.get_triplet())
+isI = on_identity(jr, jc)
+print("identity entries", int(isI.sum()), "of", sum(nxs))
+Jf = Jf * ca.DM(Js, (~isI).astype(float)) + ca.DM(Js, isI.astype(float))
 lam_o = ca.mtimes(ca.DM(Psel.T), Dp * lgf)
 Hu = orc.hess_lag(xo, pp, obj_scale * lf, lam_o)
 Hfull = Hu + Hu.T - ca.diag(ca.diag(Hu))
@@ -231,9 +242,8 @@ cache = {"nlp_grad_f": ca.Function("nlp_grad_f", [xf, pp], [fgrad], ["x", "p"], 
          "nlp_hess_l": ca.Function("nlp_hess_l", [xf, pp, lf, lgf], [gradL, Hf], ["x", "p", "lam_f", "lam_g"], ["grad_gamma_x", "hess_gamma_x_x"])}
 # check Hessian block structure
 Hs = cache["nlp_hess_l"].sparsity_out(1); hr, hc = map(np.array, Hs.get_triplet())
-st_of = np.concatenate([[k] * (nxs[k] + nus[k]) for k in range(K)])
-print("Hessian entries across stages:", int((st_of[hr] != st_of[hc]).sum()))
-cross = st_of[hr] != st_of[hc]
+cross = col_stage[hr] != col_stage[hc]
+print("Hessian entries across stages:", int(cross.sum()))
 blk = np.searchsorted(tr.offsets, np.arange(nx), side="right") - 1
 xo_r, xo_c = xperm[hr[cross]], xperm[hc[cross]]
 import collections
@@ -246,25 +256,10 @@ opts = {**({"convexify_strategy": convexify} if convexify else {}), "structure_d
                    # fatrop options as NAME:VALUE (e.g. fopt=linsol_it_ref:false,linsol_perturbed_mode:true)
                    **{kv.split(":")[0]: json.loads(kv.split(":")[1]) for a in sys.argv if a.startswith("fopt=")
                       for kv in a.split("=", 1)[1].split(",")}}}
-Js = cache["nlp_jac_g"].sparsity_out(1); jr, jc = map(np.array, Js.get_triplet())
-row_stage = np.empty(ngf, int); row_gap = np.zeros(ngf, bool); o = 0
-for k in range(K):
-    if k + 1 < K:
-        row_stage[o:o + nxs[k + 1]] = k; row_gap[o:o + nxs[k + 1]] = True; o += nxs[k + 1]
-    row_stage[o:o + ngs[k]] = k; o += ngs[k]
-col_stage = st_of
-col_off = np.concatenate([[0], np.cumsum([nxs[k] + nus[k] for k in range(K)])])
-okk = (col_stage[jc] == row_stage[jr])
-# gap: next-stage state diagonal
-rowpos = np.empty(ngf, int)
-o = 0
-for k in range(K):
-    if k + 1 < K:
-        rowpos[o:o + nxs[k + 1]] = np.arange(nxs[k + 1]); o += nxs[k + 1]
-    rowpos[o:o + ngs[k]] = -1; o += ngs[k]
-diag = row_gap[jr] & (col_stage[jc] == row_stage[jr] + 1) & (jc - col_off[np.minimum(row_stage[jr] + 1, K - 1)] == rowpos[jr])
-bad = ~(okk | diag)
-print("bad Jacobian entries", int(bad.sum()), [(int(a), int(b), int(row_stage[a]), int(col_stage[b]), bool(row_gap[a])) for a, b in zip(jr[bad][:10], jc[bad][:10])])
+# every Jacobian entry in its row's stage or on a gap row's identity (what fatrop asserts)
+jr, jc = map(np.array, cache["nlp_jac_g"].sparsity_out(1).get_triplet())
+bad = ~((col_stage[jc] == row_stage[jr]) | on_identity(jr, jc))
+print("bad Jacobian entries", int(bad.sum()), [(int(a), int(b), int(row_stage[a]), int(col_stage[b])) for a, b in zip(jr[bad][:10], jc[bad][:10])])
 if bad.any():
     print(collections.Counter([names[rperm[a]] for a in jr[bad]]))
 if "time" in sys.argv:

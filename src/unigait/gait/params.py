@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic.fields import FieldInfo
 
 from unigait.errors import ParameterError, read_toml, validation_message
 
@@ -123,11 +124,11 @@ class KickParams(CyclicParams):
     back_time: float = Field(0.8, ge=0.2, le=3.0, description="weight shift back to standing [s]")
     # the kick's own defaults where the walking ones do not plan a kick: with them (no wrench-rate
     # weight, 3 nodes, 5 mm swing clearance) the solve converges but the verifier fails (the swing
-    # sole 3 mm under the ground between nodes, the CoP 3 cm outside); these are paper-kick's
-    wrench_rate_weight: float = Field(1e-3, ge=0.0, le=1e3, description="weight of the squared rate of the double-support wrench variable, in the cost [N^2 m^2 s^2 / N^2]: spreads weight shifts over their phase")
-    swing_clearance: float = Field(0.0, ge=0.0, le=0.05, description="least height of every swing-sole corner above the ground in the middle of the swing [m] (the kick's toe passes the ball on the ground: 0)")
-    nodes: int = Field(4, ge=1, le=8, description="Gauss-Legendre nodes per section (cost and constraints) [-]")
-
+    # sole 3 mm under the ground between nodes, the CoP 3 cm outside); these are paper-kick's (the
+    # walking field's bounds and description, another default)
+    wrench_rate_weight: float = FieldInfo.merge_field_infos(CyclicParams.model_fields["wrench_rate_weight"], default=1e-3)
+    swing_clearance: float = FieldInfo.merge_field_infos(CyclicParams.model_fields["swing_clearance"], default=0.0)
+    nodes: int = FieldInfo.merge_field_infos(CyclicParams.model_fields["nodes"], default=4)
 
 PRESETS: dict[str, dict[str, Any]] = {
     # paper Sect. 5: static 0.15 m/s, dynamic 0.4 m/s.  Step lengths for kid13 (0.15-0.2 m).
