@@ -7,6 +7,7 @@ side by side in one run.
     .venv/bin/python benchmarks/solve.py --walk 2 4 8 16             # whole walks, and the kick
     .venv/bin/python benchmarks/solve.py --warm --walk 2 [--repeats 5]  # a walk re-planned warm
     .venv/bin/python benchmarks/solve.py --hessian [--repeats 5]      # exact Hessian against L-BFGS
+    .venv/bin/python benchmarks/solve.py --options '{"alpha_for_y": "max"}' [--repeats 5]  # IPOPT options on a grid
 
 For each preset: problem build + solver set-up time (the compiled oracle, cached on disk after
 the first run), IPOPT wall time, iterations and time per iteration (medians over the repeats), and IPOPT's own split between
@@ -136,7 +137,13 @@ def main() -> None:
     ap.add_argument("--hessian", action="store_true",
                     help="instead: each preset with IPOPT's exact Hessian (the oracle's) against its limited-memory "
                          "quasi-Newton approximation (L-BFGS), side by side")
+    ap.add_argument("--options", nargs="+", type=json.loads, default=[], metavar="JSON",
+                    help="instead: IPOPT option sets (JSON objects over each problem's own options) against the "
+                         "defaults, on a grid of cyclic steps around the presets (GRID)")
     args = ap.parse_args()
+    if args.options:
+        option_grid(args.options, args.repeats)
+        return
     if args.hessian:
         hessians(args.presets, args.repeats)
         return
@@ -205,6 +212,48 @@ def hessians(presets: list[str], repeats: int) -> None:
                     runs.append((time.perf_counter() - t0, exc.iterations, float("nan"), exc.status))
             wall, its = (statistics.median(r[i] for r in runs) for i in (0, 1))
             print(f"{name:<8s} {label:<15s} {wall:6.2f} s {its:6.0f} {runs[0][2]:10.4f}  {runs[0][3]}", flush=True)
+
+
+#: Cyclic steps an IPOPT option has to help on, not only the presets: (preset, overrides).
+GRID = [("dynamic", {}), ("static", {}), ("dynamic", {"speed": 0.3}), ("dynamic", {"speed": 0.5}),
+        ("static", {"speed": 0.1}), ("static", {"step_height": 0.05}), ("dynamic", {"step_length": 0.17}),
+        ("dynamic", {"double_support": 0.2}), ("static", {"double_support": 0.4}), ("dynamic", {"squat": 0.03}),
+        ("static", {"lateral_coordination": False})]
+
+
+def option_grid(option_sets: list[dict], repeats: int) -> None:
+    """Each case of GRID from its cold guess with unigait's IPOPT options and with each option set
+    over them (screening as in a plan), side by side: iterations, IPOPT wall time (median of
+    ``repeats``) and cost per case; then the iterations and times summed over the grid (a failed
+    solve counts 1000 iterations).  An option that helps the two presets can still cost on the
+    grid: that is what this measures."""
+    from unigait.solve import SolveError
+
+    robot = load_robot("kid13")
+    sets = [{}] + option_sets
+    print(f"kid13 cyclic step, {platform.machine()}, {repeats} repeat(s) (medians); option sets over each "
+          "problem's own IPOPT options:")
+    for i, o in enumerate(sets):
+        print(f"  [{i}] {json.dumps(o) if o else 'unigait defaults'}")
+    print(f"{'case':<40s}" + "".join(f" {'[%d] iters  IPOPT      cost' % i:>28s}" for i in range(len(sets))))
+    its = [0] * len(sets)
+    wall = [0.0] * len(sets)
+    for name, over in GRID:
+        problem = CyclicProblem(robot, make_params(name, overrides=over))
+        x0 = problem.initial_guess()
+        line = f"{name + ' ' + json.dumps(over):<40s}"
+        for i, o in enumerate(sets):
+            try:
+                runs = [problem.solve(x0, verbose=False, ipopt=o) for _ in range(repeats)]
+                r, w = runs[0], statistics.median(r.wall_time for r in runs)
+                its[i] += r.iterations
+                wall[i] += w
+                line += f" {r.iterations:9d} {w:6.2f} s {r.objective:9.4f}"
+            except SolveError as exc:
+                its[i] += 1000
+                line += f" {'failed (' + str(exc.iterations) + ')':>27s}"
+        print(line, flush=True)
+    print(f"{'sum over the grid':<40s}" + "".join(f" {n:9d} {w:6.2f} s {'':9s}" for n, w in zip(its, wall)))
 
 
 def warm(presets: list[str], repeats: int) -> None:

@@ -25,7 +25,12 @@ only) the first search direction did not finish either, nor with the Hessian con
 (``convexify=eigen-clip``).  ``drop=NAME,...`` leaves path rows out by name prefix (diagnosis):
 with only the gap rows and the wrench rows fatrop iterates; the contact rows together with the
 lateral coordination, or the boundary events at knots together, make it hang, each group alone
-does not (``max_iter=3`` and ``timeout 45`` make such a bisection quick).  It monkeypatches unigait internals, so it may need
+does not (``max_iter=3`` and ``timeout 45`` make such a bisection quick).  Why it hangs (gdb on
+the running solve): ``AugSystemSolver<OcpType>::solve`` returns INDEFINITE on every call and
+``IpSearchDirImpl::compute_search_dir`` retries without a limit, with ever larger Hessian
+regularisation.  ``fopt=linsol_lu_fact_tol:1e-2`` (the rank tolerance of each stage's equality
+elimination, 1e-5 by default) stops the loop, but fatrop then does not converge (289 iterations,
+dual infeasibility 1e8); 1e-3 and 1e-8 still loop.  It monkeypatches unigait internals, so it may need
 updating as they change.
 
     timeout 200 .venv/bin/python benchmarks/spikes/fatrop_start.py paper-walk start fatrop 0 time pure
