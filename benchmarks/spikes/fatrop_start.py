@@ -34,6 +34,13 @@ dual infeasibility 1e8); 1e-3 and 1e-8 still loop.  It monkeypatches unigait int
 updating as they change.
 
     timeout 200 .venv/bin/python benchmarks/spikes/fatrop_start.py paper-walk start fatrop 0 time pure
+    timeout 200 .venv/bin/python benchmarks/spikes/fatrop_start.py paper-walk start fatrop 0 rank
+
+``rank`` emulates fatrop's stage-wise elimination of the equality rows at x0 and prints, per stage,
+the singular values of their control columns between 1e-12 and 1e-2 (relative, rows of unit
+norm): at 10 of the 28 stages (the weight shift's, and the last section of each double-support
+sub-phase and of each swing) they run from about 5e-3 down to 1e-4 .. 1e-10 in a continuum, so no
+rank tolerance separates dependent rows from independent ones.
 """
 import sys, time, json, numpy as np, scipy.sparse as sp, casadi as ca
 import unigait
@@ -267,6 +274,40 @@ bad = ~((col_stage[jc] == row_stage[jr]) | on_identity(jr, jc))
 print("bad Jacobian entries", int(bad.sum()), [(int(a), int(b), int(row_stage[a]), int(col_stage[b])) for a, b in zip(jr[bad][:10], jc[bad][:10])])
 if bad.any():
     print(collections.Counter([names[rperm[a]] for a in jr[bad]]))
+
+
+def stage_ranks(J: np.ndarray) -> None:
+    """fatrop's backward elimination of the equality rows, emulated on J (fatrop order, at x0):
+    per stage, the singular values of its equality rows' control columns (rows of unit norm; with
+    the rows carried from the next stage through the gap rows), and what is carried back."""
+    H = None  # rows carried to x_{k+1}, in x_{k+1}'s columns
+    for k in range(K - 1, -1, -1):
+        xs = np.arange(col_off[k], col_off[k] + nxs[k])
+        us = np.arange(col_off[k] + nxs[k], col_off[k] + nxs[k] + nus[k])
+        rows = np.nonzero((row_stage == k) & (row_pos < 0) & eq[rperm])[0]
+        Gu, Gx = J[np.ix_(rows, us)], J[np.ix_(rows, xs)]
+        if H is not None:
+            gaps = np.nonzero((row_stage == k) & (row_pos >= 0))[0]
+            gaps = gaps[np.argsort(row_pos[gaps])]
+            Gu = np.vstack([Gu, -H @ J[np.ix_(gaps, us)]])
+            Gx = np.vstack([Gx, -H @ J[np.ix_(gaps, xs)]])
+        H = None
+        if not len(Gu):
+            continue
+        n = np.maximum(np.linalg.norm(np.hstack([Gu, Gx]), axis=1), 1e-300)
+        U, S, _ = np.linalg.svd(Gu / n[:, None])
+        S = np.concatenate([S, np.zeros(len(Gu) - len(S))]) / max(S.max(), 1e-300)
+        grey = S[(S > 1e-12) & (S < 1e-2)]
+        r = int((S > 1e-12).sum())
+        print(f"stage {k:2d}: {len(Gu):3d} equality rows, {nus[k]:2d} controls, rank {r:3d}; singular values "
+              f"between 1e-12 and 1e-2: {' '.join(f'{v:.1e}' for v in grey) or '-'}")
+        if r < len(Gu):
+            H = (U[:, r:].T @ (Gx / n[:, None]))
+
+
+if "rank" in sys.argv:
+    stage_ranks(np.array(ca.DM(cache["nlp_jac_g"](x0[xperm], [])[1])))
+    sys.exit()
 if "time" in sys.argv:
     lam0 = np.random.default_rng(0).normal(size=ngf)
     for nm, fn in cache.items():
