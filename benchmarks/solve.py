@@ -8,6 +8,7 @@ side by side in one run.
     .venv/bin/python benchmarks/solve.py --warm --walk 2 [--repeats 5]  # a walk re-planned warm
     .venv/bin/python benchmarks/solve.py --hessian [--repeats 5]      # exact Hessian against L-BFGS
     .venv/bin/python benchmarks/solve.py --options '{"alpha_for_y": "max"}' [--repeats 5]  # IPOPT options on a grid
+    .venv/bin/python benchmarks/solve.py --breakdown [--repeats 5]    # where an iteration's time goes
 
 For each preset: problem build + solver set-up time (the compiled oracle, cached on disk after
 the first run), IPOPT wall time, iterations and time per iteration (medians over the repeats), and IPOPT's own split between
@@ -140,7 +141,13 @@ def main() -> None:
     ap.add_argument("--options", nargs="+", type=json.loads, default=[], metavar="JSON",
                     help="instead: IPOPT option sets (JSON objects over each problem's own options) against the "
                          "defaults, on a grid of cyclic steps around the presets (GRID)")
+    ap.add_argument("--breakdown", action="store_true",
+                    help="instead: per iteration, the time in each derivative and in IPOPT with MUMPS, for each "
+                         "preset and the paper walk's pieces")
     args = ap.parse_args()
+    if args.breakdown:
+        breakdown(args.presets, args.repeats)
+        return
     if args.options:
         option_grid(args.options, args.repeats)
         return
@@ -212,6 +219,45 @@ def hessians(presets: list[str], repeats: int) -> None:
                     runs.append((time.perf_counter() - t0, exc.iterations, float("nan"), exc.status))
             wall, its = (statistics.median(r[i] for r in runs) for i in (0, 1))
             print(f"{name:<8s} {label:<15s} {wall:6.2f} s {its:6.0f} {runs[0][2]:10.4f}  {runs[0][3]}", flush=True)
+
+
+#: CasADi's wall-time statistics of IPOPT's callbacks: (key, label).
+CALLBACKS = (("nlp_hess_l", "Hessian"), ("nlp_jac_g", "Jacobian"), ("nlp_grad_f", "gradient"),
+             ("nlp_g", "rows"), ("nlp_f", "cost"))
+
+
+def breakdown_row(label: str, results: list) -> str:
+    """One table row from the SolveResults of one problem: medians per iteration [ms]."""
+    per = {key: statistics.median(1e3 * r.stats.get(f"t_wall_{key}", 0.0) / r.iterations for r in results)
+           for key, _ in CALLBACKS}
+    total = statistics.median(1e3 * r.wall_time / r.iterations for r in results)
+    rest = total - sum(per.values())
+    return (f"{label:<22s} {results[0].iterations:6d} {total:8.1f}" + "".join(f" {per[k]:9.1f}" for k, _ in CALLBACKS)
+            + f" {rest:10.1f}")
+
+
+def breakdown(presets: list[str], repeats: int) -> None:
+    """Where an IPOPT iteration's time goes: per iteration [ms], the Lagrangian Hessian, the
+    Jacobian, the gradient, the rows and the cost (CasADi's timings of IPOPT's callbacks into
+    unigait's oracle), and the rest (IPOPT itself and MUMPS, its linear solver), medians over
+    ``repeats`` solves: each preset (screened, as planned), and the paper walk's pieces (one
+    after the other, so the two cores do not share the work)."""
+    from unigait.gait.params import WalkParams
+    from unigait.walk import walk_pieces
+
+    robot = load_robot("kid13")
+    print(f"kid13, {platform.machine()}, {repeats} repeats (medians); ms per IPOPT iteration")
+    print(f"{'problem':<22s} {'iters':>6s} {'total':>8s}" + "".join(f" {lab:>9s}" for _, lab in CALLBACKS)
+          + f" {'IPOPT+MUMPS':>10s}")
+    for name in presets:
+        problem = CyclicProblem(robot, make_params(name))
+        x0 = problem.initial_guess()
+        print(breakdown_row(name, [problem.solve(x0, verbose=False) for _ in range(repeats)]), flush=True)
+    p = make_params("paper-walk", model=WalkParams, overrides={"steps": 1})
+    runs = [walk_pieces(robot, p, verbose=False, parallel=False) for _ in range(repeats)]
+    for i, piece in enumerate(runs[0]):
+        if piece.result is not None:
+            print(breakdown_row(f"paper-walk {piece.name}", [r[i].result for r in runs]), flush=True)
 
 
 #: Cyclic steps an IPOPT option has to help on, not only the presets: (preset, overrides).
