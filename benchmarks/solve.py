@@ -281,7 +281,7 @@ def option_grid(option_sets: list[dict], repeats: int) -> None:
           "problem's own IPOPT options:")
     for i, o in enumerate(sets):
         print(f"  [{i}] {json.dumps(o) if o else 'unigait defaults'}")
-    print(f"{'case':<40s}" + "".join(f" {'[%d] iters  IPOPT      cost' % i:>28s}" for i in range(len(sets))))
+    print(f"{'case':<40s}" + "".join(f" {f'[{i}] iters  IPOPT      cost':>28s}" for i in range(len(sets))))
     its = [0] * len(sets)
     wall = [0.0] * len(sets)
     for name, over in GRID:
@@ -291,10 +291,10 @@ def option_grid(option_sets: list[dict], repeats: int) -> None:
         for i, o in enumerate(sets):
             try:
                 runs = [problem.solve(x0, verbose=False, ipopt=o) for _ in range(repeats)]
-                r, w = runs[0], statistics.median(r.wall_time for r in runs)
-                its[i] += r.iterations
+                w = statistics.median(run.wall_time for run in runs)
+                its[i] += runs[0].iterations
                 wall[i] += w
-                line += f" {r.iterations:9d} {w:6.2f} s {r.objective:9.4f}"
+                line += f" {runs[0].iterations:9d} {w:6.2f} s {runs[0].objective:9.4f}"
             except SolveError as exc:
                 its[i] += 1000
                 line += f" {'failed (' + str(exc.iterations) + ')':>27s}"

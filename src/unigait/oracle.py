@@ -131,13 +131,13 @@ class Oracle:
         self.ng = ng
         w = ca.vertcat(x, Y)
         # one Jacobian in (x, Y), split: a quarter less set-up than two (the start gait's 19k
-        # rows 0.52 -> 0.39 s), the same expressions
+        # rows 0.52 -> 0.39 s); the same derivatives up to rounding
         J = ca.jacobian(g, w)
         self.light_first = ca.Function(
             "light_first", [x, Y], [g, f, J[:, :nx], J[:, nx:], ca.gradient(f, x), ca.gradient(f, Y)])
         sigma, lam = ca.SX.sym("sigma"), ca.SX.sym("lam", ng)
         # the Lagrangian's gradient from J (already built) and its Jacobian: the start gait's set-up
-        # 0.24 -> 0.19 s against ca.hessian, the same numbers
+        # 0.24 -> 0.19 s against ca.hessian; the same values up to rounding
         grad = ca.mtimes(J.T, lam) + sigma * ca.gradient(f, w)
         H = ca.jacobian(grad, w)
         self.light_second = ca.Function(
