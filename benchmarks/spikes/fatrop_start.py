@@ -39,7 +39,7 @@ updating as they change.
 ``rank`` emulates fatrop's stage-wise elimination of the equality rows at x0 and prints, per stage,
 the singular values of their control columns between 1e-12 and 1e-2 (relative, rows of unit
 norm): at 10 of the 28 stages (the weight shift's, and the last section of each double-support
-sub-phase and of each swing) they run from about 5e-3 down to 1e-4 .. 1e-10 in a continuum, so no
+sub-phase and of each swing) they run from about 7e-3 down to 1e-4 .. 1e-10 in a continuum, so no
 rank tolerance separates dependent rows from independent ones.
 """
 import sys, time, json, numpy as np, scipy.sparse as sp, casadi as ca
