@@ -145,24 +145,17 @@ def main() -> None:
                     help="instead: per iteration, the time in each derivative and in IPOPT with MUMPS, for each "
                          "preset and the paper walk's pieces")
     args = ap.parse_args()
-    if args.breakdown:
-        breakdown(args.presets, args.repeats)
-        return
-    if args.options:
-        option_grid(args.options, args.repeats)
-        return
-    if args.hessian:
-        hessians(args.presets, args.repeats)
-        return
-    if args.warm and args.walk:
-        warm_walks(args.walk, args.repeats)
-        return
-    if args.warm:
-        warm(args.presets, args.repeats)
-        return
-    if args.walk:
-        walks(args.walk)
-        return
+    # the other modes, first match wins; else the cold solves below
+    modes = [(args.breakdown, lambda: breakdown(args.presets, args.repeats)),
+             (bool(args.options), lambda: option_grid(args.options, args.repeats)),
+             (args.hessian, lambda: hessians(args.presets, args.repeats)),
+             (args.warm and bool(args.walk), lambda: warm_walks(args.walk, args.repeats)),
+             (args.warm, lambda: warm(args.presets, args.repeats)),
+             (bool(args.walk), lambda: walks(args.walk))]
+    for chosen, run in modes:
+        if chosen:
+            run()
+            return
     robot = load_robot("kid13")
     over = {k: float(v) if "." in v else int(v) for k, v in (s.split("=") for s in args.set)}
     print(f"kid13 cyclic step, {platform.machine()}, {args.repeats} repeats (medians)")
