@@ -53,3 +53,24 @@ def test_a_failed_compile_leaves_no_library(tmp_path, monkeypatch):
     with pytest.raises(subprocess.CalledProcessError):
         cached_functions(specs, flags=("-fPIC", "-shared", "--no-such-compiler-flag"))
     assert list(tmp_path.iterdir()) == []
+
+
+def test_lane_libraries_equal_the_scalar_map(tmp_path, monkeypatch):
+    """A lane-vectorised batch (unigait.vectorize) gives fn.map(lanes)'s numbers, for a function it
+    rewrites (arithmetic, sin, cos, constants) and for one it evaluates column by column (fmax)."""
+    from unigait.vectorize import lane_source
+
+    monkeypatch.setenv("UNIGAIT_CACHE", str(tmp_path))
+    z, p = ca.SX.sym("z", 3), ca.SX.sym("p", 2)
+    smooth = ca.Function("lane_smooth", [z, p], [ca.vertcat(ca.sin(z[0]) * p[1] - 2.5 * z[2], ca.cos(z[1] / p[0]),
+                                                            z[0] * z[1] * z[2])])
+    kinked = ca.Function("lane_kinked", [z, p], [ca.fmax(z, p[0]) * ca.sin(z)])
+    assert lane_source(smooth, "s_x4", 4)[1] and not lane_source(kinked, "k_x4", 4)[1]
+    specs = [(f"{fn.name()}_x4", fn.name().encode(), (lambda fn=fn: fn), 4) for fn in (smooth, kinked)]
+    rng = np.random.default_rng(3)
+    Z, P = rng.standard_normal((3, 8)), rng.uniform(0.5, 2.0, (2, 8))
+    for fn, lanes in zip((smooth, kinked), cached_functions(specs)):
+        assert lanes.size_in(0) == (3, 4) and lanes.sparsity_out(0) == fn.map(4).sparsity_out(0)
+        got = np.array(lanes.map(2)(Z, P))
+        assert np.allclose(got, np.array(fn.map(8)(Z, P)), rtol=1e-15, atol=1e-15)
+    assert len(list(tmp_path.glob("*.so"))) == 2

@@ -137,3 +137,23 @@ def test_compiled_oracle_equals_the_virtual_machine(problems, oracle, point):
     x, lam, sigma = point
     assert rel(dense(fast.jac_g(x, [])[1]), dense(oracle.jac_g(x, [])[1])) < 1e-12
     assert rel(dense(fast.hess_lag(x, [], sigma, lam)), dense(oracle.hess_lag(x, [], sigma, lam))) < 1e-12
+
+
+def test_core_derivatives_over_pad_to_whole_calls(problems):
+    """CoreDerivatives.over at a column count that is not a whole number of calls: the padded
+    columns' blocks are dropped and the rest equal one column per call."""
+    from unigait.oracle import core_derivatives
+
+    lift = problems[1].nlp.lifting
+    key = lift.keys()[0]
+    core = lift.cores[key]
+    one = core_derivatives([core], compiled=False)[0]
+    lanes = type(one)(one.y, one.jac.map(3), one.hess.map(3), one.vjp.map(3), lanes=3)
+    rng = np.random.default_rng(11)
+    N = 5
+    Z = 0.2 * rng.standard_normal((core.size1_in(0), N))
+    P = np.repeat(lift.parameters(key)[:, :1], N, axis=1)
+    mu = rng.standard_normal((core.size1_out(0), N))
+    for which, args in (("jac", (Z, P)), ("hess", (Z, P, mu)), ("vjp", (Z, P, mu))):
+        a, b = (dense(d.over(which, N, *(ca.DM(v) for v in args))) for d in (lanes, one))
+        assert a.shape == b.shape and rel(a, b) < 1e-14

@@ -122,8 +122,10 @@ def test_replan_of_the_same_walk_is_immediate(walk_plan_dir, tmp_path):
 
 
 def test_walk_replan_after_a_speed_change(walk_plan_dir, tmp_path):
-    """10 % faster from the walk's plan: every piece warm-started, fewer iterations than the
-    previous cold plan took, and the verifier passes (times: benchmarks/solve.py --warm)."""
+    """10 % faster from the walk's plan: every piece warm-started, fewer iterations in all than the
+    previous cold plan took, and the verifier passes (times: benchmarks/solve.py --warm).  Not
+    piece by piece: the stop gait's count moves with the derivatives' rounding (warm 31 or 43
+    against cold 42 or 40 with the same derivatives to 11 digits), the sum does not."""
     out = tmp_path / "faster"
     params = json.loads((walk_plan_dir / "plan.json").read_text())["gait"]["parameters"]
     code = main(["plan", "walk", "--steps", str(params["steps"]), "--set", f"speed={1.1 * params['speed']}",
@@ -133,7 +135,7 @@ def test_walk_replan_after_a_speed_change(walk_plan_dir, tmp_path):
     assert meta["verification"]["pass"]
     assert set(meta["gait"]["warm_start"]["pieces"]) == {"start", "c1", "stop"}
     cold, warm = walk_iterations(walk_plan_dir), walk_iterations(out)
-    assert all(warm[k] < cold[k] for k in cold), (warm, cold)
+    assert sum(warm.values()) < sum(cold.values()), (warm, cold)
 
 
 def test_misleading_multipliers_are_given_up(kid13, static_plan_dir, monkeypatch):

@@ -138,19 +138,26 @@ def _flags_tag(flags: tuple[str, ...] | None) -> str:
     return f"default {' '.join(FLAGS)} | {' '.join(BIG_FLAGS)} above {BIG}"
 
 
-def cached_functions(specs: list[tuple[str, bytes, Callable[[], ca.Function]]], *,
-                     flags: tuple[str, ...] | None = None) -> list[ca.Function]:
-    """Several ``cached_function`` at once: (name, identity, build) each; the missing libraries
-    are generated one by one, then compiled side by side (``workers()`` compilers at once)."""
+def cached_functions(specs: list[tuple], *, flags: tuple[str, ...] | None = None) -> list[ca.Function]:
+    """Several ``cached_function`` at once: (name, identity, build) or (name, identity, build,
+    lanes) each; the missing libraries are generated one by one, then compiled side by side
+    (``workers()`` compilers at once).  With ``lanes`` > 0 the library is the lane-vectorised batch
+    function ``name`` of ``build()`` (``unigait.vectorize``: the interface of ``build().map(lanes)``,
+    which is what runs where no compiler is found)."""
+    from unigait import vectorize
+
+    specs = [(*s, 0) if len(s) == 3 else tuple(s) for s in specs]
     cc = compiler()
     if cc is None:
         warnings.warn(f"no C compiler found: {', '.join(s[0] for s in specs)} run in CasADi's virtual "
                       "machine (slower)")
-        return [build() for _, _, build in specs]
+        return [build().map(lanes) if lanes else build() for _, _, build, lanes in specs]
     tag = _flags_tag(flags)
+    lane_tag = hashlib.sha256(Path(vectorize.__file__).read_bytes()).hexdigest()[:16]
     libs = []
-    for name, identity, _ in specs:
-        key = hashlib.sha256(identity + __version__.encode() + ca.__version__.encode() + tag.encode()).hexdigest()[:16]
+    for name, identity, _, lanes in specs:
+        how = f"{tag} lanes {lanes} {lane_tag}" if lanes else tag
+        key = hashlib.sha256(identity + __version__.encode() + ca.__version__.encode() + how.encode()).hexdigest()[:16]
         libs.append(cache_dir() / f"{name}_{key}.so")
     missing = [k for k, lib in enumerate(libs) if not lib.exists()]
     if missing:
@@ -159,15 +166,20 @@ def cached_functions(specs: list[tuple[str, bytes, Callable[[], ca.Function]]], 
         with tempfile.TemporaryDirectory() as tmp:
             jobs = []
             for k in missing:
-                name, _, build = specs[k]
+                name, _, build, lanes = specs[k]
                 fn = build()
-                if fn.name() != name:
-                    raise ValueError(f"built function is named {fn.name()!r}, expected {name!r}")
                 sub = Path(tmp, str(k))
                 sub.mkdir()
+                if lanes:
+                    src = sub / f"{name}.c"
+                    src.write_text(vectorize.lane_source(fn, name, lanes)[0])
+                    jobs.append((src, flags or vectorize.LANE_FLAGS, libs[k]))
+                    continue
+                if fn.name() != name:
+                    raise ValueError(f"built function is named {fn.name()!r}, expected {name!r}")
                 jobs.append((_generate(fn, str(sub)), flags or default_flags(fn), libs[k]))
             _compile_all(jobs, cc, workers())
-    return [ca.external(name, str(lib)) for (name, _, _), lib in zip(specs, libs)]
+    return [ca.external(name, str(lib)) for (name, _, _, _), lib in zip(specs, libs)]
 
 
 def cached_function(name: str, identity: bytes, build: Callable[[], ca.Function], *,

@@ -9,11 +9,12 @@ column), g(x) = G(x, Y) and f(x) = F(x, Y) (light: no dynamics in them):
     mu  = d/dY (s F + l.G)                   (the multiplier of each core output).
 
 T itself is never formed (it is about 5 times denser than blockdiag(J_C)): J = G_x + (G_Y J_C) S,
-grad f = F_x + S^T (J_C^T F_Y), and H = H_xx + A + A^T + S^T (J_C^T H_YY J_C + H_C) S with
+grad f = F_x + S^T (J_C^T F_Y) (each J_C^T F_Y a core's vector-Jacobian product), and H = H_xx + A + A^T + S^T (J_C^T H_YY J_C + H_C) S with
 A = (H_xY J_C) S, so the light and the core curvature meet in Z before one product with S.
 
-The cores' y, J_C = dy/dz and H_C = d2(mu.y)/dz2 are SX functions compiled to C once per robot
-(``unigait.codegen.cached_functions``); the light derivatives come from CasADi on G and F; the
+The cores' y, J_C = dy/dz, H_C = d2(mu.y)/dz2 and J_C^T w are SX functions compiled to C once
+per robot (``unigait.codegen.cached_functions``; the derivatives lane-vectorised, several core
+evaluations per call, ``unigait.vectorize``); the light derivatives come from CasADi on G and F; the
 assembly is an MX graph of constant sparse matrices, so every sparsity is fixed when the oracle
 is built.  ``Oracle.nlpsol_input`` and ``Oracle.nlpsol_options`` hand the same NLP (same x, g
 rows and order, f) to ``ca.nlpsol``.
@@ -35,50 +36,83 @@ from unigait.problem.nlp import NLP
 class CoreDerivatives:
     """One core function and its derivatives, compiled or in CasADi's VM.
 
-    y: (z (nz,), p (np,)) -> y (ny,);  jac: (z, p) -> dy/dz (ny, nz);
-    hess: (z, p, mu (ny,)) -> d2(mu . y)/dz2 (nz, nz), symmetric (both triangles)."""
+    y: (z (nz,), p (np,)) -> y (ny,), one column per call.  The others take ``lanes`` columns
+    per call (``unigait.vectorize``: Z (nz, lanes), P (np, lanes), ... -> the blocks of each column
+    side by side; use ``over``):
+    jac: (z, p) -> dy/dz (ny, nz);  hess: (z, p, mu (ny,)) -> d2(mu . y)/dz2 (nz, nz), symmetric
+    (both triangles);  vjp: (z, p, w (ny,)) -> d(w . y)/dz (nz,)."""
 
     y: ca.Function
     jac: ca.Function
     hess: ca.Function
+    vjp: ca.Function
+    lanes: int = 1
+
+    def over(self, which: str, N: int, *args) -> ca.MX:
+        """Derivative ``which`` at N columns of args (each (rows, N)): (rows_out, cols_out * N),
+        the columns' blocks side by side.  The last column is repeated up to a whole number of
+        calls; the copies' blocks are dropped."""
+        fn, L = getattr(self, which), self.lanes
+        calls = -(-N // L)
+        pad = calls * L - N
+        if pad:
+            args = [ca.horzcat(a, ca.repmat(a[:, N - 1], 1, pad)) for a in args]
+        out = fn.map(calls)(*args)
+        return out[:, : out.shape[1] // (calls * L) * N] if pad else out
+
+
+#: Derivatives evaluated ``vectorize.LANES`` columns per call (the value is small enough that
+#: its instructions stay in the cache: 4 lanes gained nothing on it)
+LANE_KINDS = ("jac", "hess", "vjp")
 
 
 def _derivative_builders(core: ca.Function) -> dict:
-    """name -> builder of the core's value, Jacobian and Hessian functions (SX)."""
+    """name -> builder of the core's value, Jacobian, Hessian and vector-Jacobian product
+    functions (SX, common subexpressions merged: a node core's sin and cos of each angle once
+    instead of up to 377 times, its Hessian 161k -> 145k instructions)."""
     name = core.name()
     z = ca.SX.sym("z", core.size1_in(0))
     p = ca.SX.sym("p", core.size1_in(1))
     mu = ca.SX.sym("mu", core.size1_out(0))
+    y = core(z, p)
 
     def value():
-        return ca.Function(f"{name}_y", [z, p], [core(z, p)], ["z", "p"], ["y"])
+        return ca.Function(f"{name}_y", [z, p], [ca.cse(y)], ["z", "p"], ["y"])
 
     def jacobian():
-        return ca.Function(f"{name}_jac", [z, p], [ca.jacobian(core(z, p), z)], ["z", "p"], ["jac"])
+        return ca.Function(f"{name}_jac", [z, p], [ca.cse(ca.jacobian(y, z))], ["z", "p"], ["jac"])
 
     def hessian():
         # the Jacobian of the gradient, not ca.hessian (symmetric colouring): a node core's Hessian
         # is then 161k instructions instead of 205k and runs in 56 us instead of 92 us (kid13, -Og)
-        H = ca.jacobian(ca.gradient(ca.dot(mu, core(z, p)), z), z)
-        return ca.Function(f"{name}_hess", [z, p, mu], [ca.tril2symm(ca.tril(H))], ["z", "p", "mu"], ["hess"])
+        H = ca.jacobian(ca.gradient(ca.dot(mu, y), z), z)
+        return ca.Function(f"{name}_hess", [z, p, mu], [ca.tril2symm(ca.cse(ca.tril(H)))], ["z", "p", "mu"], ["hess"])
 
-    return {"y": value, "jac": jacobian, "hess": hessian}
+    def vjp():
+        # what the gradient of the cost needs (J^T w), a quarter of the Jacobian's instructions
+        return ca.Function(f"{name}_vjp", [z, p, mu], [ca.cse(ca.gradient(ca.dot(mu, y), z))], ["z", "p", "w"], ["vjp"])
+
+    return {"y": value, "jac": jacobian, "hess": hessian, "vjp": vjp}
 
 
 def core_derivatives(cores: list[ca.Function], *, compiled: bool = True) -> list[CoreDerivatives]:
-    """The value, Jacobian and Hessian functions of each core; compiled (and cached, keyed by the
-    serialised core; the missing ones compiled side by side) unless ``compiled`` is False
-    (CasADi's VM: the same numbers, slower)."""
+    """The value, Jacobian, Hessian and vector-Jacobian functions of each core; compiled (and
+    cached, keyed by the serialised core; the missing ones compiled side by side; the
+    derivatives lane-vectorised, ``unigait.vectorize``) unless ``compiled`` is False (CasADi's
+    VM, one column per call: the same numbers, slower)."""
+    from unigait.vectorize import LANES
+
     builders = [_derivative_builders(core) for core in cores]
     if not compiled:
         return [CoreDerivatives(**{k: b() for k, b in bs.items()}) for bs in builders]
     # the cached libraries are keyed by the core and by how its derivatives are built
     how = inspect.getsource(_derivative_builders).encode()
     ids = [core.serialize().encode() + how for core in cores]  # once per core (~7 ms each)
-    specs = [(f"{core.name()}_{k}", i + k.encode(), b)
+    specs = [(f"{core.name()}_{k}" + (f"_x{LANES}" if k in LANE_KINDS else ""), i + k.encode(), b,
+              LANES if k in LANE_KINDS else 0)
              for core, i, bs in zip(cores, ids, builders) for k, b in bs.items()]
     fns = iter(cached_functions(specs))
-    return [CoreDerivatives(**{k: next(fns) for k in bs}) for bs in builders]
+    return [CoreDerivatives(**{k: next(fns) for k in bs}, lanes=LANES) for bs in builders]
 
 
 @dataclass
@@ -135,6 +169,8 @@ class Oracle:
         J = ca.jacobian(g, w)
         self.light_first = ca.Function(
             "light_first", [x, Y], [g, f, J[:, :nx], J[:, nx:], ca.gradient(f, x), ca.gradient(f, Y)])
+        # the cost and its gradient alone, for grad_f (through the cores' vector-Jacobian products)
+        self.light_cost = ca.Function("light_cost", [x, Y], [f, ca.gradient(f, x), ca.gradient(f, Y)])
         sigma, lam = ca.SX.sym("sigma"), ca.SX.sym("lam", ng)
         # the Lagrangian's gradient from J (already built) and its Jacobian: the start gait's set-up
         # 0.24 -> 0.19 s against ca.hessian; the same values up to rounding
@@ -166,16 +202,25 @@ class Oracle:
         Y = ca.vertcat(*self._cores_at(Z, lambda k, Zk, Pk, N: ca.vec(self.cores[k].y.map(N)(Zk, Pk))))
 
         def jac_blocks(k, Zk, Pk, N):
-            return ca.horzsplit(self.cores[k].jac.map(N)(Zk, Pk), self.nlp.lifting.cores[k].size1_in(0))
+            return ca.horzsplit(self.cores[k].over("jac", N, Zk, Pk), self.nlp.lifting.cores[k].size1_in(0))
 
         JC = ca.diagcat(*[b for bs in self._cores_at(Z, jac_blocks) for b in bs])  # (nY, nZ)
         # dY/dx = JC S is never formed: every product goes through the (block-diagonal) JC first
         # and the spline map S last, which is fewer flops than through JC S (about 5x denser)
-        g, f, Gx, GY, fx, fY = self.light_first(x, Y)
+        g, f, Gx, GY, _, _ = self.light_first(x, Y)
         self.f, self.g = f, g
         self.x, self.p = x, p
-        self.grad_f = ca.Function("grad_f", [x, p], [f, fx + ca.mtimes(S.T, ca.mtimes(JC.T, fY))],
-                                  ["x", "p"], ["f", "grad"])
+        # grad f = F_x + S^T (J_C^T F_Y), the J_C^T F_Y of each core by its vector-Jacobian
+        # product: the dynamic preset's gradient 2.2 -> 0.6 ms against forming J_C
+        fc, fx, fY = self.light_cost(x, Y)
+
+        def vjp_part(k, Zk, Pk, N):
+            ny = self.nlp.lifting.cores[k].size1_out(0)
+            wk = ca.reshape(fY[lay.y_offset[k]: lay.y_offset[k] + ny * N], ny, N)
+            return ca.vec(self.cores[k].over("vjp", N, Zk, Pk, wk))
+
+        gZ = ca.vertcat(*self._cores_at(Z, vjp_part))
+        self.grad_f = ca.Function("grad_f", [x, p], [fc, fx + ca.mtimes(S.T, gZ)], ["x", "p"], ["f", "grad"])
         self.jac_g = ca.Function("jac_g", [x, p], [g, Gx + ca.mtimes(ca.mtimes(GY, JC), S)], ["x", "p"], ["g", "jac"])
 
         Hxx, HxY, HYY, mu = self.light_second(x, Y, lam_f, lam_g)
@@ -184,7 +229,7 @@ class Oracle:
             core = self.nlp.lifting.cores[k]
             ny, nz = core.size1_out(0), core.size1_in(0)
             mk = ca.reshape(mu[lay.y_offset[k]: lay.y_offset[k] + ny * N], ny, N)
-            return ca.horzsplit(self.cores[k].hess.map(N)(Zk, Pk, mk), nz)
+            return ca.horzsplit(self.cores[k].over("hess", N, Zk, Pk, mk), nz)
 
         HC = ca.diagcat(*[b for bs in self._cores_at(Z, hess_blocks) for b in bs])  # (nZ, nZ)
         A = ca.mtimes(ca.mtimes(HxY, JC), S)
