@@ -153,7 +153,7 @@ def cached_functions(specs: list[tuple], *, flags: tuple[str, ...] | None = None
                       "machine (slower)")
         return [build().map(lanes) if lanes else build() for _, _, build, lanes in specs]
     tag = _flags_tag(flags)
-    lane_tag = hashlib.sha256(Path(vectorize.__file__).read_bytes()).hexdigest()[:16]
+    lane_tag = hashlib.sha256(vectorize.identity()).hexdigest()[:16]
     libs = []
     for name, identity, _, lanes in specs:
         how = f"{tag} lanes {lanes} {lane_tag}" if lanes else tag

@@ -2,8 +2,8 @@
 
 CasADi generates straight-line scalar C for an SX function (``a0012=(a0007*a0010);``).  A node
 core's Hessian is 145k such statements, about 1.5 MB of machine code: evaluated one node at a
-time it runs at the speed the processor fetches its instructions (two threads on the two cores
-gained only 1.2x, ``benchmarks/spikes``-style measurement in the issue 7 note).  Rewritten with
+time it runs at the speed the processor fetches its instructions (48 nodes on two threads, one
+per core, were only 1.2x faster than on one: see the README's Benchmarks).  Rewritten with
 GCC's vector types (``typedef double vreal __attribute__((vector_size(8 * lanes)))``) the same
 instructions evaluate ``lanes`` nodes each: the kid13 node Hessian 2.4 -> 1.2 ms for 48 nodes
 with 4 lanes, to the same bits (the same operations in the same order, lane by lane).
@@ -21,6 +21,7 @@ time of one function (gcc's register allocation and alias walks grow faster than
 
 from __future__ import annotations
 
+import inspect
 import os
 import re
 import tempfile
@@ -106,6 +107,13 @@ def _vector_kernel(src: str) -> tuple[str, int]:
 
 def _sparsity(sp: ca.Sparsity) -> str:
     return ", ".join(str(v) for v in (sp.size1(), sp.size2(), *sp.colind(), *sp.row()))
+
+
+def identity() -> bytes:
+    """What decides the generated code besides the function (for cache keys): this module's
+    code and constants, not its prose."""
+    parts = [inspect.getsource(f) for f in (_scalar_source, _body, _rewrite, _vector_kernel, _sparsity, lane_source)]
+    return "\n".join([*parts, repr((CHUNK, LANE_FLAGS, _MATH, [f.pattern for f, _ in _FORMS]))]).encode()
 
 
 def lane_source(fn: ca.Function, name: str, lanes: int = LANES) -> tuple[str, bool]:
