@@ -15,7 +15,7 @@ scalar code behind the same interface (``lane_source``).
 The batch function (named ``name``) takes each input as a (rows, lanes) matrix, columns in order,
 and returns each output as ``lanes`` copies of the scalar output's sparsity side by side: the
 interface of ``fn.map(lanes)``.  Its statements are split into functions of ``CHUNK``
-statements that keep every register in the work vector, which compiles in about a third of the
+statements that keep every register in the work vector, which compiles in under a third of the
 time of one function (gcc's register allocation and alias walks grow faster than linearly).
 """
 
@@ -32,8 +32,10 @@ import casadi as ca
 #: Columns evaluated per call.  4 (AVX2 width): the node Hessian 1.24 ms for 48 nodes, 8 lanes
 #: 1.03-1.14 ms but a quarter of a call wasted on padding more often (14 and 3 evaluations).
 LANES = 4
-#: Statements per generated function (gcc -O1: 19 s for the node Hessian; one function 52 s).
-CHUNK = 1000
+#: Statements per generated function (gcc -O1 on the node Hessian: 100 -> 14.6 s, 300 -> 15.3 s,
+#: 1000 -> 19 s, 3000 -> 25 s, one function 52 s; the code runs as fast at 100 to 1000, 25 %
+#: slower at 3000)
+CHUNK = 300
 #: Compiler flags of a lane library (-O1: -O0 is 3x slower to run and barely faster to compile).
 LANE_FLAGS = ("-O1", "-fPIC", "-shared", "-march=native")
 
@@ -129,7 +131,7 @@ def lane_source(fn: ca.Function, name: str, lanes: int = LANES) -> tuple[str, bo
         vector = True
     except NotVectorisable:
         kernel, nreg, vector = "", 0, False
-    head = ["#include <math.h>", "typedef long long int casadi_int;"]
+    head = ["#include <math.h>", "#include <stdint.h>", "typedef long long int casadi_int;"]
     if vector:
         head += [f"#define L {lanes}",
                  "typedef double vreal __attribute__((vector_size(8 * L), aligned(8)));",
@@ -139,7 +141,7 @@ def lane_source(fn: ca.Function, name: str, lanes: int = LANES) -> tuple[str, bo
         head += [f"static inline vreal V_{f}(vreal x) {{ vreal r; for (int l = 0; l < L; ++l) r[l] = {f}(x[l]); "
                  "return r; }" for f in _MATH]
         head.append(kernel)
-        n_w = io + nreg * lanes
+        n_w = io + nreg * lanes + 8
         call = f"""  const double* va[{nin}]; double* vr[{nout}]; double* p = w;
   for (int i = 0; i < {nin}; ++i) {{
     va[i] = p;
@@ -147,6 +149,7 @@ def lane_source(fn: ca.Function, name: str, lanes: int = LANES) -> tuple[str, bo
     p += nin[i] * {lanes};
   }}
   for (int i = 0; i < {nout}; ++i) {{ vr[i] = p; p += nout[i] * {lanes}; }}
+  p = (double*)(((uintptr_t)p + 63) & ~(uintptr_t)63);  /* the registers on cache lines */
   vk(va, vr, (vreal*)p);
   for (int i = 0; i < {nout}; ++i) if (res[i])
     for (int l = 0; l < {lanes}; ++l) for (casadi_int j = 0; j < nout[i]; ++j) res[i][l * nout[i] + j] = vr[i][j * {lanes} + l];"""
