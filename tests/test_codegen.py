@@ -74,3 +74,20 @@ def test_lane_libraries_equal_the_scalar_map(tmp_path, monkeypatch):
         got = np.array(lanes.map(2)(Z, P))
         assert np.allclose(got, np.array(fn.map(8)(Z, P)), rtol=1e-15, atol=1e-15)
     assert len(list(tmp_path.glob("*.so"))) == 2
+
+
+def test_without_a_compiler_lane_specs_run_the_scalar_map(tmp_path, monkeypatch):
+    """No C compiler: a warning, nothing on disk, and a lane spec is its function mapped over the
+    lanes (the same interface as the library it stands for)."""
+    import unigait.codegen as cg
+
+    monkeypatch.setenv("UNIGAIT_CACHE", str(tmp_path))
+    monkeypatch.setattr(cg, "compiler", lambda: None)
+    z = ca.SX.sym("z", 2)
+    fn = ca.Function("nocc", [z], [ca.sin(z) * z[1]])
+    with pytest.warns(UserWarning, match="no C compiler"):
+        (lanes,) = cg.cached_functions([("nocc_x4", b"nocc", lambda: fn, 4)])
+    Z = np.random.default_rng(5).standard_normal((2, 4))
+    assert lanes.size_in(0) == (2, 4)
+    assert np.allclose(np.array(lanes(Z)), np.array(fn.map(4)(Z)), rtol=0, atol=0)
+    assert list(tmp_path.iterdir()) == []
