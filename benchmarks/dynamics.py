@@ -89,17 +89,16 @@ def main() -> None:
                    rng.normal(size=(6, args.states)) * 0.1])
     P = np.zeros((core.size1_in(1), args.states))  # anchor at the origin, flat contact frame
     mu = rng.normal(size=(core.size1_out(0), args.states))
-    # the derivatives take d.lanes states per call (unigait.vectorize): the states padded to whole calls
-    calls = -(-args.states // d.lanes)
-    pad = lambda A: np.hstack([A, np.repeat(A[:, -1:], calls * d.lanes - args.states, axis=1)])  # noqa: E731
-    Zp, Pp, mup = pad(Z), pad(P), pad(mu)
+    # the derivatives take d.lanes states per call (unigait.vectorize): through CoreDerivatives.over,
+    # as the oracle calls them (the states padded to whole calls)
+    Zs, Ps, ms = (ca.MX.sym(s, A.shape[0], A.shape[1]) for s, A in (("Z", Z), ("P", P), ("mu", mu)))
+    jac = ca.Function("node_jac", [Zs, Ps], [d.over("jac", args.states, Zs, Ps)])
+    hess = ca.Function("node_hess", [Zs, Ps, ms], [d.over("hess", args.states, Zs, Ps, ms)])
     node_rows = [
         ("node core value, mapped", median_time(d.y.map(args.states), [(Z, P)], args.repeats) / args.states,
          rows[0][2]),
-        ("node core Jacobian, mapped", median_time(d.jac.map(calls), [(Zp, Pp)], args.repeats) / args.states,
-         rows[1][2]),
-        ("node core Hessian, mapped", median_time(d.hess.map(calls), [(Zp, Pp, mup)], args.repeats) / args.states,
-         rows[1][2]),
+        ("node core Jacobian, mapped", median_time(jac, [(Z, P)], args.repeats) / args.states, rows[1][2]),
+        ("node core Hessian, mapped", median_time(hess, [(Z, P, mu)], args.repeats) / args.states, rows[1][2]),
     ]
     print(f"robot {robot.name}: {n} joints; {args.states} states x {args.repeats} repeats (medians)")
     print(f"machine: {platform.machine()}, {platform.processor() or platform.platform()}")

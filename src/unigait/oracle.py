@@ -159,6 +159,7 @@ class Oracle:
                 for sl, g in zip(lay.group_slices, nlp.lifting.groups)]
         inner = ca.Function("lifted_rows", [nlp.x, *nlp.lifting.symbols()], [nlp.g_lifted, nlp.f_lifted])
         light = ca.Function("light", [nlp.x, Yall], inner.call([nlp.x, *args])).expand()
+        self.light = light  # (x, Y) -> (g, f): the values alone
         x, Y = ca.SX.sym("x", nx), ca.SX.sym("Y", nY)
         g, f = light(x, Y)
         ng = g.shape[0]
@@ -167,8 +168,7 @@ class Oracle:
         # one Jacobian in (x, Y), split: a quarter less set-up than two (the start gait's 19k
         # rows 0.52 -> 0.39 s); the same derivatives up to rounding
         J = ca.jacobian(g, w)
-        self.light_first = ca.Function(
-            "light_first", [x, Y], [g, f, J[:, :nx], J[:, nx:], ca.gradient(f, x), ca.gradient(f, Y)])
+        self.light_first = ca.Function("light_first", [x, Y], [g, J[:, :nx], J[:, nx:]])
         # the cost and its gradient alone, for grad_f (through the cores' vector-Jacobian products)
         self.light_cost = ca.Function("light_cost", [x, Y], [f, ca.gradient(f, x), ca.gradient(f, Y)])
         sigma, lam = ca.SX.sym("sigma"), ca.SX.sym("lam", ng)
@@ -207,8 +207,8 @@ class Oracle:
         JC = ca.diagcat(*[b for bs in self._cores_at(Z, jac_blocks) for b in bs])  # (nY, nZ)
         # dY/dx = JC S is never formed: every product goes through the (block-diagonal) JC first
         # and the spline map S last, which is fewer flops than through JC S (about 5x denser)
-        g, f, Gx, GY, _, _ = self.light_first(x, Y)
-        self.f, self.g = f, g
+        g, Gx, GY = self.light_first(x, Y)
+        self.g, self.f = self.light(x, Y)
         self.x, self.p = x, p
         # grad f = F_x + S^T (J_C^T F_Y), the J_C^T F_Y of each core by its vector-Jacobian
         # product: the dynamic preset's gradient 2.2 -> 0.6 ms against forming J_C

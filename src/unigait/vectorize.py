@@ -22,10 +22,8 @@ time of one function (gcc's register allocation and alias walks grow faster than
 from __future__ import annotations
 
 import inspect
-import os
 import re
 import tempfile
-from pathlib import Path
 
 import casadi as ca
 
@@ -57,11 +55,11 @@ class NotVectorisable(ValueError):
 
 
 def _scalar_source(fn: ca.Function) -> str:
+    """CasADi's C for ``fn``, as ``unigait.codegen`` writes it for a scalar library."""
+    from unigait.codegen import _generate
+
     with tempfile.TemporaryDirectory() as tmp:
-        gen = ca.CodeGenerator("scalar.c", {"with_header": False})
-        gen.add(fn)
-        gen.generate(tmp + os.sep)
-        return Path(tmp, "scalar.c").read_text()
+        return _generate(fn, tmp).read_text()
 
 
 def _body(src: str) -> list[str]:
