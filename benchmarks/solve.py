@@ -6,6 +6,7 @@ side by side in one run.
     .venv/bin/python benchmarks/solve.py --warm [--repeats 5]         # re-plan after +10 % speed
     .venv/bin/python benchmarks/solve.py --walk 2 4 8 16             # whole walks, and the kick
     .venv/bin/python benchmarks/solve.py --warm --walk 2 [--repeats 5]  # a walk re-planned warm
+    .venv/bin/python benchmarks/solve.py --warm-grid                  # warm options on ten re-plans
     .venv/bin/python benchmarks/solve.py --hessian [--repeats 5]      # exact Hessian against L-BFGS
     .venv/bin/python benchmarks/solve.py --options '{"alpha_for_y": "max"}' [--repeats 5]  # IPOPT options on a grid
     .venv/bin/python benchmarks/solve.py --breakdown [--repeats 5]    # where an iteration's time goes
@@ -135,6 +136,9 @@ def main() -> None:
     ap.add_argument("--warm", action="store_true",
                     help="instead: re-plan each preset (with --walk: the paper-walk of N steps) after a 10 %% "
                          "speed change, warm-started against cold")
+    ap.add_argument("--warm-grid", action="store_true",
+                    help="instead: ten re-plans (WARM_GRID), warm-started with unigait's options and without "
+                         "unigait.warm.WARM_INFEASIBLE_IPOPT, side by side: iterations per piece")
     ap.add_argument("--hessian", action="store_true",
                     help="instead: each preset with IPOPT's exact Hessian (the oracle's) against its limited-memory "
                          "quasi-Newton approximation (L-BFGS), side by side")
@@ -149,6 +153,7 @@ def main() -> None:
     modes = [(args.breakdown, lambda: breakdown(args.presets, args.repeats)),
              (bool(args.options), lambda: option_grid(args.options, args.repeats)),
              (args.hessian, lambda: hessians(args.presets, args.repeats)),
+             (args.warm_grid, warm_grid),
              (args.warm and bool(args.walk), lambda: warm_walks(args.walk, args.repeats)),
              (args.warm, lambda: warm(args.presets, args.repeats)),
              (bool(args.walk), lambda: walks(args.walk))]
@@ -373,6 +378,75 @@ def warm_walks(steps: list[int], repeats: int) -> None:
         ok = all(r[-1] for r in cold + hot)
         print(f"{n:4d} {c[0]:8.1f} s {c[1]:6.1f} s {c[2]:4.0f}/{c[3]:3.0f}/{c[4]:3.0f} {h[0]:8.1f} s {h[1]:6.1f} s "
               f"{h[2]:4.0f}/{h[3]:3.0f}/{h[4]:3.0f} {c[0] / h[0]:6.1f} {'passed' if ok else 'FAILED':>7s}", flush=True)
+
+
+#: Re-plans a warm start has to help on: (problem, preset, change).  A change of "speed" is a
+#: factor on the preset's speed; {} re-plans the same problem.  Walks have 2 cyclic steps.
+WARM_GRID = [("cyclic", "dynamic", {"speed": 1.1}), ("cyclic", "static", {"speed": 1.1}),
+             ("cyclic", "dynamic", {}), ("cyclic", "static", {}),
+             ("walk", "paper-walk", {"speed": 1.1}), ("walk", "paper-walk", {"step_height": 0.035}),
+             ("walk", "dynamic", {"speed": 1.1}), ("walk", "dynamic", {"speed": 0.9}),
+             ("walk", "dynamic", {"step_height": 0.035}), ("walk", "dynamic", {"step_length": 0.18})]
+
+
+def warm_grid() -> None:
+    """Each WARM_GRID re-plan from a cold plan of the preset, warm-started with unigait's options
+    and, side by side, without ``WARM_INFEASIBLE_IPOPT`` (the slack push kept at
+    ``WARM_IPOPT``'s): iterations per piece (start / cyclic / stop for walks), their sum, and
+    whether every plan passed the verifier."""
+    import tempfile
+    from pathlib import Path
+
+    import unigait.warm as W
+    from unigait.gait.params import WalkParams
+    from unigait.plan import plan
+    from unigait.verify import verify_plan
+    from unigait.walk import plan_walk
+
+    robot = load_robot("kid13")
+    print(f"kid13 warm re-plans, {platform.machine()}; iterations (walks: start/cyclic/stop)")
+    print(f"{'problem':<10s} {'preset':<11s} {'change':<22s} {'unigait':>12s} {'without':>12s} {'verify':>7s}")
+
+    def replan(kind, p, out, base):
+        if kind == "cyclic":
+            res = plan(robot, CyclicProblem(robot, p), out, verbose=False, verify_fn=verify_plan, warm_start=base,
+                       gait={"kind": "cyclic", "parameters": p.model_dump()})
+            return [res.result.iterations], res.verification["pass"]
+        res = plan_walk(robot, p, out, verbose=False, verify_fn=verify_plan, warm_start=base)
+        its = json.loads((out / "plan.json").read_text())["solver"]["pieces"]
+        return [its[k]["iterations"] for k in ("start", "c1", "stop")], res.verification["pass"]
+
+    keep = dict(W.WARM_INFEASIBLE_IPOPT)
+    totals = [0, 0]
+    for kind, preset, change in WARM_GRID:
+        model = {} if kind == "cyclic" else {"model": WalkParams}
+        steps = {} if kind == "cyclic" else {"steps": 2}
+        p0 = make_params(preset, overrides=steps, **model)
+        ch = {k: v * p0.speed if k == "speed" else v for k, v in change.items()}
+        p1 = make_params(preset, overrides={**steps, **ch}, **model)
+        with tempfile.TemporaryDirectory() as tmp:
+            base = Path(tmp) / "p0"
+            if kind == "cyclic":
+                plan(robot, CyclicProblem(robot, p0), base, verbose=False,
+                     gait={"kind": "cyclic", "preset": preset, "parameters": p0.model_dump()})
+            else:
+                plan_walk(robot, p0, base, verbose=False)
+            rows = []
+            for k, opts in enumerate((keep, {})):
+                W.WARM_INFEASIBLE_IPOPT.clear()
+                W.WARM_INFEASIBLE_IPOPT.update(opts)
+                try:
+                    rows.append(replan(kind, p1, Path(tmp) / f"w{k}", base))
+                finally:
+                    W.WARM_INFEASIBLE_IPOPT.clear()
+                    W.WARM_INFEASIBLE_IPOPT.update(keep)
+        for t, (its, _) in zip(range(2), rows):
+            totals[t] += sum(its)
+        fmt = ["/".join(str(i) for i in its) + (f" ={sum(its)}" if len(its) > 1 else "") for its, _ in rows]
+        ok = all(v for _, v in rows)
+        print(f"{kind:<10s} {preset:<11s} {json.dumps(change):<22s} {fmt[0]:>12s} {fmt[1]:>12s} "
+              f"{'passed' if ok else 'FAILED':>7s}", flush=True)
+    print(f"{'all':<45s} {totals[0]:>12d} {totals[1]:>12d}")
 
 
 def walks(steps: list[int]) -> None:

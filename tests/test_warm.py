@@ -12,7 +12,7 @@ from unigait.cli import main
 from unigait.gait.params import CyclicParams
 from unigait.io import PlanFileError
 from unigait.problem.cyclic import CyclicProblem
-from unigait.warm import WarmStart, WarmStartError, pieces_from_dir, structure_key
+from unigait.warm import WARM_INFEASIBLE_TOL, WarmStart, WarmStartError, pieces_from_dir, structure_key
 
 
 def params_of(plan_dir, **over) -> CyclicParams:
@@ -53,7 +53,11 @@ def test_replan_after_a_speed_change(static_plan_dir, tmp_path):
     assert code == 0
     meta = json.loads((out / "plan.json").read_text())
     assert meta["verification"]["pass"]
-    assert meta["gait"]["warm_start"] == {"from": str(static_plan_dir), "multipliers": True}
+    ws = meta["gait"]["warm_start"]
+    assert {k: ws[k] for k in ("from", "multipliers")} == {"from": str(static_plan_dir), "multipliers": True}
+    # the previous motion played 10 % faster breaks the joint velocity limit it was at: the slacks
+    # then start further inside their bounds (unigait.warm.WARM_INFEASIBLE_IPOPT)
+    assert ws["guess_violation"] > WARM_INFEASIBLE_TOL
 
 
 def test_replan_of_the_same_problem_is_immediate(kid13, static_plan_dir):
@@ -66,6 +70,7 @@ def test_replan_of_the_same_problem_is_immediate(kid13, static_plan_dir):
     r = solve(problem.nlp, x0, verbose=False, lam_g0=lam)
     cold = json.loads((static_plan_dir / "plan.json").read_text())["solver"]["iterations"]
     assert r.iterations <= 10 < cold
+    assert r.stats["warm_guess_violation"] <= WARM_INFEASIBLE_TOL  # its own optimum meets every row
 
 
 def test_refusals_name_the_problem(kid13, static_plan_dir, walk_plan_dir, kick_plan_dir, tmp_path, capsys):
@@ -116,7 +121,9 @@ def test_replan_of_the_same_walk_is_immediate(walk_plan_dir, tmp_path):
     assert code == 0
     meta = json.loads((out / "plan.json").read_text())
     assert meta["verification"]["pass"]
-    assert meta["gait"]["warm_start"]["pieces"] == {k: {"multipliers": True} for k in ("start", "c1", "stop")}
+    pieces = meta["gait"]["warm_start"]["pieces"]
+    assert set(pieces) == {"start", "c1", "stop"}
+    assert all(pc["multipliers"] and pc["guess_violation"] <= WARM_INFEASIBLE_TOL for pc in pieces.values()), pieces
     cold, warm = walk_iterations(walk_plan_dir), walk_iterations(out)
     assert all(warm[k] <= 10 < cold[k] for k in cold), (warm, cold)
 
@@ -152,3 +159,22 @@ def test_misleading_multipliers_are_given_up(kid13, static_plan_dir, monkeypatch
     assert fb["status"] == "Maximum_Iterations_Exceeded" and fb["iterations"] == 2
     assert r.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and not r.stats["warm_start"]
     assert r.iterations > fb["iterations"] and r.max_violation < 1e-6
+
+
+def test_inequality_violation_ignores_equalities_and_met_rows():
+    """The warm start's test of its guess (unigait.solve.inequality_violation): the worst broken
+    inequality row, in its own unit; equality rows do not count, met rows give 0."""
+    import casadi as ca
+
+    from unigait.problem.nlp import NLP
+    from unigait.solve import inequality_violation
+
+    x = ca.MX.sym("x", 2)
+    nlp = NLP(x)
+    nlp.add("cap", x[0], -np.inf, 1.0, t=0.0, phase="p")
+    nlp.add("band", x[0] + x[1], 0.0, 4.0, t=0.0, phase="p")
+    nlp.equal("pin", x[1], 0.0, t=0.0, phase="p")
+    assert inequality_violation(nlp, np.array([0.5, 0.0])) == 0.0
+    assert inequality_violation(nlp, np.array([0.5, 3.0])) == 0.0  # only the equality is broken
+    assert inequality_violation(nlp, np.array([2.0, 5.0])) == pytest.approx(3.0)  # band: 7 > 4
+    assert inequality_violation(nlp, np.array([-1.0, -2.0])) == pytest.approx(3.0)  # band: -3 < 0

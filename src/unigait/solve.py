@@ -102,7 +102,8 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
     live.  oracle: derivatives from ``unigait.oracle`` (False: CasADi on the expanded NLP, slow to
     set up); ``stats["t_setup"]`` is the set-up wall time [s].  lam_g0 (ng,): constraint
     multipliers of a previous solve of the same rows: IPOPT warm-starts from (x0, lam_g0) with
-    ``unigait.warm.WARM_IPOPT`` (``ipopt`` still overrides), for at most ``unigait.warm.WARM_MAX_ITER``
+    ``unigait.warm.WARM_IPOPT`` (and ``WARM_INFEASIBLE_IPOPT`` where x0 violates an inequality row,
+    ``stats["warm_guess_violation"]``; ``ipopt`` still overrides), for at most ``unigait.warm.WARM_MAX_ITER``
     iterations; past them (or where it fails) from x0 alone (``stats["warm_fallback"]``).
 
     screen: names of inequality rows left out of the first solve (constraint screening).  At its
@@ -166,30 +167,43 @@ def _add_round(a: SolveResult, b: SolveResult) -> SolveResult:
                        b.max_violation, stats, b.lam_g)
 
 
+def inequality_violation(nlp: NLP, x: np.ndarray) -> float:
+    """The largest violation of an inequality row of ``nlp`` at x (nx,) [the row's own unit]; 0
+    where every one holds."""
+    g = np.array(ca.Function("g_rows", [nlp.x], [nlp.g])(x)).ravel()
+    ineq = nlp.lbg < nlp.ubg
+    v = np.maximum(nlp.lbg - g, 0) + np.maximum(g - nlp.ubg, 0)
+    return float(v[ineq].max(initial=0.0))
+
+
 def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, oracle: bool,
                 lam_g0: np.ndarray | None) -> SolveResult:
     """One IPOPT solve of all of ``nlp``'s rows (see ``solve``).  With ``lam_g0``, a primal-dual
     warm start capped at ``WARM_MAX_ITER`` iterations; where it fails or reaches the cap, the
     same x0 is solved again without the multipliers (``stats["warm_fallback"]``: what the
     primal-dual attempt did; its iterations and wall time are in the result's)."""
-    from unigait.warm import WARM_IPOPT, WARM_MAX_ITER
+    from unigait.warm import WARM_INFEASIBLE_IPOPT, WARM_INFEASIBLE_TOL, WARM_IPOPT, WARM_MAX_ITER
 
     cold = {**DEFAULT_IPOPT, **(ipopt or {})}
     if lam_g0 is None:
         return _solve_once(nlp, x0, verbose=verbose, opts=cold, oracle=oracle)
-    opts = {**DEFAULT_IPOPT, **WARM_IPOPT, **(ipopt or {})}
+    v0 = inequality_violation(nlp, x0)
+    opts = {**DEFAULT_IPOPT, **WARM_IPOPT, **(WARM_INFEASIBLE_IPOPT if v0 > WARM_INFEASIBLE_TOL else {}),
+            **(ipopt or {})}
     opts["max_iter"] = min(int(opts["max_iter"]), WARM_MAX_ITER)
     t0 = time.perf_counter()
     try:
-        return _solve_once(nlp, x0, verbose=verbose, opts=opts, oracle=oracle, lam_g0=lam_g0)
+        res = _solve_once(nlp, x0, verbose=verbose, opts=opts, oracle=oracle, lam_g0=lam_g0)
+        res.stats["warm_guess_violation"] = v0
+        return res
     except SolveError as exc:
         spent = time.perf_counter() - t0
         if verbose:
             print(f"warm start: {exc.status} after {exc.iterations} iterations with the previous multipliers; "
                   "solving again from the same guess without them", flush=True)
         res = _solve_once(nlp, x0, verbose=verbose, opts=cold, oracle=oracle)
-        stats = {**res.stats, "warm_fallback": {"status": exc.status, "iterations": exc.iterations,
-                                                "wall_time_s": spent}}
+        stats = {**res.stats, "warm_guess_violation": v0,
+                 "warm_fallback": {"status": exc.status, "iterations": exc.iterations, "wall_time_s": spent}}
         return SolveResult(res.x, res.status, res.iterations + exc.iterations, res.wall_time + spent,
                            res.objective, res.max_violation, stats, res.lam_g)
 
