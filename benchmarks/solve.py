@@ -440,7 +440,7 @@ def warm_grid() -> None:
                 finally:
                     W.WARM_INFEASIBLE_IPOPT.clear()
                     W.WARM_INFEASIBLE_IPOPT.update(keep)
-        for t, (its, _) in zip(range(2), rows):
+        for t, (its, _) in enumerate(rows):
             totals[t] += sum(its)
         fmt = ["/".join(str(i) for i in its) + (f" ={sum(its)}" if len(its) > 1 else "") for its, _ in rows]
         ok = all(v for _, v in rows)

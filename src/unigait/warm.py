@@ -37,7 +37,9 @@ WARM_IPOPT = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound
 #: step-length changes, and the same problems again): 514 -> 393 iterations in all, none more,
 #: the same optima, every plan verified; the dynamic walk after a step-length change 144 -> 59.
 #: Only where the guess breaks a row: for every guess, 1e-2 made the static preset's re-plan of
-#: the same problem 7 iterations instead of 2, and 1e-1 was worse than 1e-2 on the walks.
+#: the same problem 7 iterations instead of 2, and 1e-1 was worse than 1e-2 on the walks.  A
+#: screening round after the first also starts where left-out rows are broken (``unigait.solve``):
+#: on the GRID of ``benchmarks/solve.py`` (three cases take two rounds) 440 iterations against 439.
 WARM_INFEASIBLE_IPOPT = {"warm_start_slack_bound_push": 1e-2}
 #: Violation of an inequality row at the guess [its own unit] above which ``WARM_INFEASIBLE_IPOPT``
 #: applies (a converged plan meets its rows to IPOPT's constr_viol_tol, 1e-6).
