@@ -176,3 +176,28 @@ def test_clearance_grid_covers_the_middle_of_the_swing(kid13):
         R = np.array(out[f"sole_R_{side}"]).reshape(3, 3, order="F")
         z = (np.array(out[f"sole_p_{side}"]).ravel() + kid13.legs[side].sole.corners_local() @ R.T)[:, 2]
         np.testing.assert_allclose(g[4 * k:4 * k + 4], z, atol=1e-12)
+
+
+def test_without_a_clearance_the_grid_bounds_the_whole_swing_at_zero(kid13):
+    """With swing_clearance 0 (the kick) the grid bounds every swing-sole corner at 0 over the
+    whole swing, between the nodes (whose own rows bound it there) and short of the contact
+    instants at its ends, no coarser than CLEARANCE_GRID points per spline section: bounded at
+    the nodes only, a warm-started kick sank 2 mm below the ground between them."""
+    from unigait.gait.params import KickParams
+    from unigait.problem.kick import KickProblem
+
+    p = make_params("paper-kick", model=KickParams)
+    assert p.swing_clearance == 0.0
+    pb = KickProblem(kid13, p)
+    nlp, tr = pb.nlp, pb.tr
+    rows = np.array([n == "swing clearance" for n in nlp.names])
+    assert rows.any() and np.all(nlp.lbg[rows] == 0.0) and np.all(np.isinf(nlp.ubg[rows]))
+    ts = np.unique(np.concatenate([b.t for b in nlp.blocks])[rows])
+    assert np.min(np.abs(ts[:, None] - tr.t_nodes[None, :])) > 1e-9  # no node's row repeated
+    step = np.diff(tr.knots).max() / terms.CLEARANCE_GRID + 1e-12
+    for t0, t1 in set(terms.swing_windows(pb.schedule).values()):
+        inside = ts[(ts > t0) & (ts < t1)]
+        assert inside.size and inside[0] - t0 <= step and t1 - inside[-1] <= step
+        # with the nodes, where the grid leaves a point out, no gap is wider than the grid's step
+        both = np.union1d(inside, tr.t_nodes[(tr.t_nodes > t0) & (tr.t_nodes < t1)])
+        assert np.diff(both).max() <= step

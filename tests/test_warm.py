@@ -178,3 +178,17 @@ def test_inequality_violation_ignores_equalities_and_met_rows():
     assert inequality_violation(nlp, np.array([0.5, 3.0])) == 0.0  # only the equality is broken
     assert inequality_violation(nlp, np.array([2.0, 5.0])) == pytest.approx(3.0)  # band: 7 > 4
     assert inequality_violation(nlp, np.array([-1.0, -2.0])) == pytest.approx(3.0)  # band: -3 < 0
+
+
+def test_kick_replan_after_a_kick_speed_change_passes_the_verifier(kick_plan_dir, tmp_path):
+    """The kick re-planned 10 % faster from its plan: converges with the previous multipliers and
+    passes the verifier.  Before the kick's swing sole was bounded between its nodes
+    (``terms.add_clearance_grid``), this re-plan's optimum put the kicking sole 2 mm below the
+    ground between two nodes and the verifier refused it."""
+    out = tmp_path / "harder"
+    params = json.loads((kick_plan_dir / "plan.json").read_text())["gait"]["parameters"]
+    code = main(["plan", "kick", "--set", f"kick_speed={1.1 * params['kick_speed']}", "--warm-start",
+                 str(kick_plan_dir), "--quiet", "--no-report", "--out", str(out)])
+    assert code == 0
+    meta = json.loads((out / "plan.json").read_text())
+    assert meta["verification"]["pass"] and meta["gait"]["warm_start"]["multipliers"]

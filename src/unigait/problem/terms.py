@@ -270,18 +270,32 @@ def add_clearance_grid(nlp: NLP, tr: Transcription, height: float, per_section: 
     half the swing, which a physics engine turns into impacts (the MuJoCo replay of the dynamic
     preset fell from them).  Near liftoff and touchdown the bound is the nodes' zero.
 
+    With ``height`` 0 (the kick) the grid bounds the whole swing at 0 instead, between the nodes
+    and the swing's ends (a point at a node's time would repeat that node's row): bounded at
+    the nodes only, the kicking sole sank 2.0 mm below the ground between them, where the
+    verifier checks at 1 kHz, when the paper kick was re-planned warm at 2.2 m/s (and the paper
+    kick solves in 38 iterations instead of 58).  Not with ``height`` > 0: the same zero grid
+    around the window made the paper walk's pieces twice as slow (38 s against 19 s to plan),
+    and no plan of those gaits broke the bound between its nodes there.
+
     The heights come from a kinematics-only core (``NodeFunctions.corners``, q alone), so the
     grid costs little.  Bounded at the nodes only (3 per section), the sole sank up to 4.3 mm
-    below the bound between them, where the verifier checks at 1 kHz (static walk's stop gait:
-    a corner at 2.7 mm between nodes at 5.8 and 9.7 mm, 45 ms apart; dynamic start gait: 2.95 mm
-    at the window's end, 18 ms after its last node)."""
-    if height <= 0:
-        return
+    below the bound between them (static walk's stop gait: a corner at 2.7 mm between nodes at
+    5.8 and 9.7 mm, 45 ms apart; dynamic start gait: 2.95 mm at the window's end, 18 ms after
+    its last node)."""
     lo, hi = CLEARANCE_WINDOW
     sched = tr.schedule
     for (t0, t1) in sorted(set(swing_windows(sched).values())):
         a, z = t0 + lo * (t1 - t0), t0 + hi * (t1 - t0)
-        t = section_grid(np.unique(np.concatenate([[a, z], tr.knots[(tr.knots > a) & (tr.knots < z)]])), per_section)
+        if height > 0:
+            t = section_grid(np.unique(np.concatenate([[a, z], tr.knots[(tr.knots > a) & (tr.knots < z)]])), per_section)
+        else:  # the same points, and the same grid on either side of the window
+            t = section_grid(np.unique(np.concatenate([[t0, a, z, t1], tr.knots[(tr.knots > t0) & (tr.knots < t1)]])),
+                             per_section)
+            near_node = np.min(np.abs(t[:, None] - tr.t_nodes[None, :]), axis=1) < 1e-9
+            t = t[(t > t0) & (t < t1) & ~near_node]
+            if t.size == 0:
+                continue
         phases = [sched.phases.index(sched.phase_at(x)) for x in t]
         side = next(s for s, c in sched.phases[phases[0]].contact.items() if c is Contact.NONE)
         off = 0 if side == "left" else 4
