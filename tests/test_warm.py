@@ -161,23 +161,23 @@ def test_misleading_multipliers_are_given_up(kid13, static_plan_dir, monkeypatch
     assert r.iterations > fb["iterations"] and r.max_violation < 1e-6
 
 
-def test_inequality_violation_ignores_equalities_and_met_rows():
-    """The warm start's test of its guess (unigait.solve.inequality_violation): the worst broken
-    inequality row, in its own unit; equality rows do not count, met rows give 0."""
+def test_row_violation_is_the_worst_broken_row():
+    """The warm start's test of its guess (unigait.solve.row_violation): the worst broken row,
+    equality or inequality, in its own unit; 0 where every row holds."""
     import casadi as ca
 
     from unigait.problem.nlp import NLP
-    from unigait.solve import inequality_violation
+    from unigait.solve import row_violation
 
     x = ca.MX.sym("x", 2)
     nlp = NLP(x)
     nlp.add("cap", x[0], -np.inf, 1.0, t=0.0, phase="p")
     nlp.add("band", x[0] + x[1], 0.0, 4.0, t=0.0, phase="p")
     nlp.equal("pin", x[1], 0.0, t=0.0, phase="p")
-    assert inequality_violation(nlp, np.array([0.5, 0.0])) == 0.0
-    assert inequality_violation(nlp, np.array([0.5, 3.0])) == 0.0  # only the equality is broken
-    assert inequality_violation(nlp, np.array([2.0, 5.0])) == pytest.approx(3.0)  # band: 7 > 4
-    assert inequality_violation(nlp, np.array([-1.0, -2.0])) == pytest.approx(3.0)  # band: -3 < 0
+    assert row_violation(nlp, np.array([0.5, 0.0])) == 0.0
+    assert row_violation(nlp, np.array([0.5, 3.0])) == pytest.approx(3.0)  # pin: 3 != 0
+    assert row_violation(nlp, np.array([2.0, 0.5])) == pytest.approx(1.0)  # cap: 2 > 1
+    assert row_violation(nlp, np.array([-1.0, -0.5])) == pytest.approx(1.5)  # band: -1.5 < 0
 
 
 def test_kick_replan_after_a_kick_speed_change_passes_the_verifier(kick_plan_dir, tmp_path):

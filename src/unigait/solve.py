@@ -102,7 +102,7 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
     live.  oracle: derivatives from ``unigait.oracle`` (False: CasADi on the expanded NLP, slow to
     set up); ``stats["t_setup"]`` is the set-up wall time [s].  lam_g0 (ng,): constraint
     multipliers of a previous solve of the same rows: IPOPT warm-starts from (x0, lam_g0) with
-    ``unigait.warm.WARM_IPOPT`` (and ``WARM_INFEASIBLE_IPOPT`` where x0 violates an inequality row,
+    ``unigait.warm.WARM_IPOPT`` (and ``WARM_INFEASIBLE_IPOPT`` where x0 violates a row,
     ``stats["warm_guess_violation"]``; ``ipopt`` still overrides), for at most ``unigait.warm.WARM_MAX_ITER``
     iterations; past them (or where it fails) from x0 alone (``stats["warm_fallback"]``).
 
@@ -167,13 +167,12 @@ def _add_round(a: SolveResult, b: SolveResult) -> SolveResult:
                        b.max_violation, stats, b.lam_g)
 
 
-def inequality_violation(nlp: NLP, x: np.ndarray) -> float:
-    """The largest violation of an inequality row of ``nlp`` at x (nx,) [the row's own unit]; 0
-    where every one holds."""
+def row_violation(nlp: NLP, x: np.ndarray) -> float:
+    """The largest violation of a row of ``nlp`` (equality or inequality) at x (nx,) [the row's
+    own unit]; 0 where every one holds."""
     g = np.array(ca.Function("g_rows", [nlp.x], [nlp.g])(x)).ravel()
-    ineq = nlp.lbg < nlp.ubg
     v = np.maximum(nlp.lbg - g, 0) + np.maximum(g - nlp.ubg, 0)
-    return float(v[ineq].max(initial=0.0))
+    return float(v.max(initial=0.0))
 
 
 def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, oracle: bool,
@@ -187,7 +186,7 @@ def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, 
     cold = {**DEFAULT_IPOPT, **(ipopt or {})}
     if lam_g0 is None:
         return _solve_once(nlp, x0, verbose=verbose, opts=cold, oracle=oracle)
-    v0 = inequality_violation(nlp, x0)
+    v0 = row_violation(nlp, x0)
     opts = {**DEFAULT_IPOPT, **WARM_IPOPT, **(WARM_INFEASIBLE_IPOPT if v0 > WARM_INFEASIBLE_TOL else {}),
             **(ipopt or {})}
     opts["max_iter"] = min(int(opts["max_iter"]), WARM_MAX_ITER)

@@ -28,21 +28,25 @@ from unigait.spline import QuarticSpline, section_grid
 #: parameter needs 18-26, and the monotone barrier strategy 30-34).
 WARM_IPOPT = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-5,
               "warm_start_mult_bound_push": 1e-5, "warm_start_slack_bound_push": 1e-5}
-#: What changes in ``WARM_IPOPT`` where the guess violates inequality rows (by more than
-#: ``WARM_INFEASIBLE_TOL``, their own units), as a previous plan played 10 % faster violates the
-#: joint velocity limit it was at by up to 0.64 rad/s.  IPOPT then starts those rows' slacks on
-#: their bounds, pushed in by this much: at 1e-5 the fraction-to-the-boundary rule cut the first
-#: steps to alpha ~ 1e-3 (dynamic preset: 7 iterations of almost no progress).  On the ten
-#: re-plans of ``benchmarks/solve.py --warm-grid`` (presets and walks after speed, step-height and
-#: step-length changes, and the same problems again): 514 -> 393 iterations in all, none more,
-#: the same optima, every plan verified; the dynamic walk after a step-length change 144 -> 59.
-#: Only where the guess breaks a row: for every guess, 1e-2 made the static preset's re-plan of
-#: the same problem 7 iterations instead of 2, and 1e-1 was worse than 1e-2 on the walks.  A
-#: screening round after the first also starts where left-out rows are broken (``unigait.solve``):
-#: on the GRID of ``benchmarks/solve.py`` (three cases take two rounds) 440 iterations against 439.
+#: What changes in ``WARM_IPOPT`` where the guess breaks a row (by more than
+#: ``WARM_INFEASIBLE_TOL``, its own unit): a previous plan played 10 % faster breaks the joint
+#: velocity limit it was at by up to 0.64 rad/s, one of another step height the apex-height row.
+#: IPOPT starts the slack of a broken inequality on its bound, pushed in by this much: at 1e-5
+#: the fraction-to-the-boundary rule cut the first steps to alpha ~ 1e-3 (dynamic preset: 7
+#: iterations of almost no progress), and where only an equality was broken the old multipliers
+#: held the inequalities' slacks as tight (the paper walk's cyclic step after a step-height
+#: change: 47 iterations, 19 without the multipliers, 14 with this).  On the ten re-plans of
+#: ``benchmarks/solve.py --warm-grid`` (presets and walks after speed, step-height and
+#: step-length changes, and the same problems again): 514 -> 361 iterations in all, the same
+#: optima, every plan verified, one case one iteration more; the dynamic walk after a step-length
+#: change 144 -> 59.  Only where the guess breaks a row (so not for a problem re-planned as it
+#: was): for every guess, 1e-2 made the static preset's re-plan of the same problem 7 iterations
+#: instead of 2; 1e-1 was worse than 1e-2 on the walks.  A screening round after the first also
+#: starts where left-out rows are broken (``unigait.solve``): on the GRID of
+#: ``benchmarks/solve.py`` (three cases take two rounds) 440 iterations against 439.
 WARM_INFEASIBLE_IPOPT = {"warm_start_slack_bound_push": 1e-2}
-#: Violation of an inequality row at the guess [its own unit] above which ``WARM_INFEASIBLE_IPOPT``
-#: applies (a converged plan meets its rows to IPOPT's constr_viol_tol, 1e-6).
+#: Violation of a row at the guess [its own unit] above which ``WARM_INFEASIBLE_IPOPT`` applies (a
+#: converged plan meets its rows to IPOPT's constr_viol_tol, 1e-6).
 WARM_INFEASIBLE_TOL = 1e-4
 #: Iterations a primal-dual warm start may take before it is given up for a primal-only one from
 #: the same guess (``unigait.solve``).  The previous multipliers can mislead: the dynamic walk's
@@ -155,7 +159,7 @@ WALK_PIECES = {"start": ("start", "sequence"), "cyclic": ("c1", "cyclic"), "stop
 
 def warm_record(stats: dict) -> dict:
     """What a warm-started solve did with the previous multipliers, for plan.json: used or not,
-    the largest violation of an inequality row at the guess (in that row's unit; above
+    the largest violation of a row at the guess (in that row's unit; above
     ``WARM_INFEASIBLE_TOL`` the slacks start ``WARM_INFEASIBLE_IPOPT`` inside their bounds), and
     what the primal-dual attempt did where it was given up (``unigait.solve``)."""
     out = {"multipliers": bool(stats.get("warm_start"))}
