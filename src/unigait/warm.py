@@ -45,9 +45,12 @@ WARM_IPOPT = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound
 #: starts where left-out rows are broken (``unigait.solve``): on the GRID of
 #: ``benchmarks/solve.py`` (three cases take two rounds) 440 iterations against 439.
 WARM_INFEASIBLE_IPOPT = {"warm_start_slack_bound_push": 1e-2}
-#: Violation of a row at the guess [its own unit] above which ``WARM_INFEASIBLE_IPOPT`` applies (a
-#: converged plan meets its rows to IPOPT's constr_viol_tol, 1e-6).
-WARM_INFEASIBLE_TOL = 1e-4
+#: Violation of a row at the guess [its own unit] above which ``WARM_INFEASIBLE_IPOPT`` applies.
+#: Not 1e-4: a walk re-planned unchanged re-solves its cyclic step to IPOPT's tolerance, which
+#: moves the start and stop gaits' end states by 3.6e-4, and with the wider push the stop gait
+#: then took 14 iterations instead of 7.  The changes of ``--warm-grid`` break rows by 5e-3 (a
+#: step height, in m) to 0.64 (a speed, in rad/s).
+WARM_INFEASIBLE_TOL = 1e-3
 #: Iterations a primal-dual warm start may take before it is given up for a primal-only one from
 #: the same guess (``unigait.solve``).  The previous multipliers can mislead: the dynamic walk's
 #: stop gait after a step-length change (0.20 -> 0.18 m) took 355 iterations with them, 24
