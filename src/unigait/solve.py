@@ -120,7 +120,7 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
     if not out.any():
         return _solve_rows(nlp, x0, verbose=verbose, ipopt=ipopt, oracle=oracle, lam_g0=lam_g0)
     g_all = ca.Function("g_all", [nlp.x], [nlp.g])
-    lbg, ubg = nlp.lbg, nlp.ubg
+    ng = len(nlp.lbg)
     x, lam, total, failed = np.asarray(x0, dtype=float), lam_g0, None, 0
     for k in range(SCREEN_ROUNDS + 1):
         if k == SCREEN_ROUNDS:
@@ -139,10 +139,10 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
             continue
         total = res if total is None else _add_round(total, res)
         x = res.x
-        lam = np.zeros(len(lbg))
+        lam = np.zeros(ng)
         lam[~out] = res.lam_g
         g = np.array(g_all(x)).ravel()
-        viol = np.maximum(lbg - g, 0) + np.maximum(g - ubg, 0)
+        viol = nlp.row_violation(g)
         late = out & (viol > SCREEN_TOL)
         if not late.any():
             break
@@ -171,8 +171,7 @@ def row_violation(nlp: NLP, x: np.ndarray) -> float:
     """The largest violation of a row of ``nlp`` (equality or inequality) at x (nx,) [the row's
     own unit]; 0 where every one holds."""
     g = np.array(ca.Function("g_rows", [nlp.x], [nlp.g])(x)).ravel()
-    v = np.maximum(nlp.lbg - g, 0) + np.maximum(g - nlp.ubg, 0)
-    return float(v.max(initial=0.0))
+    return float(nlp.row_violation(g).max(initial=0.0))
 
 
 def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, oracle: bool,

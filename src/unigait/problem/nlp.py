@@ -129,13 +129,17 @@ class NLP:
     def ubg(self) -> np.ndarray:
         return np.concatenate([b.ub for b in self.blocks])
 
+    def row_violation(self, g: np.ndarray) -> np.ndarray:
+        """Each row's violation (ng,) >= 0 at the row values g (ng,) [the row's own unit]."""
+        return np.maximum(self.lbg - g, 0) + np.maximum(g - self.ubg, 0)
+
     def violations(self, g: np.ndarray) -> list[dict]:
         """Every row's violation (>= 0) with its name, time and phase, worst first."""
         out, i = [], 0
+        allv = self.row_violation(g)
         for b in self.blocks:
             k = len(b.lb)
-            gv = g[i : i + k]
-            viol = np.maximum(b.lb - gv, 0) + np.maximum(gv - b.ub, 0)
+            gv, viol = g[i : i + k], allv[i : i + k]
             for j in np.nonzero(viol > 0)[0]:
                 out.append({"name": b.name[j], "t": float(b.t[j]), "phase": b.phase[j],
                             "value": float(gv[j]), "lb": float(b.lb[j]), "ub": float(b.ub[j]),
