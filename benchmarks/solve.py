@@ -37,14 +37,14 @@ from unigait.robot import load_robot
 from unigait.solve import solve
 
 
-def ipopt_run(problem, x0, *, screen: bool = True) -> dict:
+def ipopt_run(problem, x0, *, screen: bool = True, ipopt: dict | None = None) -> dict:
     """unigait's own solve: IPOPT on the compiled structured oracle (``unigait.oracle``), with the
-    problem's IPOPT options and (``screen``) its constraint screening (``GaitProblem.solve``);
-    without it, every row from the start."""
+    problem's IPOPT options (under ``ipopt``) and (``screen``) its constraint screening
+    (``GaitProblem.solve``); without it, every row from the start."""
     if screen:
-        res = problem.solve(x0, verbose=False)
+        res = problem.solve(x0, verbose=False, ipopt=ipopt)
     else:
-        res = solve(problem.nlp, x0, verbose=False, ipopt=problem.ipopt())
+        res = solve(problem.nlp, x0, verbose=False, ipopt=problem.ipopt(ipopt))
     fun = sum(v for k, v in res.stats.items() if k.startswith("t_wall_nlp_"))
     return {"setup": res.stats["t_setup"], "solve": res.wall_time, "iters": res.iterations, "status": res.status,
             "fun_share": fun / max(res.wall_time, 1e-12),
@@ -146,8 +146,8 @@ def main() -> None:
                     help="instead: IPOPT option sets (JSON objects over each problem's own options) against the "
                          "defaults, on a grid of cyclic steps around the presets (GRID)")
     ap.add_argument("--breakdown", action="store_true",
-                    help="instead: per iteration, the time in each derivative and in IPOPT with MUMPS, for each "
-                         "preset and the paper walk's pieces")
+                    help="instead: per iteration, the time in each derivative and in IPOPT with its linear "
+                         "solver, for each preset and the paper walk's pieces")
     args = ap.parse_args()
     # the other modes, first match wins; else the cold solves below
     modes = [(args.breakdown, lambda: breakdown(args.presets, args.repeats)),
@@ -164,9 +164,11 @@ def main() -> None:
     robot = load_robot("kid13")
     over = {k: float(v) if "." in v else int(v) for k, v in (s.split("=") for s in args.set)}
     print(f"kid13 cyclic step, {platform.machine()}, {args.repeats} repeats (medians)")
-    print("IPOPT: screened (GaitProblem.screened_rows, the default) and, side by side, every row from the start")
+    print("IPOPT: screened (GaitProblem.screened_rows, the default) with unigait's condensed KKT solver (the "
+          "default, unigait.linsol) and, side by side, with MUMPS, and every row from the start")
     print(f"{'preset':<8s} {'build+setup':>11s} {'IPOPT':>8s} {'iters':>6s} {'rounds':>6s} {'s/iter':>8s} "
-          f"{'f-eval share':>12s} {'all rows':>9s} {'iters':>6s} {'FD-SQP':>10s} {'FD iters':>8s} {'ratio':>8s}")
+          f"{'f-eval share':>12s} {'MUMPS':>8s} {'iters':>6s} {'all rows':>9s} {'iters':>6s} {'FD-SQP':>10s} "
+          f"{'FD iters':>8s} {'ratio':>8s}")
     for name in args.presets:
         params = make_params(name, overrides=over)
         runs = []
@@ -177,15 +179,19 @@ def main() -> None:
             build = time.perf_counter() - t0
             r = ipopt_run(problem, x0)
             r["setup"] += build
+            mu = ipopt_run(problem, x0, ipopt={"linear_solver": "mumps"})
+            r["mumps_solve"], r["mumps_iters"] = mu["solve"], mu["iters"]
             a = ipopt_run(problem, x0, screen=False)
             r["all_solve"], r["all_iters"] = a["solve"], a["iters"]
             runs.append(r)
-        keys = ("setup", "solve", "iters", "rounds", "fun_share", "all_solve", "all_iters")
+        keys = ("setup", "solve", "iters", "rounds", "fun_share", "mumps_solve", "mumps_iters", "all_solve",
+                "all_iters")
         med = {k: statistics.median([r[k] for r in runs]) for k in keys}
         fd = fd_sqp_run(name, over, args.fd_limit)
         ratio = fd["solve"] / med["solve"]  # a lower bound when FD-SQP did not finish
         print(f"{name:<8s} {med['setup']:9.2f} s {med['solve']:6.2f} s {med['iters']:6.0f} {med['rounds']:6.0f} "
-              f"{med['solve'] / med['iters']:8.3f} {med['fun_share']:11.0%} {med['all_solve']:7.2f} s "
+              f"{med['solve'] / med['iters']:8.3f} {med['fun_share']:11.0%} {med['mumps_solve']:6.2f} s "
+              f"{med['mumps_iters']:6.0f} {med['all_solve']:7.2f} s "
               f"{med['all_iters']:6.0f} {fd['solve']:8.1f} s "
               f"{fd['iters']:8d} {'>' if not fd['done'] else ' '}{ratio:7.1f}")
         print(f"         IPOPT: {runs[0]['status']};  FD-SQP: {fd['status']}")
@@ -237,8 +243,8 @@ def breakdown_row(label: str, results: list) -> str:
 def breakdown(presets: list[str], repeats: int) -> None:
     """Where an IPOPT iteration's time goes: per iteration [ms], the Lagrangian Hessian, the
     Jacobian, the gradient, the rows and the cost (CasADi's timings of IPOPT's callbacks into
-    unigait's oracle), and the rest (IPOPT itself and MUMPS, its linear solver), medians over
-    ``repeats`` solves: each preset (screened, as planned), and the paper walk's pieces (one
+    unigait's oracle), and the rest (IPOPT itself and its linear solver, unigait.linsol by default),
+    medians over ``repeats`` solves: each preset (screened, as planned), and the paper walk's pieces (one
     after the other, so the two cores do not share the work)."""
     from unigait.gait.params import WalkParams
     from unigait.walk import walk_pieces
@@ -246,7 +252,7 @@ def breakdown(presets: list[str], repeats: int) -> None:
     robot = load_robot("kid13")
     print(f"kid13, {platform.machine()}, {repeats} repeats (medians); ms per IPOPT iteration")
     print(f"{'problem':<22s} {'iters':>6s} {'total':>8s}" + "".join(f" {lab:>9s}" for _, lab in CALLBACKS)
-          + f" {'IPOPT+MUMPS':>10s}")
+          + f" {'IPOPT+KKT':>10s}")
     for name in presets:
         problem = CyclicProblem(robot, make_params(name))
         x0 = problem.initial_guess()
@@ -463,18 +469,22 @@ def walks(steps: list[int]) -> None:
     from unigait.walk import plan_walk
 
     robot = load_robot("kid13")
-    modes = [("serial", False)] + ([("parallel", True)] if can_fork() else [])
+    mumps = {"linear_solver": "mumps"}
+    modes = [("serial", False, None)] + ([("parallel", True, None), ("par MUMPS", True, mumps)] if can_fork() else
+                                          [("MUMPS", False, mumps)])
     print(f"kid13 paper-walk, {platform.machine()}, {os.cpu_count()} cores, one run each; 'plan': building and "
           "solving the pieces (wall clock), 'IPOPT sum': the pieces' IPOPT times added up; 'parallel': the start "
-          "and stop gaits solved side by side (unigait.parallel)")
+          "and stop gaits solved side by side (unigait.parallel); 'MUMPS': IPOPT's MUMPS instead of unigait's "
+          "condensed KKT solver (unigait.linsol)")
     print(f"{'N':>4s} {'mode':>9s} {'plan':>8s} {'IPOPT sum':>10s} {'write+verify':>12s} {'total':>8s} "
           f"{'per step':>9s} {'verify':>7s}")
     for n in steps:
         p = make_params("paper-walk", model=WalkParams, overrides={"steps": n})
-        for mode, parallel in modes:
+        for mode, parallel, ipopt in modes:
             with tempfile.TemporaryDirectory() as tmp:
                 t0 = time.perf_counter()
-                res = plan_walk(robot, p, Path(tmp) / "walk", verbose=False, verify_fn=verify_plan, parallel=parallel)
+                res = plan_walk(robot, p, Path(tmp) / "walk", verbose=False, verify_fn=verify_plan, parallel=parallel,
+                                ipopt=ipopt)
                 total = time.perf_counter() - t0
                 meta = json.loads((res.out / "plan.json").read_text())
             ipopt_s = sum(v["wall_time_s"] for v in meta["solver"]["pieces"].values())
@@ -482,16 +492,17 @@ def walks(steps: list[int]) -> None:
             print(f"{n:4d} {mode:>9s} {plan_s:6.1f} s {ipopt_s:8.1f} s {total - plan_s:10.1f} s {total:6.1f} s "
                   f"{total / (n + 4):7.2f} s {'passed' if res.verification['pass'] else 'FAILED':>7s}", flush=True)
     p = make_params("paper-kick", model=KickParams)
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        try:
-            plan(robot, KickProblem(robot, p), Path(tmp) / "kick", verbose=False,
-                 gait={"kind": "kick", "preset": "paper-kick", "parameters": p.model_dump()},
-                 verify_fn=verify_plan)
-            status = "passed"
-        except Exception as exc:  # the kick does not pass the verifier yet: say so, with its time
-            status = type(exc).__name__
-        print(f"kick {time.perf_counter() - t0:6.1f} s  ({status})")
+    for label, ipopt in (("condensed", None), ("MUMPS", mumps)):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            try:
+                res = plan(robot, KickProblem(robot, p), Path(tmp) / "kick", verbose=False, ipopt=ipopt,
+                           gait={"kind": "kick", "preset": "paper-kick", "parameters": p.model_dump()},
+                           verify_fn=verify_plan)
+                status = f"{res.result.iterations} iterations, IPOPT {res.result.wall_time:.1f} s, verify passed"
+            except Exception as exc:  # a failed solve or verification: say so, with its time
+                status = type(exc).__name__
+            print(f"kick ({label}) {time.perf_counter() - t0:6.1f} s  ({status})", flush=True)
 
 
 if __name__ == "__main__":

@@ -92,11 +92,19 @@ def _plan_cyclic(args: argparse.Namespace) -> int:
     problem = CyclicProblem(robot, params)
     if args.verbose:
         print(problem.nlp.describe())
-    ipopt = {"max_iter": args.max_iter} if args.max_iter else None
+    ipopt = _ipopt(args)
     res = plan(robot, problem, Path(args.out), verbose=not args.quiet, verify_fn=verify_plan, ipopt=ipopt,
                gait={"kind": "cyclic", "preset": args.preset, "parameters": params.model_dump()},
                warm_start=args.warm_start)
     return _planned(res, args)
+
+
+def _ipopt(args: argparse.Namespace) -> dict | None:
+    """IPOPT options from the command line (--max-iter, --linear-solver), None for the defaults."""
+    out = {"max_iter": args.max_iter} if args.max_iter else {}
+    if args.linear_solver:
+        out["linear_solver"] = args.linear_solver
+    return out or None
 
 
 def _plan_sequence(args: argparse.Namespace) -> int:
@@ -113,7 +121,7 @@ def _plan_sequence(args: argparse.Namespace) -> int:
     what = {"walk": f"a walk of {params.steps} cyclic steps", "start": "a start gait", "stop": "a stop gait"}
     print(f"planning {what[args.gait_kind]} of {robot.name}: {params.speed} m/s, cyclic step {params.step_length} m",
           flush=True)
-    ipopt = {"max_iter": args.max_iter} if args.max_iter else None
+    ipopt = _ipopt(args)
     return _planned(plan_walk(robot, params, Path(args.out), kind=args.gait_kind, verbose=not args.quiet,
                               verify_fn=verify_plan, ipopt=ipopt, preset=args.preset, warm_start=args.warm_start),
                     args)
@@ -131,7 +139,7 @@ def _plan_kick(args: argparse.Namespace) -> int:
     print(f"planning a kick of {robot.name}: ball at ({params.ball_x}, {params.ball_y}) m, {params.kick_speed} m/s",
           flush=True)
     problem = KickProblem(robot, params)
-    ipopt = {"max_iter": args.max_iter} if args.max_iter else None
+    ipopt = _ipopt(args)
     res = plan(robot, problem, Path(args.out), verbose=not args.quiet, verify_fn=verify_plan, ipopt=ipopt,
                gait={"kind": "kick", "preset": args.preset, "parameters": params.model_dump()},
                warm_start=args.warm_start)
@@ -186,6 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--out", default=default_out, help=f"output directory (default {default_out})")
         sp.add_argument("--quiet", action="store_true", help="no solver progress")
         sp.add_argument("--max-iter", type=int, default=None, help="IPOPT iteration limit (default 1000)")
+        sp.add_argument("--linear-solver", choices=["condensed", "mumps"], default=None,
+                        help="IPOPT's linear solver: unigait's condensed KKT solver (default) or MUMPS")
         sp.add_argument("--obstacle", metavar="X,HEIGHT,DEPTH", default=None,
                         help="a box to step over: near edge x [m] in the plan's world frame, height and depth [m]")
         sp.add_argument("--no-report", action="store_true",

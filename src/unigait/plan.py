@@ -51,7 +51,8 @@ def plan_json(robot: Robot, problem, result: SolveResult, *, gait: dict) -> dict
         "gait": gait,
         **s.to_dict(),
         "solver": {"status": result.status, "iterations": result.iterations, "wall_time_s": result.wall_time,
-                   "objective": result.objective, "max_constraint_violation": result.max_violation},
+                   "objective": result.objective, "max_constraint_violation": result.max_violation,
+                   "linear_solver": result.stats.get("linear_solver")},
         "units": "SI; angles in rad; wrenches in the world frame about each sole centre",
     }
 

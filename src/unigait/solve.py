@@ -7,6 +7,7 @@ constraints by name, time and phase; nothing unconverged is returned as if it we
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -31,7 +32,10 @@ DEFAULT_IPOPT = {
     "acceptable_constr_viol_tol": 1e-6,
     "max_iter": 1000,
     "mu_strategy": "adaptive",
-    "linear_solver": "mumps",
+    # unigait's KKT solver (``unigait.linsol``): the slacks and inequality rows eliminated before the
+    # factorisation; the dynamic preset 1.15 -> 0.75 s, the paper walk's start gait 12.1 -> 3.4 s
+    # against MUMPS, to the same optima
+    "linear_solver": "condensed",
 }
 
 
@@ -72,6 +76,9 @@ def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled:
     """The IPOPT solver of ``nlp``.  oracle (lifted NLPs only): exact derivatives from the
     structured oracle (``unigait.oracle``; compiled core functions unless ``compiled`` is False);
     else CasADi derives the whole NLP, expanded to one SX graph."""
+    from unigait import linsol
+
+    ipopt_options = linsol.ipopt_options(ipopt_options, n_inequalities=int((nlp.lbg != nlp.ubg).sum()))
     if oracle and nlp.lifting is not None and nlp.lifting.groups:
         from unigait.oracle import Oracle
 
@@ -210,7 +217,10 @@ def _solve_once(nlp: NLP, x0: np.ndarray, *, verbose: bool, opts: dict, oracle: 
                 lam_g0: np.ndarray | None = None) -> SolveResult:
     """IPOPT with the options ``opts`` from x0 (and the multipliers lam_g0); SolveError unless it
     converged to a feasible point."""
-    opts = dict(opts)
+    from unigait import linsol
+
+    given = dict(opts)
+    opts = linsol.ipopt_options(given, n_inequalities=int((nlp.lbg != nlp.ubg).sum()))
     kw = {} if lam_g0 is None else {"lam_g0": lam_g0}
     opts["print_level"] = 5 if verbose else 0
     opts["sb"] = "yes"
@@ -229,9 +239,18 @@ def _solve_once(nlp: NLP, x0: np.ndarray, *, verbose: bool, opts: dict, oracle: 
     status = stats.get("return_status", "unknown")
     iters = int(stats.get("iter_count", -1))
     ok = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and maxv <= FEAS_TOL * 100
+    used = linsol.NAME if opts.get("hsllib") == str(linsol.library()) else opts["linear_solver"]
+    if not ok and status == "Error_In_Step_Computation" and used == linsol.NAME:
+        # a matrix the condensed solver refused or could not factor: IPOPT's own solver instead
+        warnings.warn(f"IPOPT with unigait's condensed KKT solver stopped ({status}) after {iters} iterations; "
+                      "solving again with MUMPS")
+        res = _solve_once(nlp, x0, verbose=verbose, opts={**given, "linear_solver": "mumps"}, oracle=oracle,
+                          lam_g0=lam_g0)
+        res.stats["linear_solver_fallback"] = {"status": status, "iterations": iters, "wall_time_s": wall}
+        return res
     if not ok:
         raise SolveError(status, worst, iters)
     return SolveResult(x, status, iters, wall, float(sol["f"]), maxv,
-                       {"t_setup": t_setup, "warm_start": lam_g0 is not None,
+                       {"t_setup": t_setup, "warm_start": lam_g0 is not None, "linear_solver": used,
                         **{k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))}},
                        np.array(sol["lam_g"]).ravel())

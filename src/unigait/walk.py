@@ -275,7 +275,8 @@ def write_walk(directory: Path, robot: Robot, pieces: list[Piece], gait: dict,
                    "objective": sum(pc.result.objective for pc in solved),
                    "max_constraint_violation": max(pc.result.max_violation for pc in solved),
                    "pieces": {pc.name: {"status": pc.result.status, "iterations": pc.result.iterations,
-                                        "wall_time_s": pc.result.wall_time, "objective": pc.result.objective}
+                                        "wall_time_s": pc.result.wall_time, "objective": pc.result.objective,
+                                        "linear_solver": pc.result.stats.get("linear_solver")}
                               for pc in solved}},
         "units": "SI; angles in rad; wrenches in the world frame about each sole centre",
     }

@@ -1,0 +1,83 @@
+"""IPOPT's linear solver for gait problems: the KKT matrix condensed onto the variables and
+equality rows, factored in C (``condensed.c``, compiled once and cached like the derivative
+libraries).
+
+A gait's NLP has 7 to 40 times as many inequality rows as variables, and IPOPT's augmented
+system carries a slack and a multiplier for each of them: 38 307 rows for the paper walk's start
+gait, whose variables and equality rows are 1435.  Eliminating each slack and its row first (two
+scalar pivots of known sign) leaves that many rows, banded in the spline coefficients; MUMPS,
+ordering the whole system, kept 1.75M numbers in its factor where the condensed one has 118k
+(``README``, Benchmarks).
+
+``DEFAULT_IPOPT``'s ``linear_solver`` is ``"condensed"``, a name of unigait's: ``ipopt_options``
+turns it into IPOPT's own options (the library behind IPOPT's MA27 interface, ``hsllib``) or,
+with no C compiler or no inequality rows, into MUMPS with a warning.  IPOPT's restoration phase,
+whose variables include two per row, keeps MUMPS.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import tempfile
+import warnings
+from pathlib import Path
+
+from unigait import __version__
+
+#: the name that selects this solver in unigait's IPOPT options
+NAME = "condensed"
+SOURCE = Path(__file__).with_name("condensed.c")
+FLAGS = ("-O3", "-march=native", "-fopenmp-simd", "-fPIC", "-shared")
+
+#: IPOPT's options for the library (its path is added as ``hsllib``).  MA27's pivot tolerance is
+#: not this solver's (it pivots statically): pinned so that IPOPT never asks for a refactorisation
+#: at a higher one; IPOPT's scaling of the linear system (MC19) is not in the library.
+#: Iterative refinement to a residual of 1e-12 instead of 1e-10 (and up to 50 steps): near the
+#: optimum the active rows' E reaches 1/mu, and the condensed matrix's factor loses digits that
+#: refinement against IPOPT's full system recovers; at 1e-10 the static preset's iterations
+#: parted from MUMPS's at mu ~ 1e-6 and took 44 instead of 41 to a less converged point
+#: (71.802169 against 71.802149), and a re-plan of it from there 6 instead of 2.
+IPOPT = {"linear_solver": "ma27", "linear_system_scaling": "none", "ma27_pivtol": 1e-8,
+         "ma27_pivtolmax": 1e-8, "resto.linear_solver": "mumps", "residual_ratio_max": 1e-12,
+         "max_refinement_steps": 50}
+
+_library: Path | None = None
+
+
+def library() -> Path | None:
+    """The compiled solver (``$UNIGAIT_CACHE``), compiled on first use; None without a C compiler."""
+    global _library
+    if _library is not None and _library.exists():
+        return _library
+    from unigait.codegen import _compile_all, cache_dir, compiler
+
+    cc = compiler()
+    if cc is None:
+        return None
+    src = SOURCE.read_bytes()
+    key = hashlib.sha256(src + __version__.encode() + " ".join(FLAGS).encode()).hexdigest()[:16]
+    lib = cache_dir() / f"unigait_condensed_{key}.so"
+    if not lib.exists():
+        with tempfile.TemporaryDirectory() as tmp:
+            copy = Path(tmp, "unigait_condensed.c")
+            copy.write_bytes(src)
+            _compile_all([(copy, FLAGS, lib)], cc, 1)
+    _library = lib
+    return lib
+
+
+def ipopt_options(opts: dict, *, n_inequalities: int) -> dict:
+    """``opts`` (IPOPT options) with ``linear_solver`` ``"condensed"`` replaced by IPOPT's options
+    for it (``IPOPT``, under the other options of ``opts``), or by MUMPS: with a warning where no
+    C compiler exists, silently for an NLP of no inequality rows (nothing to condense).  Other
+    linear solvers pass through."""
+    if opts.get("linear_solver") != NAME:
+        return opts
+    out = {k: v for k, v in opts.items() if k != "linear_solver"}
+    lib = library() if n_inequalities > 0 else None
+    if lib is None:
+        if n_inequalities > 0:
+            warnings.warn("no C compiler found: IPOPT uses MUMPS instead of unigait's condensed KKT solver "
+                          "(slower on gait problems)")
+        return {**out, "linear_solver": "mumps"}
+    return {**IPOPT, "hsllib": str(lib), **out}

@@ -1,0 +1,241 @@
+"""unigait's condensed KKT solver (``unigait.linsol``) against dense linear algebra, on matrices of
+IPOPT's augmented-system blocks, and inside IPOPT against MUMPS."""
+
+import ctypes
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from unigait import linsol
+
+C_INT = ctypes.c_int
+C_DBL = ctypes.c_double
+
+
+class MA27:
+    """The library's MA27 entry points on one matrix (1-based triplets)."""
+
+    def __init__(self, n: int, irn: np.ndarray, icn: np.ndarray):
+        self.lib = ctypes.CDLL(str(linsol.library()))
+        self.lib.unigait_condensed_error.restype = ctypes.c_char_p
+        self.n, self.nz = n, len(irn)
+        self.irn, self.icn = np.ascontiguousarray(irn, np.int32), np.ascontiguousarray(icn, np.int32)
+        self.icntl, self.cntl, self.info = np.zeros(30, np.int32), np.zeros(5), np.zeros(20, np.int32)
+        self.iw, self.ikeep = np.zeros(16, np.int32), np.zeros(3 * n, np.int32)
+        self.lib.ma27id_(self._i(self.icntl), self._d(self.cntl))
+        nsteps, iflag, ops = C_INT(0), C_INT(0), C_DBL(0)
+        self.lib.ma27ad_(*self._ref(n, self.nz), self._i(self.irn), self._i(self.icn), self._i(self.iw),
+                         ctypes.byref(C_INT(16)), self._i(self.ikeep), self._i(np.zeros(2 * n, np.int32)),
+                         ctypes.byref(nsteps), ctypes.byref(iflag), self._i(self.icntl), self._d(self.cntl),
+                         self._i(self.info), ctypes.byref(ops))
+        self.analysed = int(self.info[0])
+        self.error = self.lib.unigait_condensed_error().decode()
+
+    @staticmethod
+    def _i(a):
+        return a.ctypes.data_as(ctypes.POINTER(C_INT))
+
+    @staticmethod
+    def _d(a):
+        return a.ctypes.data_as(ctypes.POINTER(C_DBL))
+
+    @staticmethod
+    def _ref(*ints):
+        return [ctypes.byref(C_INT(v)) for v in ints]
+
+    def factor(self, a: np.ndarray) -> tuple[int, int, int]:
+        """(IFLAG, negative eigenvalues, 2x2 pivots)."""
+        self.a = np.ascontiguousarray(a, float)
+        maxfrt = C_INT(0)
+        self.lib.ma27bd_(*self._ref(self.n, self.nz), self._i(self.irn), self._i(self.icn), self._d(self.a),
+                         ctypes.byref(C_INT(self.nz)), self._i(self.iw), ctypes.byref(C_INT(16)), self._i(self.ikeep),
+                         ctypes.byref(C_INT(1)), ctypes.byref(maxfrt), self._i(np.zeros(2 * self.n, np.int32)),
+                         self._i(self.icntl), self._d(self.cntl), self._i(self.info))
+        return int(self.info[0]), int(self.info[14]), int(self.info[1])
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        x = np.ascontiguousarray(rhs, float).copy()
+        self.lib.ma27cd_(ctypes.byref(C_INT(self.n)), self._d(self.a), ctypes.byref(C_INT(self.nz)), self._i(self.iw),
+                         ctypes.byref(C_INT(16)), self._d(np.zeros(4)), ctypes.byref(C_INT(1)), self._d(x),
+                         self._i(np.zeros(4, np.int32)), ctypes.byref(C_INT(1)), self._i(self.icntl),
+                         self._i(self.info))
+        return x
+
+
+def kkt(rng, nx=40, nc=6, nd=90, *, band=4, convex=True, dc=0.0, dependent=False):
+    """A random augmented system of IPOPT's blocks (x, s, c, d), banded in x as spline
+    coefficients are: (dense matrix, 1-based triplets of its upper or lower triangle mixed,
+    with some entries split in two, and the expected number of negative eigenvalues)."""
+    n = nx + 2 * nd + nc
+    K = np.zeros((n, n))
+    H = np.zeros((nx, nx))
+    for i in range(nx):
+        for j in range(max(0, i - band), i + 1):
+            H[i, j] = H[j, i] = rng.normal()
+    H += np.eye(nx) * (2 * band + 2 if convex else 0.5)
+    Jc = np.zeros((nc, nx))
+    for r in range(nc):
+        c0 = rng.integers(0, nx - band)
+        Jc[r, c0:c0 + band] = rng.normal(size=band)
+    if dependent:
+        Jc[-1] = Jc[0]
+    Jd = np.zeros((nd, nx))
+    for r in range(nd):
+        c0 = rng.integers(0, nx - band)
+        Jd[r, c0:c0 + band] = rng.normal(size=band)
+        if r % 3:  # rows of a node share their columns
+            Jd[r] = np.where(Jd[r - 1] != 0, rng.normal(size=nx), 0.0)
+    X, S, C, D = (slice(0, nx), slice(nx, nx + nd), slice(nx + nd, nx + nd + nc), slice(nx + nd + nc, n))
+    K[X, X] = H
+    K[S, S] = np.diag(rng.uniform(0.01, 100.0, nd))
+    K[C, C] = -dc * np.eye(nc)
+    K[D, D] = -1e-8 * np.eye(nd)
+    K[D, S] = K[S, D] = -np.eye(nd)
+    K[C, X], K[X, C] = Jc, Jc.T
+    K[D, X], K[X, D] = Jd, Jd.T
+    low = np.tril(K)
+    i, j = np.nonzero(low)
+    keep = (i == j) | (low[i, j] != 0)
+    i, j = i[keep], j[keep]
+    a = low[i, j]
+    swap = rng.random(len(i)) < 0.5
+    i, j = np.where(swap, j, i), np.where(swap, i, j)
+    split = rng.random(len(a)) < 0.1  # repeated triplets are summed
+    irn = np.concatenate([i, i[split]]) + 1
+    icn = np.concatenate([j, j[split]]) + 1
+    vals = np.concatenate([np.where(split, a / 2, a), a[split] / 2])
+    return K, irn, icn, vals, nc + nd
+
+
+@pytest.mark.parametrize("convex", [True, False])
+def test_solve_and_inertia_match_dense_linear_algebra(convex):
+    rng = np.random.default_rng(7 if convex else 8)
+    K, irn, icn, vals, _ = kkt(rng, convex=convex)
+    solver = MA27(len(K), irn, icn)
+    assert solver.analysed == 0, solver.error
+    flag, negs, blocks = solver.factor(vals)
+    assert flag == 0
+    ev = np.linalg.eigvalsh(K)
+    assert negs == int((ev < 0).sum())
+    assert blocks == 0
+    rhs = rng.normal(size=len(K))
+    x = solver.solve(rhs)
+    np.testing.assert_allclose(x, np.linalg.solve(K, rhs), rtol=1e-7, atol=1e-9)
+    # a second factorisation of other values on the same structure
+    flag, negs, _ = solver.factor(vals * 1.5)
+    assert flag == 0 and negs == int((ev < 0).sum())
+    np.testing.assert_allclose(solver.solve(rhs), np.linalg.solve(1.5 * K, rhs), rtol=1e-7, atol=1e-9)
+
+
+def test_nonconvex_hessian_shows_in_the_inertia():
+    """Where W is indefinite on the constraints' null space IPOPT must see more negative
+    eigenvalues than rows, to regularise: the count is exact."""
+    rng = np.random.default_rng(3)
+    K, irn, icn, vals, rows = kkt(rng)
+    K2, vals2 = K.copy(), vals.copy()
+    diag = np.nonzero((irn == icn) & (irn <= 40))[0]
+    _, once = np.unique(irn[diag], return_index=True)  # a diagonal entry may be split in two triplets
+    vals2[diag[once]] -= 40.0  # W - 40 I on the x block
+    K2[np.arange(40), np.arange(40)] -= 40.0
+    solver = MA27(len(K), irn, icn)
+    flag, negs, _ = solver.factor(vals2)
+    assert flag == 0
+    assert negs == int((np.linalg.eigvalsh(K2) < 0).sum()) > rows
+
+
+def test_dependent_equality_rows():
+    """Two equal equality rows: with IPOPT's regularisation -dc I the matrix is regular and
+    solved; without it, singular (IFLAG -5), for IPOPT to regularise."""
+    rng = np.random.default_rng(5)
+    K, irn, icn, vals, rows = kkt(rng, dependent=True, dc=1e-8)
+    solver = MA27(len(K), irn, icn)
+    flag, negs, _ = solver.factor(vals)
+    assert flag == 0 and negs == rows
+    rhs = rng.normal(size=len(K))
+    x = solver.solve(rhs)
+    assert np.abs(K @ x - rhs).max() < 1e-6 * np.abs(rhs).max()
+    # without -dc I: the same structure (the diagonal is there, zero)
+    nx, nd, nc = 40, 90, 6
+    c_diag = (irn == icn) & (irn > nx + nd) & (irn <= nx + nd + nc)
+    flag, _, _ = solver.factor(np.where(c_diag, 0.0, vals))
+    assert flag == -5
+
+
+def test_a_direction_of_no_curvature_takes_a_2x2_pivot():
+    """A variable the Hessian and the inequality rows leave alone, fixed by an equality row of
+    its own: its pivot cancels in this order, and a 2x2 block with the row takes it."""
+    rng = np.random.default_rng(11)
+    K, irn, icn, vals, rows = kkt(rng)
+    nx, nd, nc = 40, 90, 6
+    d0 = nx + nd + nc  # the first inequality row
+    free = 0
+    touching = (np.minimum(irn, icn) == free + 1) & (np.maximum(irn, icn) != free + 1)
+    assert touching.any()
+    # x0 alone in the first equality row; nothing else touches it, and W has nothing on it
+    eq0 = nx + nd
+    keep = ~touching
+    keep &= ~((irn == icn) & (irn == free + 1))
+    keep &= ~(((irn == eq0 + 1) | (icn == eq0 + 1)) & (irn != icn))
+    irn, icn, vals = irn[keep], icn[keep], vals[keep]
+    irn, icn = np.append(irn, [eq0 + 1, free + 1]), np.append(icn, [free + 1, free + 1])
+    vals = np.append(vals, [1.0, 0.0])
+    K = np.zeros_like(K)
+    np.add.at(K, (irn - 1, icn - 1), vals)
+    K = K + K.T - np.diag(np.diag(K))
+    assert d0 > eq0
+    solver = MA27(len(K), irn, icn)
+    flag, negs, blocks = solver.factor(vals)
+    assert flag == 0 and blocks >= 1
+    assert negs == int((np.linalg.eigvalsh(K) < 0).sum()) == rows
+    rhs = rng.normal(size=len(K))
+    np.testing.assert_allclose(solver.solve(rhs), np.linalg.solve(K, rhs), rtol=1e-7, atol=1e-9)
+
+
+def test_refuses_a_matrix_without_inequality_rows():
+    # [[W, J^T], [J, 0]] of two variables and one equality row: no node has the one neighbour a slack has
+    solver = MA27(3, np.array([1, 2, 2, 3, 3, 3]), np.array([1, 1, 2, 1, 2, 3]))
+    assert solver.analysed == -1
+    assert "no inequality rows" in solver.error
+
+
+def toy_nlp():
+    """A small nonconvex NLP with equality and inequality rows, some active at the optimum."""
+    x = ca.MX.sym("x", 12)
+    f = ca.sumsqr(x[1:] - x[:-1] ** 2) + 0.1 * ca.sumsqr(x - 1.5)
+    g = ca.vertcat(ca.sum1(x) - 6.0, x[0] * x[1] - 0.5, x[2:] + 0.3 * ca.sin(x[:-2]), x[::2] ** 2 + x[1::2])
+    lbg = np.concatenate([[0.0, 0.0], -np.inf * np.ones(10), np.zeros(6)])
+    ubg = np.concatenate([[0.0, 0.0], 0.9 * np.ones(10), 2.0 * np.ones(6)])
+    return {"x": x, "f": f, "g": g}, lbg, ubg
+
+
+def test_ipopt_with_the_condensed_solver_matches_mumps():
+    nlp, lbg, ubg = toy_nlp()
+    out = {}
+    for name in ("mumps", linsol.NAME):
+        opts = linsol.ipopt_options({"linear_solver": name, "print_level": 0, "tol": 1e-10, "sb": "yes"},
+                                    n_inequalities=16)
+        assert (opts["linear_solver"] == "ma27") == (name == linsol.NAME)
+        solver = ca.nlpsol("toy", "ipopt", nlp, {"ipopt": opts, "print_time": False})
+        sol = solver(x0=np.full(12, 0.2), lbg=lbg, ubg=ubg)
+        assert solver.stats()["return_status"] == "Solve_Succeeded"
+        out[name] = np.array(sol["x"]).ravel()
+    np.testing.assert_allclose(out[linsol.NAME], out["mumps"], atol=1e-7)
+    g = np.array(ca.Function("g", [nlp["x"]], [nlp["g"]])(out[linsol.NAME])).ravel()
+    ineq = lbg < ubg
+    active = (np.abs(g - ubg) < 1e-6) | (np.abs(g - lbg) < 1e-6)
+    assert (active & ineq).any()  # an inequality is active: the inequality rows mattered
+
+
+def test_without_a_compiler_ipopt_uses_mumps(monkeypatch):
+    import unigait.codegen
+
+    monkeypatch.setattr(linsol, "_library", None)
+    monkeypatch.setattr(unigait.codegen, "compiler", lambda: None)
+    with pytest.warns(UserWarning, match="no C compiler"):
+        opts = linsol.ipopt_options({"linear_solver": linsol.NAME, "tol": 1e-4}, n_inequalities=5)
+    assert opts == {"linear_solver": "mumps", "tol": 1e-4}
+    # an NLP of equality rows only has nothing to condense: MUMPS, no warning
+    monkeypatch.setattr(unigait.codegen, "compiler", lambda: "cc")
+    assert linsol.ipopt_options({"linear_solver": linsol.NAME}, n_inequalities=0) == {"linear_solver": "mumps"}
+    assert linsol.ipopt_options({"linear_solver": "ma57"}, n_inequalities=5) == {"linear_solver": "ma57"}
