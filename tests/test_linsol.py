@@ -209,12 +209,15 @@ def toy_nlp():
     return {"x": x, "f": f, "g": g}, lbg, ubg
 
 
-def test_ipopt_with_the_condensed_solver_matches_mumps():
+@pytest.mark.parametrize("resto", ["no", "yes"])
+def test_ipopt_with_the_condensed_solver_matches_mumps(resto):
+    """The same optimum as with MUMPS; also through IPOPT's restoration phase (``start_with_resto``),
+    whose systems IPOPT reduces to the problem's own blocks before they reach the solver."""
     nlp, lbg, ubg = toy_nlp()
     out = {}
     for name in ("mumps", linsol.NAME):
-        opts = linsol.ipopt_options({"linear_solver": name, "print_level": 0, "tol": 1e-10, "sb": "yes"},
-                                    n_inequalities=16)
+        opts = linsol.ipopt_options({"linear_solver": name, "print_level": 0, "tol": 1e-10, "sb": "yes",
+                                     "start_with_resto": resto}, n_inequalities=16)
         assert (opts["linear_solver"] == "ma27") == (name == linsol.NAME)
         solver = ca.nlpsol("toy", "ipopt", nlp, {"ipopt": opts, "print_time": False})
         sol = solver(x0=np.full(12, 0.2), lbg=lbg, ubg=ubg)

@@ -11,8 +11,10 @@ ordering the whole system, kept 1.75M numbers in its factor where the condensed 
 
 ``DEFAULT_IPOPT``'s ``linear_solver`` is ``"condensed"``, a name of unigait's: ``ipopt_options``
 turns it into IPOPT's own options (the library behind IPOPT's MA27 interface, ``hsllib``) or,
-with no C compiler or no inequality rows, into MUMPS with a warning.  IPOPT's restoration phase,
-whose variables include two per row, keeps MUMPS.
+with no C compiler or no inequality rows, into MUMPS (with a warning where there is no
+compiler).  IPOPT's restoration phase solves its systems through the same solver: its own
+augmented system, whose variables include two per row, is reduced to the original problem's
+(IPOPT's AugRestoSystemSolver).
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ FLAGS = ("-O3", "-march=native", "-fopenmp-simd", "-fPIC", "-shared")
 #: parted from MUMPS's at mu ~ 1e-6 and took 44 instead of 41 to a less converged point
 #: (71.802169 against 71.802149), and a re-plan of it from there 6 instead of 2.
 IPOPT = {"linear_solver": "ma27", "linear_system_scaling": "none", "ma27_pivtol": 1e-8,
-         "ma27_pivtolmax": 1e-8, "resto.linear_solver": "mumps", "residual_ratio_max": 1e-12,
+         "ma27_pivtolmax": 1e-8, "residual_ratio_max": 1e-12,
          "max_refinement_steps": 50}
 
 _library: Path | None = None

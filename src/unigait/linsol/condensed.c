@@ -36,15 +36,19 @@
    IPOPT loads them with `linear_solver ma27` and `hsllib <this library>`.  The factor is kept
    here, not in IPOPT's work arrays: a handle is written into IKEEP (analysis) and IW
    (factorisation).  Matrices of any other block structure are refused at the analysis
-   (IFLAG -1) and IPOPT stops with an error; unigait uses MUMPS in IPOPT's restoration phase,
-   whose variables include two per row. */
+   (IFLAG -1): IPOPT stops with an error, and unigait solves again with MUMPS.  IPOPT's
+   restoration phase reduces its systems to the original problem's blocks before they come
+   here. */
 
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
 #define MAGIC 0x756e6967
-#define SLOTS 32
+/* analyses kept at once, the oldest given up first: IPOPT analyses once per solve (its
+   restoration phase uses the same analysis), and a process runs one solve at a time (the
+   table is not thread-safe) */
+#define SLOTS 4
 #define SINGULAR_TOL 1e-12
 
 enum { K_M, K_MDIAG, K_SS, K_DD, K_SD, K_JD };
