@@ -242,3 +242,12 @@ def test_without_a_compiler_ipopt_uses_mumps(monkeypatch):
     monkeypatch.setattr(unigait.codegen, "compiler", lambda: "cc")
     assert linsol.ipopt_options({"linear_solver": linsol.NAME}, n_inequalities=0) == {"linear_solver": "mumps"}
     assert linsol.ipopt_options({"linear_solver": "ma57"}, n_inequalities=5) == {"linear_solver": "ma57"}
+
+
+def test_plans_record_the_condensed_solver(static_plan_dir, walk_plan_dir):
+    """The planned gaits of the suite were solved with it (the default), and plan.json says so."""
+    import json
+
+    assert json.loads((static_plan_dir / "plan.json").read_text())["solver"]["linear_solver"] == linsol.NAME
+    pieces = json.loads((walk_plan_dir / "plan.json").read_text())["solver"]["pieces"]
+    assert {pc["linear_solver"] for pc in pieces.values()} == {linsol.NAME}
