@@ -251,3 +251,45 @@ def test_plans_record_the_condensed_solver(static_plan_dir, walk_plan_dir):
     assert json.loads((static_plan_dir / "plan.json").read_text())["solver"]["linear_solver"] == linsol.NAME
     pieces = json.loads((walk_plan_dir / "plan.json").read_text())["solver"]["pieces"]
     assert {pc["linear_solver"] for pc in pieces.values()} == {linsol.NAME}
+
+
+REFUSING = r"""
+#include <string.h>
+static int refused = 0;
+int unigait_condensed_refusals(void) { return refused; }
+void ma27id_(int *icntl, double *cntl) { memset(icntl, 0, 30 * sizeof(int)); memset(cntl, 0, 5 * sizeof(double)); }
+void ma27ad_(int *n, int *nz, const int *irn, const int *icn, int *iw, int *liw, int *ikeep, int *iw1, int *nsteps,
+             int *iflag, int *icntl, double *cntl, int *info, double *ops) {
+    memset(info, 0, 20 * sizeof(int)); info[0] = -1; refused++;
+}
+void ma27bd_(int *n, int *nz, const int *irn, const int *icn, double *a, int *la, int *iw, int *liw, int *ikeep,
+             int *nsteps, int *maxfrt, int *iw1, int *icntl, double *cntl, int *info) {
+    memset(info, 0, 20 * sizeof(int)); info[0] = -1; refused++;
+}
+void ma27cd_(int *n, double *a, int *la, int *iw, int *liw, double *w, int *maxfrt, double *rhs, int *iw1, int *nsteps,
+             int *icntl, int *info) {}
+"""
+
+
+def test_a_refused_matrix_is_solved_again_with_mumps(tmp_path, monkeypatch):
+    """Where the solver refuses IPOPT's matrix (here a stand-in that refuses every one), IPOPT
+    stops, and ``unigait.solve`` solves the same NLP again with MUMPS, with a warning."""
+    import subprocess
+
+    from unigait.codegen import compiler
+    from unigait.problem.nlp import NLP
+    from unigait.solve import solve
+
+    src, lib = tmp_path / "refusing.c", tmp_path / "librefusing.so"
+    src.write_text(REFUSING)
+    subprocess.run([compiler(), "-shared", "-fPIC", str(src), "-o", str(lib)], check=True)
+    monkeypatch.setattr(linsol, "library", lambda: lib)
+    toy, lbg, ubg = toy_nlp()
+    nlp = NLP(toy["x"])
+    nlp.minimize(toy["f"])
+    nlp.add("toy rows", toy["g"], lbg, ubg, t=0.0, phase="toy")
+    with pytest.warns(UserWarning, match="solving again with MUMPS"):
+        res = solve(nlp, np.full(12, 0.2), verbose=False)
+    assert res.stats["linear_solver"] == "mumps"
+    assert res.stats["linear_solver_fallback"]["status"] != "Solve_Succeeded"
+    assert linsol.refusals(str(lib)) >= 1

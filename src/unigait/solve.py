@@ -33,7 +33,7 @@ DEFAULT_IPOPT = {
     "max_iter": 1000,
     "mu_strategy": "adaptive",
     # unigait's KKT solver (``unigait.linsol``): the slacks and inequality rows eliminated before the
-    # factorisation; the dynamic preset 1.15 -> 0.75 s, the paper walk's start gait 12.1 -> 3.4 s
+    # factorisation; the dynamic preset 1.12 -> 0.74 s, the paper walk's start gait 12.0 -> 3.6 s
     # against MUMPS, to the same optima
     "linear_solver": "condensed",
 }
@@ -227,6 +227,8 @@ def _solve_once(nlp: NLP, x0: np.ndarray, *, verbose: bool, opts: dict, oracle: 
     t_setup = time.perf_counter()
     solver = make_solver(nlp, opts, oracle=oracle)
     t_setup = time.perf_counter() - t_setup
+    condensed = opts.get("hsllib") if given.get("linear_solver") == linsol.NAME else None  # its library
+    refused = linsol.refusals(condensed) if condensed else 0
     lbg, ubg = nlp.lbg, nlp.ubg
     t0 = time.perf_counter()
     sol = solver(x0=x0, lbg=lbg, ubg=ubg, **kw)
@@ -239,11 +241,11 @@ def _solve_once(nlp: NLP, x0: np.ndarray, *, verbose: bool, opts: dict, oracle: 
     status = stats.get("return_status", "unknown")
     iters = int(stats.get("iter_count", -1))
     ok = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and maxv <= FEAS_TOL * 100
-    used = linsol.NAME if opts.get("hsllib") == str(linsol.library()) else opts["linear_solver"]
-    if not ok and status == "Error_In_Step_Computation" and used == linsol.NAME:
-        # a matrix the condensed solver refused or could not factor: IPOPT's own solver instead
-        warnings.warn(f"IPOPT with unigait's condensed KKT solver stopped ({status}) after {iters} iterations; "
-                      "solving again with MUMPS")
+    used = linsol.NAME if condensed else opts.get("linear_solver")
+    if not ok and condensed and linsol.refusals(condensed) > refused:
+        # a matrix the condensed solver refused (not of IPOPT's usual blocks): IPOPT's own solver
+        warnings.warn(f"unigait's condensed KKT solver refused IPOPT's matrix ({status} after {iters} "
+                      "iterations); solving again with MUMPS")
         res = _solve_once(nlp, x0, verbose=verbose, opts={**given, "linear_solver": "mumps"}, oracle=oracle,
                           lam_g0=lam_g0)
         res.stats["linear_solver_fallback"] = {"status": status, "iterations": iters, "wall_time_s": wall}

@@ -19,6 +19,7 @@ augmented system, whose variables include two per row, is reduced to the origina
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import tempfile
 import warnings
@@ -44,6 +45,7 @@ IPOPT = {"linear_solver": "ma27", "linear_system_scaling": "none", "ma27_pivtol"
          "max_refinement_steps": 50}
 
 _library: Path | None = None
+_handles: dict[str, ctypes.CDLL] = {}
 
 
 def library() -> Path | None:
@@ -66,6 +68,15 @@ def library() -> Path | None:
             _compile_all([(copy, FLAGS, lib)], cc, 1)
     _library = lib
     return lib
+
+
+def refusals(lib: str) -> int:
+    """How many matrices the solver at ``lib`` (an ``hsllib`` path) has refused in this process
+    (IPOPT then stops; ``unigait.solve`` solves again with MUMPS where a solve's count grew)."""
+    if lib not in _handles:  # the object IPOPT loaded: dlopen of the same file shares its state
+        _handles[lib] = ctypes.CDLL(lib)
+        _handles[lib].unigait_condensed_refusals.restype = ctypes.c_int
+    return int(_handles[lib].unigait_condensed_refusals())
 
 
 def ipopt_options(opts: dict, *, n_inequalities: int) -> dict:

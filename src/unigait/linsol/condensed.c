@@ -81,8 +81,12 @@ typedef struct {
 static State slots[SLOTS];
 static unsigned long clock_ = 0;
 static char last_error[256] = "";
+static int refusals = 0;
 
+/* the last refusal's reason, and how many matrices were refused (analyses and factorisations
+   without one): unigait solves again with MUMPS where a solve's count grew */
 const char *unigait_condensed_error(void) { return last_error; }
+int unigait_condensed_refusals(void) { return refusals; }
 
 static void release(State *st) {
     free(st->kind); free(st->tgt); free(st->jd_ptr); free(st->jd_col); free(st->val); free(st->pd);
@@ -116,6 +120,7 @@ static void put_handle(int *h, int slot) {
 
 static int fail(int *info, const char *msg) {
     strncpy(last_error, msg, sizeof(last_error) - 1);
+    refusals++;
     info[0] = -1;
     return -1;
 }
