@@ -229,6 +229,9 @@ def _solve_once(nlp: NLP, x0: np.ndarray, *, verbose: bool, opts: dict, oracle: 
     t_setup = time.perf_counter() - t_setup
     condensed = opts.get("hsllib") if given.get("linear_solver") == linsol.NAME else None  # its library
     refused = linsol.refusals(condensed) if condensed else 0
+    if condensed and verbose:
+        print("unigait: IPOPT's linear solver 'ma27' below is unigait's condensed KKT solver (unigait.linsol), "
+              "loaded through IPOPT's HSL interface", flush=True)
     lbg, ubg = nlp.lbg, nlp.ubg
     t0 = time.perf_counter()
     sol = solver(x0=x0, lbg=lbg, ubg=ubg, **kw)
