@@ -244,3 +244,23 @@ def test_sequence_guess_blends_into_the_cyclic_step(kid13):
     with pytest.raises(ValueError, match="joins"):
         SequenceProblem(kid13, p, pb.schedule, state_at(csol, 0.0), rest, heights=heights, nodefns=cyc.fns,
                         joins=(csol, "middle"))
+
+
+def test_mirrored_base_orientation_is_the_reflected_rotation(kid13):
+    """mirror_samples' closed form (-x, y, -z, w), w >= 0, is the quaternion of M R M
+    (M = diag(1, -1, 1)) through the matrices, for random orientations."""
+    from unigait.model.spatial import matrix_to_quat, quat_to_matrix
+    from unigait.robot import MIRROR
+    from unigait.walk import mirror_samples
+
+    rng = np.random.default_rng(4)
+    quat = rng.normal(size=(50, 4))
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    n = len(quat)
+    zeros = lambda k: np.zeros((n, k))  # noqa: E731
+    robot = kid13
+    nj = len(robot.joint_names)
+    S = Samples(np.arange(n) * 1e-3, ["p"] * n, zeros(nj), zeros(nj), zeros(nj), zeros(nj), zeros(3), quat,
+                zeros(2), zeros(3), {"left": zeros(6), "right": zeros(6)})
+    want = np.array([matrix_to_quat(MIRROR @ np.array(quat_to_matrix(q)) @ MIRROR) for q in quat])
+    np.testing.assert_allclose(mirror_samples(robot, S).base_quat, want, atol=1e-12)

@@ -22,7 +22,6 @@ from unigait import __version__, io
 from unigait.gait.params import WalkParams
 from unigait.gait.schedule import Foothold, Phase, Polygon, Schedule
 from unigait.gait.sequence import other, start_schedule, stop_schedule
-from unigait.model.spatial import matrix_to_quat, quat_to_matrix
 from unigait.oracle import core_derivatives
 from unigait.parallel import solve_side_by_side
 from unigait.problem.cyclic import CyclicProblem
@@ -31,8 +30,6 @@ from unigait.robot import Robot
 from unigait.solution import Samples, Solution
 from unigait.solve import SolveResult
 from unigait.warm import WALK_PIECES, WarmStart, pieces_from_dir, structure_key, warm_record
-
-MIRROR = np.diag([1.0, -1.0, 1.0])
 
 
 # ---------------------------------------------------------------------- transforms
@@ -54,8 +51,10 @@ def shift_phase(ph: Phase, dt: float, dx: float, prefix: str) -> Phase:
 
 def mirror_samples(robot: Robot, S: Samples) -> Samples:
     """Samples of the mirrored motion: joints by the robot's mirror map, the world in y = 0."""
-    R = np.array([MIRROR @ np.array(quat_to_matrix(q)) @ MIRROR for q in S.base_quat])
-    quat = np.array([matrix_to_quat(r) for r in R])
+    # M R M with M = diag(1, -1, 1): the axis mirrored as a pseudovector, (-x, y, -z), the angle
+    # kept; w >= 0 as matrix_to_quat gives it (per sample through the matrices: 0.2 s a step)
+    quat = S.base_quat * [-1.0, 1.0, -1.0, 1.0]
+    quat = np.where(quat[:, 3:] < 0, -quat, quat)
     flip = lambda w: np.concatenate([w[:, :3] * [1, -1, 1], w[:, 3:] * [-1, 1, -1]], axis=1)  # noqa: E731
     m = robot.mirror_q
     return Samples(S.t, S.phase, m(S.q), m(S.dq), m(S.ddq), m(S.tau), S.base_p * [1, -1, 1], quat,
