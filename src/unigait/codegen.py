@@ -118,17 +118,29 @@ def workers() -> int:
 def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = FLAGS) -> ca.Function:
     """Return ``fn`` compiled to native code (same name, inputs and outputs); the library is
     keyed by a hash of its C source, the unigait version and the flags."""
-    cc = compiler()
-    if cc is None:
+    if compiler() is None:
         warnings.warn(f"no C compiler found: {fn.name()} runs in CasADi's virtual machine (slower)")
         return fn
     with tempfile.TemporaryDirectory() as tmp:
-        src = _generate(fn, tmp)
-        key = hashlib.sha256(src.read_bytes() + __version__.encode() + " ".join(flags).encode()).hexdigest()[:16]
-        lib = cache_dir() / f"{fn.name()}_{key}.so"
-        if not lib.exists():
-            _compile_all([(src, flags, lib)], cc, 1)
+        lib = compiled_library(fn.name(), _generate(fn, tmp).read_bytes(), flags)
     return ca.external(fn.name(), str(lib))
+
+
+def compiled_library(name: str, source: bytes, flags: tuple[str, ...]) -> Path | None:
+    """A shared library of the C ``source`` (hand-written, not generated), compiled with ``flags``
+    on first use and cached as ``name_<key>.so`` (key: the source, the unigait version and the
+    flags); None where no C compiler is found."""
+    cc = compiler()
+    if cc is None:
+        return None
+    key = hashlib.sha256(source + __version__.encode() + " ".join(flags).encode()).hexdigest()[:16]
+    lib = cache_dir() / f"{name}_{key}.so"
+    if not lib.exists():
+        with tempfile.TemporaryDirectory() as tmp:
+            src = Path(tmp, f"{name}.c")
+            src.write_bytes(source)
+            _compile_all([(src, flags, lib)], cc, 1)
+    return lib
 
 
 def _flags_tag(flags: tuple[str, ...] | None) -> str:

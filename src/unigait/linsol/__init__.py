@@ -20,12 +20,8 @@ augmented system, whose variables include two per row, is reduced to the origina
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import tempfile
 import warnings
 from pathlib import Path
-
-from unigait import __version__
 
 #: the name that selects this solver in unigait's IPOPT options
 NAME = "condensed"
@@ -51,23 +47,11 @@ _handles: dict[str, ctypes.CDLL] = {}
 def library() -> Path | None:
     """The compiled solver (``$UNIGAIT_CACHE``), compiled on first use; None without a C compiler."""
     global _library
-    if _library is not None and _library.exists():
-        return _library
-    from unigait.codegen import _compile_all, cache_dir, compiler
+    if _library is None or not _library.exists():
+        from unigait.codegen import compiled_library
 
-    cc = compiler()
-    if cc is None:
-        return None
-    src = SOURCE.read_bytes()
-    key = hashlib.sha256(src + __version__.encode() + " ".join(FLAGS).encode()).hexdigest()[:16]
-    lib = cache_dir() / f"unigait_condensed_{key}.so"
-    if not lib.exists():
-        with tempfile.TemporaryDirectory() as tmp:
-            copy = Path(tmp, "unigait_condensed.c")
-            copy.write_bytes(src)
-            _compile_all([(copy, FLAGS, lib)], cc, 1)
-    _library = lib
-    return lib
+        _library = compiled_library("unigait_condensed", SOURCE.read_bytes(), FLAGS)
+    return _library
 
 
 def refusals(lib: str) -> int:
