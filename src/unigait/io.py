@@ -60,8 +60,8 @@ def sample_times(t0: float, t1: float, events: dict[str, float]) -> np.ndarray:
 def write_trajectory(path: Path, joint_names, samples) -> None:
     """trajectory.csv: the header, then one row per sample (t to 1 us, the phase, every other
     value to 9 significant digits), as ``csv.writer`` writes them (CRLF line ends; phase names
-    need no quoting).  The numbers of a row are formatted by one %-format call: a 16-step walk's
-    file 3.0 -> 0.8 s."""
+    need no quoting).  The numbers of a row are formatted by one %-format call (a cyclic step's
+    file 0.070 -> 0.018 s against a csv.writer row of f-strings, the same bytes)."""
     n = len(joint_names)
     joints = np.stack([samples.q, samples.dq, samples.ddq, samples.tau], axis=2).reshape(len(samples.t), 4 * n)
     values = np.hstack([samples.base_p, samples.base_quat, joints, samples.zmp, samples.com,

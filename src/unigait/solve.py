@@ -75,10 +75,8 @@ class SolveResult:
 def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled: bool = True) -> ca.Function:
     """The IPOPT solver of ``nlp``.  oracle (lifted NLPs only): exact derivatives from the
     structured oracle (``unigait.oracle``; compiled core functions unless ``compiled`` is False);
-    else CasADi derives the whole NLP, expanded to one SX graph."""
-    from unigait import linsol
-
-    ipopt_options = linsol.ipopt_options(ipopt_options, n_inequalities=int((nlp.lbg != nlp.ubg).sum()))
+    else CasADi derives the whole NLP, expanded to one SX graph.  ``ipopt_options`` are IPOPT's own
+    (unigait's ``linear_solver`` "condensed" already resolved: ``unigait.linsol.ipopt_options``)."""
     if oracle and nlp.lifting is not None and nlp.lifting.groups:
         from unigait.oracle import Oracle
 

@@ -56,7 +56,7 @@ enum { K_M, K_MDIAG, K_SS, K_DD, K_SD, K_JD };
 typedef struct {
     int used;
     unsigned long stamp;
-    int n, nz, nx, nd, nc, m;
+    int nx, nd, nc, m;   /* the blocks' sizes; m = nx + nc, the condensed matrix's */
     unsigned char *kind;  /* per triplet, during the analysis */
     long *tgt;            /* per triplet, during the analysis: index into its array below */
     int *jd_ptr, *jd_col; /* Jd by row; columns as new M indices, descending */
@@ -74,7 +74,6 @@ typedef struct {
     double *work, *buf;
     unsigned char *blk;   /* D's blocks: 0 a 1x1 pivot, 1 and 2 the rows of a 2x2 one */
     double *offd;         /* a 2x2 block's off-diagonal, at its first row */
-    int maxk;             /* most columns of an inequality row */
     int blocks;           /* 2x2 pivots in the last factorisation */
 } State;
 
@@ -223,7 +222,7 @@ static int find_blocks(State *st, int n, int nz, const int *irn, const int *icn,
     while (s_last >= 0 && i0 - 1 >= 0 && deg[i0 - 1] == 1 && nb[i0 - 1] == i0 - 1 + off) i0--;
     free(deg); free(nb);
     if (s_last < 0) return fail(info, "no inequality rows: not an interior-point KKT matrix of the expected blocks");
-    st->n = n; st->nz = nz; st->nx = i0; st->nd = s_last - i0 + 1; st->nc = off - st->nd;
+    st->nx = i0; st->nd = s_last - i0 + 1; st->nc = off - st->nd;
     if (st->nc < 0 || st->nx + 2 * st->nd + st->nc != n) return fail(info, "block sizes do not add up");
     st->m = st->nx + st->nc;
     return 0;
@@ -285,7 +284,6 @@ static int analyse(State *st, int n, int nz, const int *irn, const int *icn, int
         if (st->jd_ptr[r + 1] - st->jd_ptr[r] > maxk) maxk = st->jd_ptr[r + 1] - st->jd_ptr[r];
     }
     free(rptr); free(rent); free(jr); free(jc);
-    st->maxk = maxk;
 
     /* groups of rows with the same columns (the limits of one node share its coefficients) */
     int *grp = malloc(sizeof(int) * (nd + 1)), *rep = malloc(sizeof(int) * (nd + 1)); /* rep: a row */
