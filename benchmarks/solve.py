@@ -26,6 +26,7 @@ import os
 import platform
 import statistics
 import time
+from unittest import mock
 
 import unigait  # noqa: F401  first: it makes OpenBLAS single-threaded before numpy loads it
 
@@ -165,9 +166,11 @@ def main() -> None:
     over = {k: float(v) if "." in v else int(v) for k, v in (s.split("=") for s in args.set)}
     print(f"kid13 cyclic step, {platform.machine()}, {args.repeats} repeats (medians)")
     print("IPOPT: screened (GaitProblem.screened_rows, the default) with unigait's condensed KKT solver (the "
-          "default, unigait.linsol) and, side by side, with MUMPS, and every row from the start")
+          "default, unigait.linsol) and its compiled Hessian assembly (unigait.assembly); side by side, with "
+          "MUMPS, with the Hessian assembled by CasADi's sparse products ('CasADi H'), and every row from the start")
     print(f"{'preset':<8s} {'build+setup':>11s} {'IPOPT':>8s} {'iters':>6s} {'rounds':>6s} {'s/iter':>8s} "
-          f"{'f-eval share':>12s} {'MUMPS':>8s} {'iters':>6s} {'all rows':>9s} {'iters':>6s} {'FD-SQP':>10s} "
+          f"{'f-eval share':>12s} {'MUMPS':>8s} {'iters':>6s} {'CasADi H':>8s} {'iters':>6s} {'all rows':>9s} "
+          f"{'iters':>6s} {'FD-SQP':>10s} "
           f"{'FD iters':>8s} {'ratio':>8s}")
     for name in args.presets:
         params = make_params(name, overrides=over)
@@ -181,17 +184,20 @@ def main() -> None:
             r["setup"] += build
             mu = ipopt_run(problem, x0, ipopt={"linear_solver": "mumps"})
             r["mumps_solve"], r["mumps_iters"] = mu["solve"], mu["iters"]
+            with mock.patch("unigait.assembly.available", return_value=False):  # CasADi's sparse products
+                mx = ipopt_run(problem, x0)
+            r["mx_solve"], r["mx_iters"] = mx["solve"], mx["iters"]
             a = ipopt_run(problem, x0, screen=False)
             r["all_solve"], r["all_iters"] = a["solve"], a["iters"]
             runs.append(r)
-        keys = ("setup", "solve", "iters", "rounds", "fun_share", "mumps_solve", "mumps_iters", "all_solve",
-                "all_iters")
+        keys = ("setup", "solve", "iters", "rounds", "fun_share", "mumps_solve", "mumps_iters", "mx_solve",
+                "mx_iters", "all_solve", "all_iters")
         med = {k: statistics.median([r[k] for r in runs]) for k in keys}
         fd = fd_sqp_run(name, over, args.fd_limit)
         ratio = fd["solve"] / med["solve"]  # a lower bound when FD-SQP did not finish
         print(f"{name:<8s} {med['setup']:9.2f} s {med['solve']:6.2f} s {med['iters']:6.0f} {med['rounds']:6.0f} "
               f"{med['solve'] / med['iters']:8.3f} {med['fun_share']:11.0%} {med['mumps_solve']:6.2f} s "
-              f"{med['mumps_iters']:6.0f} {med['all_solve']:7.2f} s "
+              f"{med['mumps_iters']:6.0f} {med['mx_solve']:6.2f} s {med['mx_iters']:6.0f} {med['all_solve']:7.2f} s "
               f"{med['all_iters']:6.0f} {fd['solve']:8.1f} s "
               f"{fd['iters']:8d} {'>' if not fd['done'] else ' '}{ratio:7.1f}")
         print(f"         IPOPT: {runs[0]['status']};  FD-SQP: {fd['status']}")

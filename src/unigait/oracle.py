@@ -16,7 +16,8 @@ The cores' y, J_C = dy/dz, H_C = d2(mu.y)/dz2 and J_C^T w are SX functions compi
 per robot (``unigait.codegen.cached_functions``; the derivatives lane-vectorised, several core
 evaluations per call, ``unigait.vectorize``); the light derivatives come from CasADi on G and F; the
 assembly is an MX graph of constant sparse matrices, so every sparsity is fixed when the oracle
-is built.  ``Oracle.nlpsol_input`` and ``Oracle.nlpsol_options`` hand the same NLP (same x, g
+is built.  Its largest product, S^T (J_C^T H_YY J_C + H_C) S, is one call of a compiled kernel
+(``unigait.assembly``) where a C compiler exists: the dynamic preset's Hessian 11.2 -> 6.8 ms.  ``Oracle.nlpsol_input`` and ``Oracle.nlpsol_options`` hand the same NLP (same x, g
 rows and order, f) to ``ca.nlpsol``.
 """
 
@@ -127,15 +128,22 @@ class OracleTimes:
 class Oracle:
     """Functions for ``ca.nlpsol(..., "ipopt", ...)`` of a lifted NLP (see the module docstring).
 
+    ``assembly``: the Hessian's S^T K S by ``unigait.assembly``'s compiled kernel (default: where
+    a C compiler exists) rather than CasADi's sparse products (the same sparsity and values).
+
     Attributes (MX Functions, all of x (nx,) and an empty parameter p (0,)):
       grad_f: (x, p) -> (f (1,), grad f (nx,));  jac_g: (x, p) -> (g (ng,), dg/dx (ng, nx));
       hess_lag: (x, p, lam_f (1,), lam_g (ng,)) -> upper triangle of the Lagrangian's Hessian (nx, nx).
     """
 
-    def __init__(self, nlp: NLP, *, compiled: bool = True):
+    def __init__(self, nlp: NLP, *, compiled: bool = True, assembly: bool | None = None):
         if nlp.lifting is None or not nlp.lifting.groups:
             raise ValueError("the oracle needs a lifted NLP (CyclicProblem(..., lifted=True))")
-        self.nlp, self.times = nlp, OracleTimes()
+        if assembly is None:
+            from unigait.assembly import available
+
+            assembly = available()
+        self.nlp, self.times, self.assembly = nlp, OracleTimes(), assembly
         lift = nlp.lifting
         t0 = time.perf_counter()
         keys = lift.keys()
@@ -201,10 +209,9 @@ class Oracle:
 
         Y = ca.vertcat(*self._cores_at(Z, lambda k, Zk, Pk, N: ca.vec(self.cores[k].y.map(N)(Zk, Pk))))
 
-        def jac_blocks(k, Zk, Pk, N):
-            return ca.horzsplit(self.cores[k].over("jac", N, Zk, Pk), self.nlp.lifting.cores[k].size1_in(0))
-
-        JC = ca.diagcat(*[b for bs in self._cores_at(Z, jac_blocks) for b in bs])  # (nY, nZ)
+        Jk = self._cores_at(Z, lambda k, Zk, Pk, N: self.cores[k].over("jac", N, Zk, Pk))  # (ny_k, nz_k N_k)
+        nz = [self.nlp.lifting.cores[k].size1_in(0) for k in lay.keys]
+        JC = ca.diagcat(*[b for J, n in zip(Jk, nz) for b in ca.horzsplit(J, n)])  # (nY, nZ)
         # dY/dx = JC S is never formed: every product goes through the (block-diagonal) JC first
         # and the spline map S last, which is fewer flops than through JC S (about 5x denser)
         g, Gx, GY = self.light_first(x, Y)
@@ -225,17 +232,31 @@ class Oracle:
 
         Hxx, HxY, HYY, mu = self.light_second(x, Y, lam_f, lam_g)
 
-        def hess_blocks(k, Zk, Pk, N):
-            core = self.nlp.lifting.cores[k]
-            ny, nz = core.size1_out(0), core.size1_in(0)
+        def hess_over(k, Zk, Pk, N):
+            ny = self.nlp.lifting.cores[k].size1_out(0)
             mk = ca.reshape(mu[lay.y_offset[k]: lay.y_offset[k] + ny * N], ny, N)
-            return ca.horzsplit(self.cores[k].over("hess", N, Zk, Pk, mk), nz)
+            return self.cores[k].over("hess", N, Zk, Pk, mk)  # (nz_k, nz_k N_k)
 
-        HC = ca.diagcat(*[b for bs in self._cores_at(Z, hess_blocks) for b in bs])  # (nZ, nZ)
-        A = ca.mtimes(ca.mtimes(HxY, JC), S)
-        K = ca.mtimes(JC.T, ca.mtimes(HYY, JC)) + HC  # (nZ, nZ): the light and core curvature in Z
-        H = Hxx + A + A.T + ca.mtimes(S.T, ca.mtimes(K, S))
-        self.hess_lag = ca.Function("hess_lag", [x, p, lam_f, lam_g], [ca.triu(H)],
+        HCk = self._cores_at(Z, hess_over)
+        # the light part's own curvature in x (none in the gaits so far: their rows reach x
+        # through the cores only)
+        Hx = Hxx
+        if HxY.nnz():
+            A = ca.mtimes(ca.mtimes(HxY, JC), S)
+            Hx = Hx + A + A.T
+        if self.assembly:  # S^T (J_C^T H_YY J_C + H_C) S by unigait.assembly's compiled kernel
+            from unigait.assembly import Block, HessianAssembly
+
+            blocks = [Block(lay.n[k], n, self.nlp.lifting.cores[k].size1_out(0), J.sparsity(), Hc.sparsity(),
+                            lay.z_offset[k], lay.y_offset[k]) for k, n, J, Hc in zip(lay.keys, nz, Jk, HCk)]
+            self._assembly = HessianAssembly(blocks, HYY.sparsity(), S, nx)  # kept alive with the oracle
+            H = self._assembly(*Jk, *HCk, HYY)
+            H = H + ca.triu(Hx) if Hx.nnz() else H
+        else:
+            HC = ca.diagcat(*[b for Hc, n in zip(HCk, nz) for b in ca.horzsplit(Hc, n)])  # (nZ, nZ)
+            K = ca.mtimes(JC.T, ca.mtimes(HYY, JC)) + HC  # (nZ, nZ): the light and core curvature in Z
+            H = ca.triu(Hx + ca.mtimes(S.T, ca.mtimes(K, S)))
+        self.hess_lag = ca.Function("hess_lag", [x, p, lam_f, lam_g], [H],
                                     ["x", "p", "lam_f", "lam_g"], ["hess"])
 
     # ---------------------------------------------------------------- nlpsol

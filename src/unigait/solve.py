@@ -81,8 +81,10 @@ def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled:
         from unigait.oracle import Oracle
 
         orc = Oracle(nlp, compiled=compiled)
-        return ca.nlpsol("unigait", "ipopt", orc.nlpsol_input(),
-                         {"ipopt": ipopt_options, "print_time": False, **orc.nlpsol_options()})
+        solver = ca.nlpsol("unigait", "ipopt", orc.nlpsol_input(),
+                           {"ipopt": ipopt_options, "print_time": False, **orc.nlpsol_options()})
+        solver.oracle = orc  # its Python callbacks (unigait.assembly) live as long as the solver
+        return solver
     # expand: the MX graph (mapped per-node functions) becomes one SX graph; its exact Hessian is
     # then ~4x faster to evaluate than the MX one (measured on the cyclic presets)
     return ca.nlpsol("unigait", "ipopt", {"x": nlp.x, "f": nlp.f, "g": nlp.g},
