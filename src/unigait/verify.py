@@ -98,7 +98,8 @@ def _load(directory: Path):
     bad = sorted(set(tr["phase"]) - set(by_name))
     if bad:
         raise PlanFileError(f"{path}: phase labels {bad} are not in plan.json")
-    span = np.array([[by_name[x]["t0"], by_name[x]["t1"]] for x in tr["phase"]])
+    present, which = np.unique(np.array(tr["phase"]), return_inverse=True)
+    span = np.array([[by_name[x]["t0"], by_name[x]["t1"]] for x in present])[which]  # each row's phase
     if np.any(t < span[:, 0] - 1e-6) or np.any(t > span[:, 1] + 1e-6):
         k = int(np.argmax((t < span[:, 0] - 1e-6) | (t > span[:, 1] + 1e-6)))
         raise PlanFileError(f"{path}: row {k + 2} at t = {t[k]:.6f} s is labelled {tr['phase'][k]!r}, "
@@ -111,45 +112,69 @@ def _load(directory: Path):
 PARALLEL_ROWS = 2000
 
 
+def _quat_matrix(quat):
+    """Rotation matrices (N, 3, 3) of unit quaternions (N, 4) in (x, y, z, w) order, by Eigen's
+    formula (``Quaternion.toRotationMatrix``, the same numbers)."""
+    x, y, z, w = quat.T
+    tx, ty, tz = 2 * x, 2 * y, 2 * z
+    twx, twy, twz, txx, txy, txz, tyy, tyz, tzz = tx * w, ty * w, tz * w, tx * x, ty * x, tz * x, ty * y, tz * y, tz * z
+    return np.stack([np.stack([1 - (tyy + tzz), txy - twz, txz + twy], -1),
+                     np.stack([txy + twz, 1 - (txx + tzz), tyz - twx], -1),
+                     np.stack([txz - twy, tyz + twx, 1 - (txx + tyy)], -1)], -2)
+
+
 def _rows(model, data, perm, sole_fid, tr, names, anchor):
     """Per-row Pinocchio pass: sole poses, dynamics residual, ZMP, CoM, anchor acceleration check;
-    on long plans in two halves side by side (``PARALLEL_ROWS``)."""
+    on long plans in two halves side by side (``PARALLEL_ROWS``).  Only Pinocchio's calls run row
+    by row (three sweeps, each needing the base motion solved from the one before); the rest is
+    done on all rows at once, with the same arithmetic as row by row, to the bit: a stacked
+    ``@`` / ``np.linalg.solve`` is numpy's per-row matrix-vector product / LAPACK solve."""
     from unigait.parallel import can_fork, solve_side_by_side
 
     N, n = len(tr["t"]), len(names)
     P = np.column_stack([tr[f"base_{k}"] for k in ("x", "y", "z", "qx", "qy", "qz", "qw")])
     Q, DQ, DDQ, TAU = (np.column_stack([tr[f"{p}_{names[i]}"] for i in perm]) for p in ("q", "dq", "ddq", "tau"))
     W = {s: np.column_stack([tr[f"{s}_{k}"] for k in ("fx", "fy", "fz", "mx", "my", "mz")]) for s in SIDES}
+    quat = P[:, 3:] / np.linalg.norm(P[:, 3:], axis=1, keepdims=True)
+    X = np.hstack([P[:, :3], quat, Q])  # Pinocchio's configurations, one a row
+    fl, fr = sole_fid["left"], sole_fid["right"]
+    fa = [sole_fid[a] for a in anchor]
+    lwa, local, position = pin.LOCAL_WORLD_ALIGNED, pin.LOCAL, pin.KinematicLevel.POSITION
 
     def part(k0: int, k1: int) -> dict:
-        m = k1 - k0
-        out = {"R": np.zeros((m, 2, 3, 3)), "p": np.zeros((m, 2, 3)), "res": np.zeros((m, 6 + n)),
-               "zmp": np.zeros((m, 2)), "com": np.zeros((m, 3)), "acc": np.zeros(m)}
-        for j, k in enumerate(range(k0, k1)):
-            quat = P[k, 3:] / np.linalg.norm(P[k, 3:])
-            q = np.concatenate([P[k, :3], quat, Q[k]])
-            pin.computeJointJacobians(model, data, q)
-            J = {s: pin.getFrameJacobian(model, data, sole_fid[s], pin.LOCAL_WORLD_ALIGNED) for s in SIDES}
-            fa = sole_fid[anchor[k]]
-            Ja = pin.getFrameJacobian(model, data, fa, pin.LOCAL)
-            for i, s in enumerate(SIDES):
-                M = data.oMf[sole_fid[s]]
-                out["R"][j, i], out["p"][j, i] = M.rotation, M.translation
-            v = np.concatenate([-np.linalg.solve(Ja[:, :6], Ja[:, 6:] @ DQ[k]), DQ[k]])
-            a = np.concatenate([np.zeros(6), DDQ[k]])
-            pin.forwardKinematics(model, data, q, v, a)
-            a[:6] = -np.linalg.solve(Ja[:, :6], pin.getFrameAcceleration(model, data, fa, pin.LOCAL).vector)
-            pin.forwardKinematics(model, data, q, v, a)  # double check: the anchor sole is at rest
-            out["acc"][j] = np.linalg.norm(pin.getFrameAcceleration(model, data, fa, pin.LOCAL).vector)
-            tau_full = pin.rnea(model, data, q, v, a)
-            out["res"][j] = tau_full - J["left"].T @ W["left"][k] - J["right"].T @ W["right"][k]
-            out["res"][j, 6:] -= TAU[k]
-            Rb = pin.Quaternion(quat[3], *quat[:3]).toRotationMatrix()  # (w, x, y, z)
-            F = Rb @ tau_full[:3]
-            Mo = Rb @ tau_full[3:6] + np.cross(P[k, :3], F)
-            out["zmp"][j] = [-Mo[1] / F[2], Mo[0] / F[2]] if F[2] > 1e-9 else [np.nan, np.nan]  # no ZMP in flight
-            out["com"][j] = pin.centerOfMass(model, data, q)
-        return out
+        rows = range(k0, k1)
+        # the sole Jacobians and poses, then the base twist that keeps the anchor sole at rest
+        Jl, Jr, Ja, Ml, Mr = [], [], [], [], []
+        for k in rows:
+            pin.computeJointJacobians(model, data, X[k])
+            Jl.append(pin.getFrameJacobian(model, data, fl, lwa))
+            Jr.append(pin.getFrameJacobian(model, data, fr, lwa))
+            Ja.append(pin.getFrameJacobian(model, data, fa[k], local))
+            Ml.append(data.oMf[fl].homogeneous)
+            Mr.append(data.oMf[fr].homogeneous)
+        Jl, Jr, Ja = np.array(Jl), np.array(Jr), np.array(Ja)
+        H = np.stack([np.array(Ml), np.array(Mr)], axis=1)  # (m, 2, 4, 4)
+        Jb = Ja[:, :, :6]
+        V = np.hstack([-np.linalg.solve(Jb, Ja[:, :, 6:] @ DQ[k0:k1, :, None])[..., 0], DQ[k0:k1]])
+        # the anchor sole's acceleration with the base at rest, then the base's that cancels it
+        A = np.hstack([np.zeros((k1 - k0, 6)), DDQ[k0:k1]])
+        drift = []
+        for j, k in enumerate(rows):
+            pin.forwardKinematics(model, data, X[k], V[j], A[j])
+            drift.append(pin.getFrameAcceleration(model, data, fa[k], local).vector)
+        A[:, :6] = -np.linalg.solve(Jb, np.array(drift)[..., None])[..., 0]
+        acc, tau_full, com = [], [], []
+        for j, k in enumerate(rows):
+            pin.forwardKinematics(model, data, X[k], V[j], A[j])  # double check: the anchor sole is at rest
+            acc.append(pin.getFrameAcceleration(model, data, fa[k], local).vector)
+            com.append(pin.centerOfMass(model, data, position))  # of these kinematics: no second pass
+            tau_full.append(pin.rnea(model, data, X[k], V[j], A[j]))
+        tau_full = np.array(tau_full)
+        res = (tau_full - (Jl.transpose(0, 2, 1) @ W["left"][k0:k1, :, None])[..., 0]
+               - (Jr.transpose(0, 2, 1) @ W["right"][k0:k1, :, None])[..., 0])
+        res[:, 6:] -= TAU[k0:k1]
+        return {"R": H[:, :, :3, :3].copy(), "p": H[:, :, :3, 3].copy(), "res": res, "base": tau_full[:, :6],
+                "com": np.array(com), "acc": np.linalg.norm(np.array(acc), axis=1)}
 
     if N >= PARALLEL_ROWS and can_fork():
         h = N // 2
@@ -157,6 +182,14 @@ def _rows(model, data, perm, sole_fid, tr, names, anchor):
         out = {k: np.concatenate([halves[0][k], halves[1][k]]) for k in halves[0]}
     else:
         out = part(0, N)
+    # the ZMP from the total contact wrench (rnea's base rows, in the base frame) moved to the world
+    Rb = _quat_matrix(quat)
+    base = out.pop("base")
+    F = (Rb @ base[:, :3, None])[..., 0]
+    Mo = (Rb @ base[:, 3:6, None])[..., 0] + np.cross(P[:, :3], F)
+    up = F[:, 2] > 1e-9  # no ZMP in flight
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out["zmp"] = np.where(up[:, None], np.column_stack([-Mo[:, 1] / F[:, 2], Mo[:, 0] / F[:, 2]]), np.nan)
     return out, P, Q, DQ, DDQ, TAU, W
 
 
@@ -202,8 +235,10 @@ def verify_plan(directory) -> dict:
     plan, model, names, perm, sole_fid, tr, phases, holds, params, feet = _load(directory)
     t, label = tr["t"], list(tr["phase"])
     N = len(t)
-    ph_of = [phases[x] for x in label]
-    anchor = [ph["anchor"] for ph in ph_of]
+    # the phases present and each row's index among them, then each phase's rows (grouped once)
+    names_in, which = np.unique(np.array(label), return_inverse=True)
+    rows_of = {x: np.flatnonzero(which == i) for i, x in enumerate(names_in)}
+    anchor = [phases[x]["anchor"] for x in label]
     data = model.createData()
     o, P, Q, DQ, DDQ, TAU, W = _rows(model, data, perm, sole_fid, tr, names, anchor)
     checks: list[dict] = []
@@ -222,9 +257,9 @@ def verify_plan(directory) -> dict:
     # footholds per phase and side: the one of that side nearest the sole at the phase midpoint
     hold = np.full((N, 2, 3), np.nan)  # x, y, yaw
     for name, ph in phases.items():
-        rows = np.flatnonzero(np.array(label) == name)
-        if rows.size == 0:
+        if name not in rows_of:
             continue
+        rows = rows_of[name]
         mid = rows[np.argmin(np.abs(t[rows] - 0.5 * (ph["t0"] + ph["t1"])))]
         for i, s in enumerate(SIDES):
             cand = [h for h in holds if h["side"] == s]
@@ -244,8 +279,8 @@ def verify_plan(directory) -> dict:
     target = np.concatenate([hold[..., :2], np.zeros((N, 2, 1))], axis=2)[:, :, None, :] \
         + np.einsum("nsij,skj->nski", Rh, loc)
     err = np.linalg.norm(world - target, axis=3)  # (N, 2, 4)
-    contact = np.array([[ph["contact"][s] for s in SIDES] for ph in ph_of])  # (N, 2)
-    ia = np.array([SIDES.index(a) for a in anchor])
+    contact = np.array([[phases[x]["contact"][s] for s in SIDES] for x in names_in])[which]  # (N, 2)
+    ia = np.array([SIDES.index(phases[x]["anchor"]) for x in names_in])[which]
 
     # 1. anchor and dynamics
     ar = np.arange(N)
@@ -324,9 +359,13 @@ def verify_plan(directory) -> dict:
     add("centre of pressure", "m", TOL["cop"], sel(cop))
 
     # 5. ZMP, squat
-    A = [np.array(ph["support_polygon"]["A"], dtype=float) for ph in ph_of]
-    b = [np.array(ph["support_polygon"]["b"], dtype=float) for ph in ph_of]
-    zv = np.array([max(-np.min(b[k] - A[k] @ o["zmp"][k]), -np.min(b[k] - A[k] @ zmp_file[k])) for k in range(N)])
+    zv = np.empty(N)  # per phase, its polygon A z <= b against both ZMPs of its rows
+    for x, rows in rows_of.items():
+        A = np.array(phases[x]["support_polygon"]["A"], dtype=float)
+        b = np.array(phases[x]["support_polygon"]["b"], dtype=float)
+        # (A @ z[rows, :, None]) is the per-row product A @ z of before, bit for bit (z @ A.T is not)
+        over = [-np.min(b - (A @ z[rows, :, None])[..., 0], axis=1) for z in (o["zmp"], zmp_file)]
+        zv[rows] = np.maximum(*over)
     zv[~np.isfinite(zv)] = np.inf  # the dynamics' ZMP undefined (no upward force): fails
     add("zmp in support polygon", "m", TOL["zmp"], zv)
     if "squat" in params:
