@@ -288,6 +288,35 @@ def test_value_not_finite(synthetic):
         verify_plan(synthetic)
 
 
+def test_a_quoted_trajectory_file_reads_alike(synthetic):
+    """trajectory.csv as unigait writes it (no field quoted) is split at line ends and commas
+    directly; with quoted fields it goes through csv.reader: the same columns and the same errors."""
+    path = synthetic / "trajectory.csv"
+    names = json.loads((synthetic / "plan.json").read_text())["robot"]["joint_names"]
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+
+    def write(rows, quoting):
+        with open(path, "w", newline="") as fh:
+            csv.writer(fh, quoting=quoting).writerows(rows)
+
+    plain = io.read_trajectory(path, names)
+    write(rows, csv.QUOTE_ALL)
+    quoted = io.read_trajectory(path, names)
+    assert list(quoted) == list(plain) and quoted["phase"] == plain["phase"]
+    assert all(np.array_equal(quoted[k], plain[k]) for k in plain if k != "phase")
+    n = len(rows[0])
+    for edit, message in ((lambda rr: rr[5].__setitem__(3, "x"), "column 'base_y' holds a value that is not a number"),
+                          (lambda rr: rr[7].pop(), f"row 8 has {n - 1} of {n} columns"),
+                          (lambda rr: rr.insert(4, []), f"row 5 has 0 of {n} columns")):
+        for quoting in (csv.QUOTE_MINIMAL, csv.QUOTE_ALL):
+            rr = [list(r) for r in rows]
+            edit(rr)
+            write(rr, quoting)
+            with pytest.raises(PlanFileError, match=message):
+                io.read_trajectory(path, names)
+
+
 def test_verifier_does_not_import_the_optimiser():
     code = ("import sys, unigait.verify; bad = [m for m in sys.modules if m == 'casadi' or "
             "m.startswith(('unigait.model', 'unigait.problem', 'unigait.solution'))]; print(bad); sys.exit(bool(bad))")

@@ -83,34 +83,66 @@ def _csv_field(text: str) -> str:
 
 def read_trajectory(path: Path, joint_names) -> dict[str, np.ndarray]:
     """Columns by name (numeric arrays; 'phase' a list of str).  PlanFileError if the header is
-    wrong, a row is short or a value is not a number."""
+    wrong, a row is short or a value is not a number.  A file with no quoted field (every file
+    unigait writes) is split into lines and commas directly, the records ``csv.reader`` gives;
+    any other goes through ``csv.reader``."""
     if not path.is_file():
         raise PlanFileError(f"{path}: trajectory file missing")
     cols = csv_columns(joint_names)
     with open(path, newline="") as fh:
-        rows = list(csv.reader(fh))
-    if not rows or rows[0] != cols:
+        text = fh.read()
+    lines = _plain_records(text)
+    if lines is None:
+        rows = list(csv.reader(io.StringIO(text, newline="")))
+        head, body = (rows[0] if rows else None), rows[1:]
+    else:
+        head, body = (lines[0].split(",") if lines else None), lines[1:]
+    if head != cols:
         raise PlanFileError(f"{path}: header does not match the plan's joints (expected {len(cols)} columns)")
-    body = rows[1:]
     if not body:
         raise PlanFileError(f"{path}: no samples")
     for i, r in enumerate(body):
-        if len(r) != len(cols):
-            raise PlanFileError(f"{path}: row {i + 2} has {len(r)} of {len(cols)} columns (truncated?)")
+        n = len(r) if lines is None else (r.count(",") + 1 if r else 0)
+        if n != len(cols):
+            raise PlanFileError(f"{path}: row {i + 2} has {n} of {len(cols)} columns (truncated?)")
+    m = len(cols) - 1  # the numbers of a row: all but the phase (column 1)
+    if lines is None:
+        phase, fields = [r[1] for r in body], [x for r in body for x in (r[0], *r[2:])]
+    else:  # one string of the rows, split at every comma: the phases are every (m + 1)-th field
+        fields = ",".join(body).split(",")
+        phase = fields[1::m + 1]
+        del fields[1::m + 1]
     try:  # every number at once (numpy parses the strings); a bad one is then found by column
-        values = np.array([r[:1] + r[2:] for r in body], dtype=float)
+        values = np.array(fields, dtype=float).reshape(len(body), m)
     except ValueError:
         for j, c in enumerate(cols):
             try:
                 if c != "phase":
-                    np.array([r[j] for r in body], dtype=float)
+                    np.array(fields[j - (j > 1)::m], dtype=float)
             except ValueError:
                 raise PlanFileError(f"{path}: column {c!r} holds a value that is not a number") from None
         raise
     data: dict[str, np.ndarray] = {}
     for j, c in enumerate(cols):
-        data[c] = [r[1] for r in body] if c == "phase" else values[:, j - (j > 1)].copy()
+        data[c] = phase if c == "phase" else values[:, j - (j > 1)].copy()
     return data
+
+
+#: Characters that make a file's records differ from its lines split at commas: csv's quote and
+#: NUL, and the line breaks of ``str.splitlines`` that csv does not break at.
+_NOT_PLAIN = '"\0\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029'
+
+
+def _plain_records(text: str) -> list[str] | None:
+    """The lines of ``text``, each a record of ``csv.reader`` whose fields are its comma-separated
+    parts (an empty line an empty record), or None where that may not hold (a character of
+    ``_NOT_PLAIN``, or a line longer than csv's field size limit)."""
+    if any(ch in text for ch in _NOT_PLAIN):
+        return None
+    lines = text.splitlines()
+    if lines and max(map(len, lines)) > csv.field_size_limit():
+        return None
+    return lines
 
 
 def copy_robot(robot: Robot, dest: Path) -> dict:
