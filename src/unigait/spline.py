@@ -25,10 +25,10 @@ from typing import Any, Literal, Sequence
 
 import casadi as ca
 import numpy as np
-import scipy.interpolate
-import scipy.linalg
-import scipy.sparse
 from numpy.typing import ArrayLike
+
+# scipy (linalg, interpolate, sparse) is imported in the functions that use it: at the top it
+# would add about 0.5 s to importing any module that needs a spline, as unigait.walk does.
 
 __all__ = ["QuarticSpline", "Sampler", "gauss_legendre"]
 
@@ -217,6 +217,8 @@ class QuarticSpline:
             if A.shape[0] == 0:
                 Z = np.eye(self.n_coeffs)
             else:
+                import scipy.linalg
+
                 # Row scaling does not change the null space but equalises 1/h^r magnitudes.
                 A = A / np.linalg.norm(A, axis=1, keepdims=True)
                 Z = scipy.linalg.null_space(A)
@@ -245,6 +247,8 @@ class QuarticSpline:
             (the convex-hull property).
         """
         if self._local is None:
+            import scipy.interpolate
+
             t = self._extended_knots()
             # each section's power coefficients from 5 interior samples of the B-splines: exact
             # (a quartic through 5 points), the Vandermonde of these tau is well conditioned
@@ -376,6 +380,8 @@ class QuarticSpline:
 def _apply(B: np.ndarray, coeffs: Any) -> Any:
     """``B @ coeffs`` for numpy or casadi ``coeffs``; casadi sees B as a sparse constant."""
     if _is_casadi(coeffs):
+        import scipy.sparse
+
         return ca.DM(scipy.sparse.csc_matrix(B)) @ coeffs
     return B @ coeffs
 
@@ -408,6 +414,8 @@ class Sampler:
         if not _is_casadi(coeffs):
             return self.B[derivative] @ coeffs
         if derivative not in self._B_ca:
+            import scipy.sparse
+
             self._B_ca[derivative] = ca.DM(scipy.sparse.csc_matrix(self.B[derivative]))
         return self._B_ca[derivative] @ coeffs
 

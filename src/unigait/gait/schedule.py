@@ -11,7 +11,6 @@ from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
-from scipy.spatial import ConvexHull
 
 from unigait.errors import ParameterError
 from unigait.gait.params import CyclicParams
@@ -64,6 +63,8 @@ class Polygon:
 
 def support_polygon(points: np.ndarray, margin: float) -> Polygon:
     """Convex hull of ground points (k, 2), each edge moved inward by ``margin`` [m]."""
+    from scipy.spatial import ConvexHull  # here, not at the top: scipy.spatial takes ~0.5 s to import
+
     hull = ConvexHull(points)
     v = points[hull.vertices]  # counter-clockwise
     edges = np.roll(v, -1, axis=0) - v
