@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from unigait import assembly
-from unigait.assembly import Block, HessianAssembly
+from unigait.assembly import Block, HessianAssembly, JacobianAssembly
 
 pytestmark = pytest.mark.skipif(not assembly.available(), reason="no C compiler")
 
@@ -23,21 +23,20 @@ def _dm(mask: np.ndarray, values: np.ndarray) -> ca.DM:
     return ca.DM(ca.Sparsity.triplet(mask.shape[0], mask.shape[1], c.tolist(), r.tolist()), values[c, r].tolist())
 
 
-def test_random_blocks_equal_dense_numpy():
-    """Two core keys, H_YY linking evaluations of both, S with shared columns: every product
-    against the dense formula, and the pattern against the structural one."""
+@pytest.fixture(scope="module")
+def case():
+    """Two core keys (3 evaluations of nz 4, ny 5; 2 of nz 3, ny 2), S of 3 columns per row out of
+    9, random sparse Jacobians and symmetric Hessians per evaluation and their block-diagonal
+    J_C, H_C (dense, with their masks)."""
     rng = np.random.default_rng(7)
     keys = [(3, 4, 5), (2, 3, 2)]  # (N, nz, ny)
     nx = 9
     nZ = sum(N * nz for N, nz, _ in keys)
     nY = sum(N * ny for N, _, ny in keys)
     Smask = np.zeros((nZ, nx), bool)
-    for i in range(nZ):  # a few columns per row, around a band
+    for i in range(nZ):
         Smask[i, rng.choice(nx, size=3, replace=False)] = True
     S = np.where(Smask, rng.standard_normal((nZ, nx)), 0.0)
-    Hmask = _random_sparsity(rng, nY, nY, 0.04, symmetric=True)
-    Hyy = np.where(Hmask, rng.standard_normal((nY, nY)), 0.0)
-    Hyy = np.where(Hmask, (Hyy + Hyy.T) / 2, 0.0)
     blocks, Jins, Hins = [], [], []
     JC, HC = np.zeros((nY, nZ)), np.zeros((nZ, nZ))
     JCmask, HCmask = np.zeros((nY, nZ), bool), np.zeros((nZ, nZ), bool)
@@ -59,16 +58,56 @@ def test_random_blocks_equal_dense_numpy():
             JC[ry, rz], JCmask[ry, rz] = Jk[:, j * nz:(j + 1) * nz], jm
             HC[rz, rz], HCmask[rz, rz] = Hk[:, j * nz:(j + 1) * nz], hm
         z0, y0 = z0 + N * nz, y0 + N * ny
-    asm = HessianAssembly(blocks, _dm(Hmask, Hyy).sparsity(), _dm(Smask, S), nx)
+    return {"rng": rng, "nx": nx, "nY": nY, "S": S, "Smask": Smask, "blocks": blocks, "Jins": Jins,
+            "Hins": Hins, "JC": JC, "HC": HC, "JCmask": JCmask, "HCmask": HCmask}
+
+
+def _call(kernel, *args):
+    syms = [ca.MX.sym(f"a{i}", s) for i, s in enumerate(kernel._sp_in)]
+    return ca.Function("f", syms, [kernel(*syms)])(*args)
+
+
+def _b(m: np.ndarray) -> np.ndarray:
+    return m.astype(int)
+
+
+def test_hessian_kernel_equals_dense_numpy(case):
+    """H_YY linking evaluations of both keys: triu(S^T (J_C^T H_YY J_C + H_C) S) against the
+    dense formula, and its pattern against the structural product's (what CasADi's sparse
+    products give)."""
+    c = case
+    nY = c["nY"]
+    Hmask = _random_sparsity(c["rng"], nY, nY, 0.04, symmetric=True)
+    Hyy = np.where(Hmask, c["rng"].standard_normal((nY, nY)), 0.0)
+    Hyy = np.where(Hmask, (Hyy + Hyy.T) / 2, 0.0)
+    asm = HessianAssembly(c["blocks"], _dm(Hmask, Hyy).sparsity(), _dm(c["Smask"], c["S"]), c["nx"])
     plan = asm.plan.arrays["bk"].reshape(3, -1)
     assert np.any(plan[0] != plan[1]), "the case should link two evaluations"
-    syms = [ca.MX.sym(f"a{i}", s) for i, s in enumerate(asm._sp_in)]
-    fn = ca.Function("f", syms, [asm(*syms)])
-    H = fn(*Jins, *Hins, _dm(Hmask, Hyy))
-    want = np.triu(S.T @ (JC.T @ Hyy @ JC + HC) @ S)
+    H = _call(asm, *c["Jins"], *c["Hins"], _dm(Hmask, Hyy))
+    S, JC = c["S"], c["JC"]
+    want = np.triu(S.T @ (JC.T @ Hyy @ JC + c["HC"]) @ S)
     assert np.max(np.abs(np.array(ca.densify(H)) - want)) <= 1e-12 * np.max(np.abs(want))
-    # the pattern is the structural product's, as CasADi's sparse products would give it
-    b = lambda m: m.astype(int)  # noqa: E731
-    Kp = (b(JCmask).T @ b(Hmask) @ b(JCmask) + b(HCmask)) > 0
-    structural = np.triu((b(Smask).T @ b(Kp) @ b(Smask)) > 0)
+    Kp = (_b(c["JCmask"]).T @ _b(Hmask) @ _b(c["JCmask"]) + _b(c["HCmask"])) > 0
+    structural = np.triu((_b(c["Smask"]).T @ _b(Kp) @ _b(c["Smask"])) > 0)
     assert np.array_equal(np.array(ca.DM(H.sparsity(), 1).full()) > 0, structural)
+
+
+def test_jacobian_kernel_equals_dense_numpy(case):
+    """Rows with entries in two evaluations' outputs and rows in x alone: G_x + G_Y J_C S
+    against the dense formula, and its pattern against the structural one."""
+    c = case
+    ng, nx, nY = 12, c["nx"], c["nY"]
+    rng = c["rng"]
+    GYmask = _random_sparsity(rng, ng, nY, 0.15)
+    GYmask[0, [0, nY - 1]] = True  # a row through the first and the last evaluation
+    GYmask[1] = False  # a row in x alone
+    GXmask = _random_sparsity(rng, ng, nx, 0.2)
+    GY = np.where(GYmask, rng.standard_normal((ng, nY)), 0.0)
+    GX = np.where(GXmask, rng.standard_normal((ng, nx)), 0.0)
+    asm = JacobianAssembly(c["blocks"], _dm(GXmask, GX).sparsity(), _dm(GYmask, GY).sparsity(),
+                           _dm(c["Smask"], c["S"]), nx)
+    J = _call(asm, *c["Jins"], _dm(GXmask, GX), _dm(GYmask, GY))
+    want = GX + GY @ c["JC"] @ c["S"]
+    assert np.max(np.abs(np.array(ca.densify(J)) - want)) <= 1e-12 * np.max(np.abs(want))
+    structural = (_b(GXmask) + _b(GYmask) @ _b(c["JCmask"]) @ _b(c["Smask"])) > 0
+    assert np.array_equal(np.array(ca.DM(J.sparsity(), 1).full()) > 0, structural)

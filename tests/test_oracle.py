@@ -160,15 +160,17 @@ def test_core_derivatives_over_pad_to_whole_calls(problems):
 
 
 @pytest.mark.skipif(not __import__("unigait.assembly").assembly.available(), reason="no C compiler")
-def test_compiled_hessian_assembly_equals_casadis_products(problems, oracle, point):
-    """The Hessian by unigait.assembly's kernel (the oracle's default with a C compiler) and by
-    the CasADi products it replaces: the same sparsity and values (added in another order)."""
+def test_compiled_assembly_equals_casadis_products(problems, oracle, point):
+    """The Hessian and the Jacobian by unigait.assembly's kernels (the oracle's default with a C
+    compiler) and by the CasADi products they replace: the same sparsities and values (added in
+    another order)."""
     assert oracle.assembly
-    rows = oracle._assembly.plan.arrays["bk"].reshape(3, -1)
+    rows = oracle._hess_kernel.plan.arrays["bk"].reshape(3, -1)
     assert np.any(rows[0] != rows[1]), "the gait's H_YY links evaluations (the off-diagonal blocks)"
     mx = Oracle(problems[1].nlp, compiled=False, assembly=False)
     x, lam, s = point
-    Hm, Hk = mx.hess_lag(x, [], s, lam), oracle.hess_lag(x, [], s, lam)
-    assert Hm.sparsity() == Hk.sparsity()
-    a, b = np.array(Hm.nonzeros()), np.array(Hk.nonzeros())
-    assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a))
+    for a, b in ((mx.hess_lag(x, [], s, lam), oracle.hess_lag(x, [], s, lam)),
+                 (mx.jac_g(x, [])[1], oracle.jac_g(x, [])[1])):
+        assert a.sparsity() == b.sparsity()
+        a, b = np.array(a.nonzeros()), np.array(b.nonzeros())
+        assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a))

@@ -16,8 +16,9 @@ The cores' y, J_C = dy/dz, H_C = d2(mu.y)/dz2 and J_C^T w are SX functions compi
 per robot (``unigait.codegen.cached_functions``; the derivatives lane-vectorised, several core
 evaluations per call, ``unigait.vectorize``); the light derivatives come from CasADi on G and F; the
 assembly is an MX graph of constant sparse matrices, so every sparsity is fixed when the oracle
-is built.  Its largest product, S^T (J_C^T H_YY J_C + H_C) S, is one call of a compiled kernel
-(``unigait.assembly``) where a C compiler exists: the dynamic preset's Hessian 11.2 -> 6.8 ms.  ``Oracle.nlpsol_input`` and ``Oracle.nlpsol_options`` hand the same NLP (same x, g
+is built.  Its two large products, S^T (J_C^T H_YY J_C + H_C) S and G_Y J_C S, are calls of
+compiled kernels (``unigait.assembly``) where a C compiler exists: the dynamic preset's Hessian
+11.2 -> 6.8 ms.  ``Oracle.nlpsol_input`` and ``Oracle.nlpsol_options`` hand the same NLP (same x, g
 rows and order, f) to ``ca.nlpsol``.
 """
 
@@ -25,7 +26,7 @@ from __future__ import annotations
 
 import inspect
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 
@@ -128,8 +129,9 @@ class OracleTimes:
 class Oracle:
     """Functions for ``ca.nlpsol(..., "ipopt", ...)`` of a lifted NLP (see the module docstring).
 
-    ``assembly``: the Hessian's S^T K S by ``unigait.assembly``'s compiled kernel (default: where
-    a C compiler exists) rather than CasADi's sparse products (the same sparsity and values).
+    ``assembly``: the Hessian's S^T K S and the Jacobian's G_Y J_C S by ``unigait.assembly``'s
+    compiled kernels (default: where a C compiler exists) rather than CasADi's sparse products
+    (the same sparsities and values).
 
     Attributes (MX Functions, all of x (nx,) and an empty parameter p (0,)):
       grad_f: (x, p) -> (f (1,), grad f (nx,));  jac_g: (x, p) -> (g (ng,), dg/dx (ng, nx));
@@ -228,9 +230,20 @@ class Oracle:
 
         gZ = ca.vertcat(*self._cores_at(Z, vjp_part))
         self.grad_f = ca.Function("grad_f", [x, p], [fc, fx + ca.mtimes(S.T, gZ)], ["x", "p"], ["f", "grad"])
-        self.jac_g = ca.Function("jac_g", [x, p], [g, Gx + ca.mtimes(ca.mtimes(GY, JC), S)], ["x", "p"], ["g", "jac"])
-
         Hxx, HxY, HYY, mu = self.light_second(x, Y, lam_f, lam_g)
+        blocks = ev = None
+        if self.assembly:  # unigait.assembly's compiled kernels for the products through the cores
+            from unigait.assembly import Block, Evaluations, HessianAssembly, JacobianAssembly, used_rows
+
+            blocks = [Block(lay.n[k], n, self.nlp.lifting.cores[k].size1_out(0), J.sparsity(), None,
+                            lay.z_offset[k], lay.y_offset[k]) for k, n, J in zip(lay.keys, nz, Jk)]
+            ev = Evaluations(blocks, S, used_rows(lay.nY, GY.sparsity().T, HYY.sparsity()))
+        if blocks and GY.nnz():
+            self._jac_kernel = JacobianAssembly(blocks, Gx.sparsity(), GY.sparsity(), S, nx, ev)  # kept alive here
+            jac = self._jac_kernel(*Jk, Gx, GY)
+        else:
+            jac = Gx + ca.mtimes(ca.mtimes(GY, JC), S)
+        self.jac_g = ca.Function("jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac"])
 
         def hess_over(k, Zk, Pk, N):
             ny = self.nlp.lifting.cores[k].size1_out(0)
@@ -244,13 +257,10 @@ class Oracle:
         if HxY.nnz():
             A = ca.mtimes(ca.mtimes(HxY, JC), S)
             Hx = Hx + A + A.T
-        if self.assembly:  # S^T (J_C^T H_YY J_C + H_C) S by unigait.assembly's compiled kernel
-            from unigait.assembly import Block, HessianAssembly
-
-            blocks = [Block(lay.n[k], n, self.nlp.lifting.cores[k].size1_out(0), J.sparsity(), Hc.sparsity(),
-                            lay.z_offset[k], lay.y_offset[k]) for k, n, J, Hc in zip(lay.keys, nz, Jk, HCk)]
-            self._assembly = HessianAssembly(blocks, HYY.sparsity(), S, nx)  # kept alive with the oracle
-            H = self._assembly(*Jk, *HCk, HYY)
+        if blocks:  # S^T (J_C^T H_YY J_C + H_C) S
+            blocks = [replace(b, hess=Hc.sparsity()) for b, Hc in zip(blocks, HCk)]
+            self._hess_kernel = HessianAssembly(blocks, HYY.sparsity(), S, nx, ev)
+            H = self._hess_kernel(*Jk, *HCk, HYY)
             H = H + ca.triu(Hx) if Hx.nnz() else H
         else:
             HC = ca.diagcat(*[b for Hc, n in zip(HCk, nz) for b in ca.horzsplit(Hc, n)])  # (nZ, nZ)

@@ -1,14 +1,20 @@
-"""The Lagrangian Hessian's assembly, H = triu(S^T (J_C^T H_YY J_C + H_C) S), in compiled C
-(``hessian.c``; see there for the algorithm) instead of CasADi's sparse products.
+"""The oracle's two large sparse products in compiled C (``kernels.c``; the algorithms are
+described there) instead of CasADi's sparse products:
 
-``HessianAssembly(blocks, HYY_sparsity, S, nx)`` is a CasADi Function (a ``ca.Callback``) of
-(J_1 .. J_K, Hc_1 .. Hc_K, H_YY) -> H's upper triangle (nx, nx), for the core keys k = 1..K of a
-lifted NLP's layout (``unigait.problem.lifting.Layout``): J_k (ny_k, nz_k N_k) and Hc_k
-(nz_k, nz_k N_k) are the core's Jacobians and Hessians at its N_k evaluations side by side (as
-``unigait.oracle.CoreDerivatives.over`` gives them), H_YY (nY, nY) the light Lagrangian's
-curvature in the core outputs.  Its output has exactly the sparsity of the MX products it
-replaces (a test compares both).  ``available()`` is False where there is no C compiler; the
-oracle then keeps CasADi's products.
+* ``HessianAssembly``: (J_1 .. J_K, Hc_1 .. Hc_K, H_YY) -> triu(S^T (J_C^T H_YY J_C + H_C) S)
+  (nx, nx), the Lagrangian Hessian through the cores;
+* ``JacobianAssembly``: (J_1 .. J_K, G_x, G_Y) -> G_x + G_Y J_C S (ng, nx), the rows'
+  Jacobian.
+
+Both are CasADi Functions (``ca.Callback``) for the core keys k = 1..K of a lifted NLP's layout
+(``unigait.problem.lifting.Layout``, described by a list of ``Block``): J_k (ny_k, nz_k N_k) and
+Hc_k (nz_k, nz_k N_k) are the core's Jacobians and Hessians at its N_k evaluations side by side
+(as ``unigait.oracle.CoreDerivatives.over`` gives them), H_YY (nY, nY) the light Lagrangian's
+curvature and G_x (ng, nx), G_Y (ng, nY) the light rows' Jacobian in x and in the core outputs.  Every sparsity is
+worked out once, here, when the Function is made; its output has exactly the sparsity of the
+CasADi products it replaces (tests compare both).  ``available()`` is False where there is no C
+compiler; the oracle then keeps CasADi's products.  Both kernels of one oracle can share their
+``Evaluations`` (made with ``used_rows`` of both).
 """
 
 from __future__ import annotations
@@ -21,7 +27,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-SOURCE = Path(__file__).with_name("hessian.c")
+SOURCE = Path(__file__).with_name("kernels.c")
 FLAGS = ("-O3", "-march=native", "-fPIC", "-shared")
 
 _lib: ctypes.CDLL | None = None
@@ -29,19 +35,21 @@ _tried = False
 
 
 def library() -> ctypes.CDLL | None:
-    """The compiled kernel (cached like the derivative libraries), None without a C compiler."""
+    """The compiled kernels (cached like the derivative libraries), None without a C compiler."""
     global _lib, _tried
     if not _tried:
         _tried = True
         from unigait.codegen import compiled_library
 
-        path = compiled_library("unigait_hessian", SOURCE.read_bytes(), FLAGS)
+        path = compiled_library("unigait_assembly", SOURCE.read_bytes(), FLAGS)
         if path is not None:
             lib = ctypes.CDLL(str(path))
-            lib.unigait_hess_plan_new.restype = ctypes.c_void_p
-            lib.unigait_hess_plan_new.argtypes = [ctypes.c_void_p] * 14
-            lib.unigait_hess_plan_free.argtypes = [ctypes.c_void_p]
+            for name, n in (("unigait_hess_plan_new", 15), ("unigait_jac_plan_new", 13)):
+                getattr(lib, name).restype = ctypes.c_void_p
+                getattr(lib, name).argtypes = [ctypes.c_void_p] * n
+            lib.unigait_hess_plan_free.argtypes = lib.unigait_jac_plan_free.argtypes = [ctypes.c_void_p]
             lib.unigait_hess_assemble.argtypes = [ctypes.c_void_p] * 5 + [ctypes.c_int]
+            lib.unigait_jac_assemble.argtypes = [ctypes.c_void_p] * 5 + [ctypes.c_int]
             _lib = lib
     return _lib
 
@@ -74,83 +82,126 @@ def _triplets(spy: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(spy.row(), dtype=np.int64), np.repeat(np.arange(spy.size2()), np.diff(colind))
 
 
-class Plan:
-    """Everything about the sparsity, worked out once (see ``hessian.c``): scatter maps, the
-    dense blocks of K, each evaluation's rows of S, and H's pattern (``sparsity``)."""
+def _ccs(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]) -> tuple[ca.Sparsity, np.ndarray]:
+    """The sparsity of the (row, col) pairs (repeats allowed) and each pair's nonzero index in it."""
+    key = cols * shape[0] + rows
+    uniq, index = np.unique(key, return_inverse=True)
+    colind = np.concatenate([[0], np.cumsum(np.bincount(uniq // shape[0], minlength=shape[1]))])
+    return ca.Sparsity(shape[0], shape[1], colind.tolist(), (uniq % shape[0]).tolist()), index
 
-    def __init__(self, blocks: list[Block], hyy: ca.Sparsity, S: ca.DM, nx: int):
+
+def used_rows(nY: int, *sparsities: ca.Sparsity) -> np.ndarray:
+    """Mask (nY,) of the core outputs in the rows of any of ``sparsities`` (each (nY, .)): the
+    Jacobian rows a kernel reads."""
+    used = np.zeros(nY, bool)
+    for spy in sparsities:
+        used[np.asarray(spy.row(), dtype=np.int64)] = True
+    return used
+
+
+class Evaluations:
+    """The core evaluations, in the layout's order: their sizes; where the Jacobian inputs'
+    nonzeros in the rows ``used`` (nY,) go in the dense row-major Jacobians (input index
+    ``jsrc`` to ``jpos``, by key ``jptr``; ``joff`` [e]: J_e's offset; ``jpat``: which entries
+    can be nonzero); each one's rows of S as CSR over the local columns of x they touch
+    (``cols`` [e], ``srow``/``scol``/``sval``, ``ev_row`` [e]: its first row pointer; ``Sb`` [e]:
+    that pattern dense (nz_e, ncol_e))."""
+
+    def __init__(self, blocks: list[Block], S: ca.DM, used: np.ndarray):
         S = sp.csc_matrix((np.asarray(S.nonzeros()), np.asarray(S.row()), np.asarray(S.colind())),
                           shape=S.shape).tocsr()
-        # evaluations: key, nz, ny, first row in Z and Y
-        ev_nz, ev_ny, ev_z, ev_y = [], [], [], []
-        for b in blocks:
-            for j in range(b.N):
-                ev_nz.append(b.nz), ev_ny.append(b.ny), ev_z.append(b.z0 + j * b.nz), ev_y.append(b.y0 + j * b.ny)
-        ev_nz, ev_ny = np.array(ev_nz), np.array(ev_ny)
-        E = len(ev_nz)
-        joff = np.concatenate([[0], np.cumsum(ev_ny * ev_nz)])
-        # Jacobian and Hessian inputs: where each nonzero goes; the Jacobians' row patterns
-        jptr, jpos, hptr, hpos = [0], [], [0], []
-        kdiag = np.concatenate([[0], np.cumsum(ev_nz * ev_nz)])  # diagonal blocks first in Kb
-        jpat = np.zeros(int(joff[-1]), bool)
-        kpat = {}  # block (e, f) -> boolean K_ef (nz_e, nz_f)
+        nz, ny, z0, y0 = ([v for b in blocks for v in f(b)] for f in (
+            lambda b: [b.nz] * b.N, lambda b: [b.ny] * b.N,
+            lambda b: range(b.z0, b.z0 + b.N * b.nz, b.nz), lambda b: range(b.y0, b.y0 + b.N * b.ny, b.ny)))
+        self.nz, self.ny, self.y0 = np.array(nz), np.array(ny), np.array(y0, dtype=np.int64)
+        self.E = E = len(nz)
+        self.joff = np.concatenate([[0], np.cumsum(self.ny * self.nz)])
+        self.jptr, jsrc, jpos = [0], [], []
+        self.jpat = np.zeros(int(self.joff[-1]), bool)
         e0 = 0
         for b in blocks:
             r, c = _triplets(b.jac)
-            pos = joff[e0 + c // b.nz] + r * b.nz + c % b.nz
-            jpos.append(pos), jptr.append(jptr[-1] + len(pos))
-            jpat[pos] = True
+            pos = self.joff[e0 + c // b.nz] + r * b.nz + c % b.nz
+            self.jpat[pos] = True
+            keep = np.flatnonzero(used[b.y0 + (c // b.nz) * b.ny + r])  # the rows the kernel reads
+            jsrc.append(keep), jpos.append(pos[keep])
+            self.jptr.append(self.jptr[-1] + len(keep))
+            e0 += b.N
+        self.jsrc, self.jpos = np.concatenate(jsrc), np.concatenate(jpos)
+        # the evaluation of each core output and its row in J_e
+        self.of_y = np.repeat(np.arange(E), self.ny)
+        self.loc_y = np.arange(len(self.of_y)) - np.repeat(self.y0, self.ny)
+        srow, scol, sval, self.ev_row, self.cols, self.Sb = [], [], [], [], [], []
+        nsnz = nsrow = 0
+        for e in range(E):
+            Se = S[z0[e]: z0[e] + nz[e]]
+            C = np.unique(Se.indices)
+            local = np.searchsorted(C, Se.indices)
+            m = np.zeros((nz[e], len(C)))
+            m[np.repeat(np.arange(nz[e]), np.diff(Se.indptr)), local] = 1.0
+            self.cols.append(C), self.Sb.append(m), self.ev_row.append(nsrow)
+            srow.append(Se.indptr + nsnz), scol.append(local), sval.append(Se.data)
+            nsnz, nsrow = nsnz + Se.nnz, nsrow + len(Se.indptr)
+        self.srow, self.scol = np.concatenate(srow), np.concatenate(scol)
+        self.sval = np.ascontiguousarray(np.concatenate(sval), dtype=float)
+        self.ncol = np.array([len(c) for c in self.cols])
+
+    def jrow(self, e: int, r: int) -> np.ndarray:
+        """Which of J_e's row r's entries can be nonzero (nz_e,)."""
+        o = self.joff[e] + r * self.nz[e]
+        return self.jpat[o: o + self.nz[e]]
+
+    def arrays(self) -> dict:
+        return {"jptr": _i32(self.jptr), "jsrc": _i32(self.jsrc), "jpos": _i32(self.jpos), "srow": _i32(self.srow),
+                "scol": _i32(self.scol), "sval": self.sval,
+                "ev": _i32(np.concatenate([self.nz, self.ncol, self.ev_row]))}
+
+
+class HessianPlan:
+    """The Hessian kernel's plan (see ``kernels.c``): the dense blocks of K, where the Hessian
+    inputs' nonzeros and H_YY's entries go in them, and each block's scatter into H's pattern
+    (``sparsity``)."""
+
+    def __init__(self, blocks: list[Block], hyy: ca.Sparsity, S: ca.DM, nx: int, ev: Evaluations | None = None):
+        hr, hc = _triplets(hyy)
+        ev = ev or Evaluations(blocks, S, used_rows(hyy.size1(), hyy))
+        E, nz = ev.E, ev.nz
+        kdiag = np.concatenate([[0], np.cumsum(nz * nz)])  # the diagonal blocks first in Kb
+        hptr, hpos = [0], []
+        kpat = {}  # block (e, f) -> boolean K_ef (nz_e, nz_f)
+        e0 = 0
+        for b in blocks:
             r, c = _triplets(b.hess)
-            e = e0 + c // b.nz
-            hpos.append(kdiag[e] + (c % b.nz) * b.nz + r), hptr.append(hptr[-1] + len(r))
+            hpos.append(kdiag[e0 + c // b.nz] + (c % b.nz) * b.nz + r)
+            hptr.append(hptr[-1] + len(r))
             pat = np.zeros((b.N, b.nz, b.nz), bool)
             pat[c // b.nz, r, c % b.nz] = True
             for j in range(b.N):
                 kpat[(e0 + j, e0 + j)] = pat[j]
             e0 += b.N
-        # H_YY's entries, (e, f) with e <= f (the others are their mirror images)
-        ev_of_y = np.repeat(np.arange(E), ev_ny)
-        loc_y = np.arange(len(ev_of_y)) - np.repeat(np.asarray(ev_y), ev_ny)
-        hr, hc = _triplets(hyy)
+        # H_YY's entries (e, f) with e <= f (the others are their mirror images)
         mirror = sp.csc_matrix((np.ones(len(hr)), (hr, hc)), shape=hyy.shape)
         if (mirror != mirror.T).nnz:
             raise ValueError("H_YY's sparsity is not symmetric")
-        fe, ff = ev_of_y[hr], ev_of_y[hc]
+        fe, ff = ev.of_y[hr], ev.of_y[hc]
         keep = np.flatnonzero(fe <= ff)
-        koff, nkb = {}, int(kdiag[-1])
-        for e in range(E):
-            koff[(e, e)] = int(kdiag[e])
+        koff, nkb = {(e, e): int(kdiag[e]) for e in range(E)}, int(kdiag[-1])
         for e, f in sorted(set(zip(fe[keep].tolist(), ff[keep].tolist()))):
             if e != f:
                 koff[(e, f)] = nkb
-                nkb += int(ev_nz[e] * ev_nz[f])
-                kpat[(e, f)] = np.zeros((ev_nz[e], ev_nz[f]), bool)
-        Jrow = lambda e, r: jpat[joff[e] + r * ev_nz[e]: joff[e] + (r + 1) * ev_nz[e]]  # noqa: E731
+                nkb += int(nz[e] * nz[f])
+                kpat[(e, f)] = np.zeros((nz[e], nz[f]), bool)
         hy = np.zeros((6, len(keep)), np.int64)
         for t, i in enumerate(keep):
-            e, f, r, s = fe[i], ff[i], loc_y[hr[i]], loc_y[hc[i]]
-            hy[:, t] = (i, joff[e] + r * ev_nz[e], joff[f] + s * ev_nz[f], koff[(e, f)], ev_nz[e], ev_nz[f])
-            kpat[(e, f)] |= np.outer(Jrow(e, r), Jrow(f, s))
-        # each evaluation's rows of S over its local columns
-        srow, scol, sval, ev_row, cols = [], [], [], [], []
-        nsnz = nsrow = 0
-        for e in range(E):
-            Se = S[ev_z[e]: ev_z[e] + ev_nz[e]]
-            C = np.unique(Se.indices)
-            cols.append(C)
-            ev_row.append(nsrow)
-            srow.append(Se.indptr + nsnz)
-            scol.append(np.searchsorted(C, Se.indices)), sval.append(Se.data)
-            nsnz, nsrow = nsnz + Se.nnz, nsrow + len(Se.indptr)
+            e, f, r, s = fe[i], ff[i], ev.loc_y[hr[i]], ev.loc_y[hc[i]]
+            hy[:, t] = (i, ev.joff[e] + r * nz[e], ev.joff[f] + s * nz[f], koff[(e, f)], nz[e], nz[f])
+            kpat[(e, f)] |= np.outer(ev.jrow(e, r), ev.jrow(f, s))
         # blocks: X = S_e^T K_ef S_f's structural nonzeros, scattered into H's upper triangle
         bk, bptr, sc_local, hrow, hcol = [], [0], [], [], []
         maxw = maxx = 1
         for (e, f), K in kpat.items():
-            Se = sp.csr_matrix((np.ones_like(sval[e]), scol[e], srow[e] - srow[e][0]), shape=(ev_nz[e], len(cols[e])))
-            Sf = sp.csr_matrix((np.ones_like(sval[f]), scol[f], srow[f] - srow[f][0]), shape=(ev_nz[f], len(cols[f])))
-            Xp = np.asarray((Se.T @ sp.csr_matrix(K.astype(float)) @ Sf).todense()) != 0  # (ce, cf)
-            al, cl = np.nonzero(Xp)
-            a, c = cols[e][al], cols[f][cl]
+            al, cl = np.nonzero(ev.Sb[e].T @ K @ ev.Sb[f])  # (ncol_e, ncol_f)
+            a, c = ev.cols[e][al], ev.cols[f][cl]
             if e == f:
                 up = a <= c
                 al, cl, a, c = al[up], cl[up], a[up], c[up]
@@ -159,56 +210,91 @@ class Plan:
                 al, cl = np.concatenate([al, al[twice]]), np.concatenate([cl, cl[twice]])
                 a, c = np.concatenate([a, a[twice]]), np.concatenate([c, c[twice]])
             bk.append((e, f, koff[(e, f)]))
-            sc_local.append(cl * len(cols[e]) + al)
+            sc_local.append(cl * ev.ncol[e] + al)
             hrow.append(np.minimum(a, c)), hcol.append(np.maximum(a, c))
             bptr.append(bptr[-1] + len(al))
-            maxw, maxx = max(maxw, len(cols[f]) * ev_nz[e]), max(maxx, len(cols[f]) * len(cols[e]))
-        hrow, hcol = np.concatenate(hrow), np.concatenate(hcol)
-        key = hcol * nx + hrow
-        uniq, sc_out = np.unique(key, return_inverse=True)
-        urow, ucol = uniq % nx, uniq // nx
-        colind = np.concatenate([[0], np.cumsum(np.bincount(ucol, minlength=nx))])
-        self.sparsity = ca.Sparsity(nx, nx, colind.tolist(), urow.tolist())
-        self.nnz = len(uniq)
+            maxw, maxx = max(maxw, ev.ncol[f] * nz[e]), max(maxx, ev.ncol[f] * ev.ncol[e])
+        self.sparsity, sc_out = _ccs(np.concatenate(hrow), np.concatenate(hcol), (nx, nx))
+        self.nnz = self.sparsity.nnz()
         bk = np.array(bk).T
         self.arrays = {
-            "sizes": _i32([len(blocks), E, len(bk[0]), len(keep), joff[-1], nkb, maxw, maxx, nsrow, nsnz,
-                           len(sc_out)]),
-            "jptr": _i32(jptr), "jpos": _i32(np.concatenate(jpos)), "hptr": _i32(hptr),
-            "hpos": _i32(np.concatenate(hpos)), "hyy": _i32(hy.ravel()),
-            "ev": _i32(np.concatenate([ev_nz, [len(c) for c in cols], ev_row])),
-            "srow": _i32(np.concatenate(srow)), "scol": _i32(np.concatenate(scol)),
-            "sval": np.ascontiguousarray(np.concatenate(sval), dtype=float),
+            "sizes": _i32([len(blocks), E, bk.shape[1], len(keep), ev.joff[-1], nkb, maxw, maxx, len(ev.srow),
+                           len(ev.scol), len(sc_out)]),
+            **ev.arrays(), "hptr": _i32(hptr), "hpos": _i32(np.concatenate(hpos)), "hyy": _i32(hy.ravel()),
             "bk": _i32(bk.ravel()), "bk_ptr": _i32(bptr), "sc_local": _i32(np.concatenate(sc_local)),
             "sc_out": _i32(sc_out)}
 
 
-ORDER = ("sizes", "jptr", "jpos", "hptr", "hpos", "hyy", "ev", "srow", "scol", "sval", "bk", "bk_ptr",
-         "sc_local", "sc_out")
+class JacobianPlan:
+    """The Jacobian kernel's plan (see ``kernels.c``): G_Y's (row, evaluation) pairs, their
+    entries, each pair's scatter and G_x's into the pattern of G_x + G_Y J_C S (``sparsity``)."""
+
+    def __init__(self, blocks: list[Block], gx: ca.Sparsity, gy: ca.Sparsity, S: ca.DM, nx: int,
+                 ev: Evaluations | None = None):
+        ng = gy.size1()
+        r, y = _triplets(gy)
+        ev = ev or Evaluations(blocks, S, used_rows(gy.size2(), gy.T))
+        e = ev.of_y[y]
+        order = np.lexsort((r, e))  # by evaluation, then row
+        r, y, e, nzi = r[order], y[order], e[order], order
+        start = np.flatnonzero(np.r_[True, (np.diff(r) != 0) | (np.diff(e) != 0)])
+        pr_e, pr_r = e[start], r[start]
+        gptr = np.r_[start, len(r)]
+        gy_joff = ev.joff[e] + ev.loc_y[y] * ev.nz[e]
+        lists: list[np.ndarray] = [np.zeros(0, np.int64)] * len(pr_e)  # per pair, its local columns
+        for k in np.unique(pr_e):  # the pairs of one evaluation at once
+            q = np.flatnonzero(pr_e == k)
+            G = np.zeros((len(q), ev.ny[k]))  # each pair's entries in Y_e
+            for i, p in enumerate(q):
+                G[i, ev.loc_y[y[gptr[p]: gptr[p + 1]]]] = 1.0
+            Jp = ev.jpat[ev.joff[k]: ev.joff[k + 1]].reshape(ev.ny[k], ev.nz[k])
+            A = (G @ Jp) @ ev.Sb[k]  # (pairs, ncol_k): each pair's structural nonzeros
+            for i, p in enumerate(q):
+                lists[p] = np.flatnonzero(A[i])
+        lens = [len(cl) for cl in lists]
+        sptr = np.concatenate([[0], np.cumsum(lens)])
+        rows_of = np.repeat(pr_r, lens)
+        cols_of = np.concatenate([ev.cols[pr_e[p]][cl] for p, cl in enumerate(lists)])
+        xr, xc = _triplets(gx)
+        self.sparsity, index = _ccs(np.concatenate([xr, rows_of]), np.concatenate([xc, cols_of]), (ng, nx))
+        gx_out, sc_out = index[:len(xr)], index[len(xr):]
+        self.nnz = self.sparsity.nnz()
+        self.arrays = {
+            "sizes": _i32([len(blocks), len(pr_e), ev.joff[-1], max(ev.nz), max(ev.ncol), ev.E, len(ev.srow),
+                           len(ev.scol), len(r), len(sc_out), len(gx_out)]),
+            **ev.arrays(), "gx_out": _i32(gx_out), "pairs": _i32(np.concatenate([pr_e, gptr, sptr])),
+            "gy": _i32(np.concatenate([nzi, gy_joff])), "sc_local": _i32(np.concatenate(lists)),
+            "sc_out": _i32(sc_out)}
 
 
-class HessianAssembly(ca.Callback):
-    """(J_1 .. J_K, Hc_1 .. Hc_K, H_YY) -> triu(S^T (J_C^T H_YY J_C + H_C) S) (nx, nx), by the
-    compiled kernel (see the module docstring)."""
+HESS_ORDER = ("sizes", "jptr", "jsrc", "jpos", "hptr", "hpos", "hyy", "ev", "srow", "scol", "sval", "bk", "bk_ptr",
+              "sc_local", "sc_out")
+JAC_ORDER = ("sizes", "jptr", "jsrc", "jpos", "gx_out", "pairs", "gy", "ev", "srow", "scol", "sval", "sc_local", "sc_out")
 
-    def __init__(self, blocks: list[Block], hyy: ca.Sparsity, S: ca.DM, nx: int):
+
+class _Kernel(ca.Callback):
+    """A kernel as a CasADi Function: the plan's C copy (freed with the object), inputs' and
+    output's sparsities, and the call through buffers (no copies)."""
+
+    kind = ""
+    order: tuple[str, ...] = ()
+
+    def __init__(self, name: str, plan, sp_in: list[ca.Sparsity], n_ptr: int):
         ca.Callback.__init__(self)
         lib = library()
         if lib is None:
-            raise RuntimeError("the Hessian assembly needs a C compiler")
-        self.plan = Plan(blocks, hyy, S, nx)
-        self._lib = lib
-        self._handle = lib.unigait_hess_plan_new(*[self.plan.arrays[k].ctypes.data for k in ORDER])
+            raise RuntimeError(f"{name} needs a C compiler")
+        self.plan, self._lib, self._sp_in = plan, lib, sp_in
+        self._handle = getattr(lib, f"unigait_{self.kind}_plan_new")(*[plan.arrays[k].ctypes.data for k in self.order])
         if not self._handle:
-            raise MemoryError("the Hessian assembly's plan does not fit in memory")
-        self._sp_in = [b.jac for b in blocks] + [b.hess for b in blocks] + [hyy]
-        self._K = len(blocks)
-        self._ptrs = (ctypes.c_void_p * (2 * self._K))()
-        self.construct("hessian_assembly", {})
+            raise MemoryError(f"{name}: its plan does not fit in memory")
+        self._ptrs = (ctypes.c_void_p * n_ptr)()
+        self._run = getattr(lib, f"unigait_{self.kind}_assemble")
+        self.construct(name, {})
 
     def __del__(self):
         if getattr(self, "_handle", None):
-            self._lib.unigait_hess_plan_free(self._handle)
+            getattr(self._lib, f"unigait_{self.kind}_plan_free")(self._handle)
             self._handle = None
 
     def get_n_in(self) -> int:
@@ -226,13 +312,41 @@ class HessianAssembly(ca.Callback):
     def has_eval_buffer(self) -> bool:
         return True
 
-    def eval_buffer(self, arg, res) -> int:
+    def _addresses(self, arg, res) -> tuple[list[int], int]:
         addr = [np.frombuffer(a, dtype=float).ctypes.data for a in arg]
-        ptrs = self._ptrs
-        for i in range(2 * self._K):
-            ptrs[i] = addr[i]
-        out = np.frombuffer(res[0], dtype=float)
-        self._lib.unigait_hess_assemble(self._handle, ctypes.addressof(ptrs),
-                                        ctypes.addressof(ptrs) + self._K * ctypes.sizeof(ctypes.c_void_p),
-                                        addr[-1], out.ctypes.data, self.plan.nnz)
+        for i in range(len(self._ptrs)):
+            self._ptrs[i] = addr[i]
+        return addr, np.frombuffer(res[0], dtype=float).ctypes.data
+
+
+class HessianAssembly(_Kernel):
+    """(J_1 .. J_K, Hc_1 .. Hc_K, H_YY) -> triu(S^T (J_C^T H_YY J_C + H_C) S) (nx, nx)."""
+
+    kind, order = "hess", HESS_ORDER
+
+    def __init__(self, blocks: list[Block], hyy: ca.Sparsity, S: ca.DM, nx: int, ev: Evaluations | None = None):
+        self._K = len(blocks)
+        super().__init__("hessian_assembly", HessianPlan(blocks, hyy, S, nx, ev),
+                         [b.jac for b in blocks] + [b.hess for b in blocks] + [hyy], 2 * len(blocks))
+
+    def eval_buffer(self, arg, res) -> int:
+        addr, out = self._addresses(arg, res)
+        base = ctypes.addressof(self._ptrs)
+        self._run(self._handle, base, base + self._K * ctypes.sizeof(ctypes.c_void_p), addr[-1], out, self.plan.nnz)
+        return 0
+
+
+class JacobianAssembly(_Kernel):
+    """(J_1 .. J_K, G_x, G_Y) -> G_x + G_Y J_C S (ng, nx)."""
+
+    kind, order = "jac", JAC_ORDER
+
+    def __init__(self, blocks: list[Block], gx: ca.Sparsity, gy: ca.Sparsity, S: ca.DM, nx: int,
+                 ev: Evaluations | None = None):
+        super().__init__("jacobian_assembly", JacobianPlan(blocks, gx, gy, S, nx, ev),
+                         [b.jac for b in blocks] + [gx, gy], len(blocks))
+
+    def eval_buffer(self, arg, res) -> int:
+        addr, out = self._addresses(arg, res)
+        self._run(self._handle, ctypes.addressof(self._ptrs), addr[-2], addr[-1], out, self.plan.nnz)
         return 0
