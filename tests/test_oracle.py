@@ -5,6 +5,8 @@ compiled ones compute the same expressions; one slow test compares them)."""
 
 from __future__ import annotations
 
+import gc
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -168,9 +170,13 @@ def test_compiled_assembly_equals_casadis_products(problems, oracle, point):
     rows = oracle._hess_kernel.plan.arrays["bk"].reshape(3, -1)
     assert np.any(rows[0] != rows[1]), "the gait's H_YY links evaluations (the off-diagonal blocks)"
     mx = Oracle(problems[1].nlp, compiled=False, assembly=False)
+    # the kernels are Python callbacks: they live as long as the Functions that call them
+    fresh = Oracle(problems[1].nlp, compiled=False)
+    hess_lag, jac_g = fresh.hess_lag, fresh.jac_g
+    del fresh
+    gc.collect()
     x, lam, s = point
-    for a, b in ((mx.hess_lag(x, [], s, lam), oracle.hess_lag(x, [], s, lam)),
-                 (mx.jac_g(x, [])[1], oracle.jac_g(x, [])[1])):
+    for a, b in ((mx.hess_lag(x, [], s, lam), hess_lag(x, [], s, lam)), (mx.jac_g(x, [])[1], jac_g(x, [])[1])):
         assert a.sparsity() == b.sparsity()
         a, b = np.array(a.nonzeros()), np.array(b.nonzeros())
         assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a))

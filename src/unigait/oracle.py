@@ -244,6 +244,9 @@ class Oracle:
         else:
             jac = Gx + ca.mtimes(ca.mtimes(GY, JC), S)
         self.jac_g = ca.Function("jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac"])
+        # a Python callback lives only as long as a Python reference to it: the Function's own
+        # (``Oracle(nlp).jac_g(x, p)``), the oracle's, and the solver's (``unigait.solve``)
+        self.jac_g.kernel = getattr(self, "_jac_kernel", None)
 
         def hess_over(k, Zk, Pk, N):
             ny = self.nlp.lifting.cores[k].size1_out(0)
@@ -268,6 +271,7 @@ class Oracle:
             H = ca.triu(Hx + ca.mtimes(S.T, ca.mtimes(K, S)))
         self.hess_lag = ca.Function("hess_lag", [x, p, lam_f, lam_g], [H],
                                     ["x", "p", "lam_f", "lam_g"], ["hess"])
+        self.hess_lag.kernel = getattr(self, "_hess_kernel", None)
 
     # ---------------------------------------------------------------- nlpsol
     def nlpsol_input(self) -> dict:
