@@ -10,6 +10,7 @@ side by side in one run.
     .venv/bin/python benchmarks/solve.py --hessian [--repeats 5]      # exact Hessian against L-BFGS
     .venv/bin/python benchmarks/solve.py --options '{"alpha_for_y": "max"}' [--repeats 5]  # IPOPT options on a grid
     .venv/bin/python benchmarks/solve.py --breakdown [--repeats 5]    # where an iteration's time goes
+    .venv/bin/python benchmarks/solve.py --assembly [--repeats 5]     # compiled products against CasADi's
 
 For each preset: problem build + solver set-up time (the compiled oracle, cached on disk after
 the first run), IPOPT wall time, iterations and time per iteration (medians over the repeats), and IPOPT's own split between
@@ -149,9 +150,13 @@ def main() -> None:
     ap.add_argument("--breakdown", action="store_true",
                     help="instead: per iteration, the time in each derivative and in IPOPT with its linear "
                          "solver, for each preset and the paper walk's pieces")
+    ap.add_argument("--assembly", action="store_true",
+                    help="instead: the oracle's products by unigait.assembly's compiled kernels against "
+                         "CasADi's, solves interleaved, for each preset and the paper walk's start gait")
     args = ap.parse_args()
     # the other modes, first match wins; else the cold solves below
     modes = [(args.breakdown, lambda: breakdown(args.presets, args.repeats)),
+             (args.assembly, lambda: assemblies(args.presets, args.repeats)),
              (bool(args.options), lambda: option_grid(args.options, args.repeats)),
              (args.hessian, lambda: hessians(args.presets, args.repeats)),
              (args.warm_grid, warm_grid),
@@ -268,6 +273,52 @@ def breakdown(presets: list[str], repeats: int) -> None:
     for i, piece in enumerate(runs[0]):
         if piece.result is not None:
             print(breakdown_row(f"paper-walk {piece.name}", [r[i].result for r in runs]), flush=True)
+
+
+def assemblies(presets: list[str], repeats: int) -> None:
+    """IPOPT wall time with the Hessian and Jacobian assembled by unigait.assembly's compiled
+    kernels (the default) and by CasADi's sparse products, the two solves alternating
+    ``repeats`` times from the same guess (so that both see the machine alike), medians: each
+    preset and the paper walk's start gait.  Also ms per Hessian and Jacobian evaluation
+    (CasADi's timings of IPOPT's callbacks)."""
+    from unigait.gait.params import WalkParams
+    from unigait.problem.sequence import SequenceProblem
+    from unigait.walk import walk_pieces
+
+    robot = load_robot("kid13")
+    problems = [(name, CyclicProblem(robot, make_params(name))) for name in presets]
+    built = {}
+    solve_start = SequenceProblem.solve
+
+    def keep(self, x0=None, **kw):  # the walk's start gait, captured as walk_pieces builds it
+        built.setdefault("start", self)
+        return solve_start(self, x0, **kw)
+
+    with mock.patch.object(SequenceProblem, "solve", keep):
+        walk_pieces(robot, make_params("paper-walk", model=WalkParams, overrides={"steps": 1}), verbose=False,
+                    parts=("start", "cyclic"), parallel=False)
+    problems.append(("paper-walk start", built["start"]))
+    print(f"kid13, {platform.machine()}, {repeats} alternating repeats (medians); IPOPT wall time, and ms per "
+          "evaluation of the Hessian / Jacobian")
+    print(f"{'problem':<18s} {'iters':>6s} {'compiled':>9s} {'H ms':>6s} {'J ms':>6s} {'CasADi':>8s} {'H ms':>6s} "
+          f"{'J ms':>6s} {'ratio':>6s}")
+    for name, problem in problems:
+        x0 = problem.initial_guess()
+        runs = {"compiled": [], "casadi": []}
+        for _ in range(repeats):
+            runs["compiled"].append(problem.solve(x0, verbose=False))
+            with mock.patch("unigait.assembly.available", return_value=False):
+                runs["casadi"].append(problem.solve(x0, verbose=False))
+        cols = []
+        for key in ("compiled", "casadi"):
+            rs = runs[key]
+            wall = statistics.median(r.wall_time for r in rs)
+            per = [statistics.median(1e3 * r.stats.get(f"t_wall_{k}", 0.0) / max(r.stats.get(f"n_call_{k}", 1), 1)
+                                     for r in rs) for k in ("nlp_hess_l", "nlp_jac_g")]
+            cols.append((wall, *per))
+        (a, ha, ja), (b, hb, jb) = cols
+        print(f"{name:<18s} {runs['compiled'][0].iterations:6d} {a:7.2f} s {ha:6.1f} {ja:6.1f} {b:6.2f} s {hb:6.1f} "
+              f"{jb:6.1f} {b / a:6.2f}", flush=True)
 
 
 #: Cyclic steps an IPOPT option has to help on, not only the presets: (preset, overrides).
