@@ -29,6 +29,7 @@ import time
 from dataclasses import dataclass, replace
 
 import casadi as ca
+import numpy as np
 
 from unigait.codegen import cached_functions
 from unigait.problem.nlp import NLP
@@ -183,11 +184,16 @@ class Oracle:
         self.light_cost = ca.Function("light_cost", [x, Y], [f, ca.gradient(f, x), ca.gradient(f, Y)])
         sigma, lam = ca.SX.sym("sigma"), ca.SX.sym("lam", ng)
         # the Lagrangian's gradient from J (already built) and its Jacobian: the start gait's set-up
-        # 0.24 -> 0.19 s against ca.hessian; the same values up to rounding
-        grad = ca.mtimes(J.T, lam) + sigma * ca.gradient(f, w)
-        H = ca.jacobian(grad, w)
+        # 0.24 -> 0.19 s against ca.hessian; the same values up to rounding.  Only the rows whose
+        # Jacobian is not constant have curvature (the start gait's 15 of 18 873, the cost aside):
+        # J^T lam differentiated for them alone, 0.38 -> 0.03 s with the same Hessian to the bit
+        gw = ca.gradient(f, w)
+        curved = np.array(ca.which_depends(J.nz[:], w, 1, True), bool) if J.nnz() else np.zeros(0, bool)
+        rows = np.unique(np.asarray(J.sparsity().row())[curved]).tolist()
+        H = ca.jacobian(ca.mtimes(J[rows, :].T, lam[rows]) + sigma * gw, w)
+        mu = ca.mtimes(J[:, nx:].T, lam) + sigma * gw[nx:]  # d/dY of the light Lagrangian, every row
         self.light_second = ca.Function(
-            "light_second", [x, Y, sigma, lam], [H[:nx, :nx], H[:nx, nx:], H[nx:, nx:], grad[nx:]])
+            "light_second", [x, Y, sigma, lam], [H[:nx, :nx], H[:nx, nx:], H[nx:, nx:], mu])
 
     # ---------------------------------------------------------------- assembly
     def _cores_at(self, Z: ca.MX, per_key):

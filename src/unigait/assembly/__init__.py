@@ -146,10 +146,9 @@ class Evaluations:
         self.sval = np.ascontiguousarray(np.concatenate(sval), dtype=float)
         self.ncol = np.array([len(c) for c in self.cols])
 
-    def jrow(self, e: int, r: int) -> np.ndarray:
-        """Which of J_e's row r's entries can be nonzero (nz_e,)."""
-        o = self.joff[e] + r * self.nz[e]
-        return self.jpat[o: o + self.nz[e]]
+    def jmat(self, e: int) -> np.ndarray:
+        """J_e's pattern, 1.0 where an entry can be nonzero (ny_e, nz_e)."""
+        return self.jpat[self.joff[e]: self.joff[e + 1]].reshape(self.ny[e], self.nz[e]).astype(float)
 
     def arrays(self) -> dict:
         return {"jptr": _i32(self.jptr), "jsrc": _i32(self.jsrc), "jpos": _i32(self.jpos), "srow": _i32(self.srow),
@@ -191,11 +190,17 @@ class HessianPlan:
                 koff[(e, f)] = nkb
                 nkb += int(nz[e] * nz[f])
                 kpat[(e, f)] = np.zeros((nz[e], nz[f]), bool)
-        hy = np.zeros((6, len(keep)), np.int64)
-        for t, i in enumerate(keep):
-            e, f, r, s = fe[i], ff[i], ev.loc_y[hr[i]], ev.loc_y[hc[i]]
-            hy[:, t] = (i, ev.joff[e] + r * nz[e], ev.joff[f] + s * nz[f], koff[(e, f)], nz[e], nz[f])
-            kpat[(e, f)] |= np.outer(ev.jrow(e, r), ev.jrow(f, s))
+        e, f = fe[keep], ff[keep]
+        r, c = ev.loc_y[hr[keep]], ev.loc_y[hc[keep]]
+        k_of = np.array([koff[(a, b)] for a, b in zip(e.tolist(), f.tolist())] if len(keep) else [], np.int64)
+        hy = np.stack([keep, ev.joff[e] + r * nz[e], ev.joff[f] + c * nz[f], k_of, nz[e], nz[f]]) \
+            if len(keep) else np.zeros((6, 0), np.int64)
+        for k in np.unique(e):  # each block's pattern: J_e^T (H_YY's entries' pattern) J_f
+            for g in np.unique(f[e == k]):
+                m = (e == k) & (f == g)
+                Hp = np.zeros((ev.ny[k], ev.ny[g]))
+                Hp[r[m], c[m]] = 1.0
+                kpat[(k, g)] |= (ev.jmat(k).T @ Hp @ ev.jmat(g)) > 0
         # blocks: X = S_e^T K_ef S_f's structural nonzeros, scattered into H's upper triangle
         bk, bptr, sc_local, hrow, hcol = [], [0], [], [], []
         maxw = maxx = 1
@@ -241,20 +246,22 @@ class JacobianPlan:
         pr_e, pr_r = e[start], r[start]
         gptr = np.r_[start, len(r)]
         gy_joff = ev.joff[e] + ev.loc_y[y] * ev.nz[e]
-        lists: list[np.ndarray] = [np.zeros(0, np.int64)] * len(pr_e)  # per pair, its local columns
-        for k in np.unique(pr_e):  # the pairs of one evaluation at once
-            q = np.flatnonzero(pr_e == k)
-            G = np.zeros((len(q), ev.ny[k]))  # each pair's entries in Y_e
-            for i, p in enumerate(q):
-                G[i, ev.loc_y[y[gptr[p]: gptr[p + 1]]]] = 1.0
-            Jp = ev.jpat[ev.joff[k]: ev.joff[k + 1]].reshape(ev.ny[k], ev.nz[k])
-            A = (G @ Jp) @ ev.Sb[k]  # (pairs, ncol_k): each pair's structural nonzeros
-            for i, p in enumerate(q):
-                lists[p] = np.flatnonzero(A[i])
-        lens = [len(cl) for cl in lists]
+        # the pairs of one evaluation are consecutive, and so are their entries
+        pair_of = np.repeat(np.arange(len(pr_e)), np.diff(gptr))
+        bounds = np.r_[np.flatnonzero(np.r_[True, np.diff(pr_e) != 0]), len(pr_e)]
+        lens = np.zeros(len(pr_e), np.int64)
+        local, cols_of = [], []
+        for q0, q1 in zip(bounds[:-1], bounds[1:]):
+            k, t = pr_e[q0], slice(gptr[q0], gptr[q1])
+            G = np.zeros((q1 - q0, ev.ny[k]))  # each pair's entries in Y_e
+            G[pair_of[t] - q0, ev.loc_y[y[t]]] = 1.0
+            pi, cl = np.nonzero((G @ ev.jmat(k)) @ ev.Sb[k])  # each pair's structural nonzeros, in order
+            lens[q0:q1] = np.bincount(pi, minlength=q1 - q0)
+            local.append(cl), cols_of.append(ev.cols[k][cl])
         sptr = np.concatenate([[0], np.cumsum(lens)])
         rows_of = np.repeat(pr_r, lens)
-        cols_of = np.concatenate([ev.cols[pr_e[p]][cl] for p, cl in enumerate(lists)])
+        cols_of = np.concatenate(cols_of) if cols_of else np.zeros(0, np.int64)
+        lists = local
         xr, xc = _triplets(gx)
         self.sparsity, index = _ccs(np.concatenate([xr, rows_of]), np.concatenate([xc, cols_of]), (ng, nx))
         gx_out, sc_out = index[:len(xr)], index[len(xr):]
@@ -263,7 +270,8 @@ class JacobianPlan:
             "sizes": _i32([len(blocks), len(pr_e), ev.joff[-1], max(ev.nz), max(ev.ncol), ev.E, len(ev.srow),
                            len(ev.scol), len(r), len(sc_out), len(gx_out)]),
             **ev.arrays(), "gx_out": _i32(gx_out), "pairs": _i32(np.concatenate([pr_e, gptr, sptr])),
-            "gy": _i32(np.concatenate([nzi, gy_joff])), "sc_local": _i32(np.concatenate(lists)),
+            "gy": _i32(np.concatenate([nzi, gy_joff])),
+            "sc_local": _i32(np.concatenate(lists) if lists else np.zeros(0)),
             "sc_out": _i32(sc_out)}
 
 
