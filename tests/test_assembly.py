@@ -111,3 +111,41 @@ def test_jacobian_kernel_equals_dense_numpy(case):
     assert np.max(np.abs(np.array(ca.densify(J)) - want)) <= 1e-12 * np.max(np.abs(want))
     structural = (_b(GXmask) + _b(GYmask) @ _b(c["JCmask"]) @ _b(c["Smask"])) > 0
     assert np.array_equal(np.array(ca.DM(J.sparsity(), 1).full()) > 0, structural)
+
+
+def test_oracle_with_light_curvature_in_x_equals_casadis_derivatives():
+    """A toy lifted NLP whose light rows also have curvature in x directly (x0 x1, x2^2) and in
+    x with Y (x3 Y), besides Y across evaluations: the oracle's Jacobian and Hessian by the
+    kernels and by CasADi's products, against CasADi's own derivatives of the inlined NLP."""
+    from unigait.oracle import Oracle
+    from unigait.problem.lifting import Lifting
+    from unigait.problem.nlp import NLP
+
+    z, p = ca.SX.sym("z", 3), ca.SX.sym("p", 1)
+    core = ca.Function("toy", [z, p], [ca.vertcat(ca.sin(z[0]) * z[1], z[1] ** 2 + p[0] * z[2], ca.exp(0.3 * z[2]))])
+    x = ca.MX.sym("x", 6)
+    lift = Lifting()
+    Z = ca.horzcat(x[0:3], x[2:5] + 1.0, 2 * x[3:6])  # columns sharing variables
+    Y = lift.lift("toy", core, Z, np.array([[0.5, -1.0, 2.0]]))
+    nlp = NLP(x, lifting=lift)
+    nlp.add("cross", Y[0, 0] * Y[1, 2] + Y[2, 1], -10, 10, t=0.0, phase="a")
+    nlp.add("in x", ca.vertcat(x[0] * x[1], x[2] ** 2), -5, 5, t=0.0, phase="a")
+    nlp.add("x with Y", x[3] * Y[0, 1] - Y[1, 0], -5, 5, t=0.0, phase="a")
+    nlp.add("linear", Y[2, :] + x[5], -5, 5, t=0.0, phase="a")
+    nlp.minimize(ca.sumsqr(Y) + 0.1 * ca.sumsqr(x))
+    rng = np.random.default_rng(11)
+    xv, lam, s = 0.5 * rng.standard_normal(6), rng.standard_normal(7), 0.8
+    L = s * nlp.f + ca.dot(ca.MX(lam), nlp.g)
+    ref = ca.Function("ref", [x], [ca.jacobian(nlp.g, x), ca.triu(ca.hessian(L, x)[0])])
+    J_ref, H_ref = (np.array(ca.densify(m)) for m in ref(xv))
+    for assembly in (True, False):
+        orc = Oracle(nlp, compiled=False, assembly=assembly)
+        assert (getattr(orc, "_hess_kernel", None) is not None) == assembly
+        assert orc.light_second.sparsity_out(0).nnz() and orc.light_second.sparsity_out(1).nnz()  # H_xx, H_xY
+        if assembly:
+            e, f, _ = orc._hess_kernel.plan.arrays["bk"].reshape(3, -1)
+            assert np.any(e != f), "the cross row links two evaluations"
+        J = np.array(ca.densify(orc.jac_g(xv, [])[1]))
+        H = np.array(ca.densify(orc.hess_lag(xv, [], s, lam)))
+        assert np.max(np.abs(J - J_ref)) <= 1e-12 * np.max(np.abs(J_ref))
+        assert np.max(np.abs(H - H_ref)) <= 1e-12 * np.max(np.abs(H_ref))
