@@ -110,6 +110,7 @@ class Evaluations:
     def __init__(self, blocks: list[Block], S: ca.DM, used: np.ndarray):
         S = sp.csc_matrix((np.asarray(S.nonzeros()), np.asarray(S.row()), np.asarray(S.colind())),
                           shape=S.shape).tocsr()
+        S.sort_indices()  # each row's columns ascending: the Hessian kernel's diagonal blocks rely on it
         nz, ny, z0, y0 = ([v for b in blocks for v in f(b)] for f in (
             lambda b: [b.nz] * b.N, lambda b: [b.ny] * b.N,
             lambda b: range(b.z0, b.z0 + b.N * b.nz, b.nz), lambda b: range(b.y0, b.y0 + b.N * b.ny, b.ny)))
@@ -163,7 +164,7 @@ class HessianPlan:
 
     def __init__(self, blocks: list[Block], hyy: ca.Sparsity, S: ca.DM, nx: int, ev: Evaluations | None = None):
         hr, hc = _triplets(hyy)
-        ev = ev or Evaluations(blocks, S, used_rows(hyy.size1(), hyy))
+        ev = ev if ev is not None else Evaluations(blocks, S, used_rows(hyy.size1(), hyy))
         E, nz = ev.E, ev.nz
         kdiag = np.concatenate([[0], np.cumsum(nz * nz)])  # the diagonal blocks first in Kb
         hptr, hpos = [0], []
@@ -238,7 +239,7 @@ class JacobianPlan:
                  ev: Evaluations | None = None):
         ng = gy.size1()
         r, y = _triplets(gy)
-        ev = ev or Evaluations(blocks, S, used_rows(gy.size2(), gy.T))
+        ev = ev if ev is not None else Evaluations(blocks, S, used_rows(gy.size2(), gy.T))
         e = ev.of_y[y]
         order = np.lexsort((r, e))  # by evaluation, then row
         r, y, e, nzi = r[order], y[order], e[order], order
