@@ -113,11 +113,10 @@ def test_jacobian_kernel_equals_dense_numpy(case):
     assert np.array_equal(np.array(ca.DM(J.sparsity(), 1).full()) > 0, structural)
 
 
-def test_oracle_with_light_curvature_in_x_equals_casadis_derivatives():
-    """A toy lifted NLP whose light rows also have curvature in x directly (x0 x1, x2^2) and in
-    x with Y (x3 Y), besides Y across evaluations: the oracle's Jacobian and Hessian by the
-    kernels and by CasADi's products, against CasADi's own derivatives of the inlined NLP."""
-    from unigait.oracle import Oracle
+def _toy_nlp():
+    """A lifted NLP of 6 variables: one core (3 inputs, 3 outputs) at 3 columns sharing variables;
+    rows linking two evaluations, rows with curvature in x directly (x0 x1, x2^2) and in x with Y
+    (x3 Y), linear rows; cost sum Y^2 + 0.1 sum x^2."""
     from unigait.problem.lifting import Lifting
     from unigait.problem.nlp import NLP
 
@@ -125,7 +124,7 @@ def test_oracle_with_light_curvature_in_x_equals_casadis_derivatives():
     core = ca.Function("toy", [z, p], [ca.vertcat(ca.sin(z[0]) * z[1], z[1] ** 2 + p[0] * z[2], ca.exp(0.3 * z[2]))])
     x = ca.MX.sym("x", 6)
     lift = Lifting()
-    Z = ca.horzcat(x[0:3], x[2:5] + 1.0, 2 * x[3:6])  # columns sharing variables
+    Z = ca.horzcat(x[0:3], x[2:5] + 1.0, 2 * x[3:6])
     Y = lift.lift("toy", core, Z, np.array([[0.5, -1.0, 2.0]]))
     nlp = NLP(x, lifting=lift)
     nlp.add("cross", Y[0, 0] * Y[1, 2] + Y[2, 1], -10, 10, t=0.0, phase="a")
@@ -133,6 +132,17 @@ def test_oracle_with_light_curvature_in_x_equals_casadis_derivatives():
     nlp.add("x with Y", x[3] * Y[0, 1] - Y[1, 0], -5, 5, t=0.0, phase="a")
     nlp.add("linear", Y[2, :] + x[5], -5, 5, t=0.0, phase="a")
     nlp.minimize(ca.sumsqr(Y) + 0.1 * ca.sumsqr(x))
+    return nlp
+
+
+def test_oracle_with_light_curvature_in_x_equals_casadis_derivatives():
+    """The toy NLP's Jacobian and Hessian from the oracle, by the kernels and by CasADi's
+    products, against CasADi's own derivatives of the inlined NLP (no gait has light curvature
+    in x, so this is the only check of the kernel path's H_xx + A + A^T)."""
+    from unigait.oracle import Oracle
+
+    nlp = _toy_nlp()
+    x = nlp.x
     rng = np.random.default_rng(11)
     xv, lam, s = 0.5 * rng.standard_normal(6), rng.standard_normal(7), 0.8
     L = s * nlp.f + ca.dot(ca.MX(lam), nlp.g)
@@ -149,3 +159,16 @@ def test_oracle_with_light_curvature_in_x_equals_casadis_derivatives():
         H = np.array(ca.densify(orc.hess_lag(xv, [], s, lam)))
         assert np.max(np.abs(J - J_ref)) <= 1e-12 * np.max(np.abs(J_ref))
         assert np.max(np.abs(H - H_ref)) <= 1e-12 * np.max(np.abs(H_ref))
+
+
+def test_without_a_compiler_the_oracle_keeps_casadis_products(monkeypatch):
+    """No C compiler: the kernels are not available and the oracle's default is CasADi's products."""
+    from unigait import codegen
+    from unigait.oracle import Oracle
+
+    monkeypatch.setattr(codegen, "compiler", lambda: None)
+    monkeypatch.setattr(assembly, "_lib", None)
+    monkeypatch.setattr(assembly, "_tried", False)
+    assert not assembly.available()
+    orc = Oracle(_toy_nlp(), compiled=False)
+    assert not orc.assembly and not hasattr(orc, "_hess_kernel") and not hasattr(orc, "_jac_kernel")
