@@ -24,6 +24,7 @@ rows and order, f) to ``ca.nlpsol``.
 
 from __future__ import annotations
 
+import functools
 import inspect
 import time
 from dataclasses import dataclass, replace
@@ -219,7 +220,11 @@ class Oracle:
 
         Jk = self._cores_at(Z, lambda k, Zk, Pk, N: self.cores[k].over("jac", N, Zk, Pk))  # (ny_k, nz_k N_k)
         nz = [self.nlp.lifting.cores[k].size1_in(0) for k in lay.keys]
-        JC = ca.diagcat(*[b for J, n in zip(Jk, nz) for b in ca.horzsplit(J, n)])  # (nY, nZ)
+
+        @functools.cache
+        def JC():  # (nY, nZ) block-diagonal, for CasADi's products (the kernels take Jk as they are)
+            return ca.diagcat(*[b for J, n in zip(Jk, nz) for b in ca.horzsplit(J, n)])
+
         # dY/dx = JC S is never formed: every product goes through the (block-diagonal) JC first
         # and the spline map S last, which is fewer flops than through JC S (about 5x denser)
         g, Gx, GY = self.light_first(x, Y)
@@ -248,7 +253,7 @@ class Oracle:
             self._jac_kernel = JacobianAssembly(blocks, Gx.sparsity(), GY.sparsity(), S, nx, ev)  # kept alive here
             jac = self._jac_kernel(*Jk, Gx, GY)
         else:
-            jac = Gx + ca.mtimes(ca.mtimes(GY, JC), S)
+            jac = Gx + ca.mtimes(ca.mtimes(GY, JC()), S)
         self.jac_g = ca.Function("jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac"])
         # a Python callback lives only as long as a Python reference to it: the Function's own
         # (``Oracle(nlp).jac_g(x, p)``), the oracle's, and the solver's (``unigait.solve``)
@@ -264,7 +269,7 @@ class Oracle:
         # through the cores only)
         Hx = Hxx
         if HxY.nnz():
-            A = ca.mtimes(ca.mtimes(HxY, JC), S)
+            A = ca.mtimes(ca.mtimes(HxY, JC()), S)
             Hx = Hx + A + A.T
         if blocks:  # S^T (J_C^T H_YY J_C + H_C) S
             blocks = [replace(b, hess=Hc.sparsity()) for b, Hc in zip(blocks, HCk)]
@@ -273,7 +278,7 @@ class Oracle:
             H = H + ca.triu(Hx) if Hx.nnz() else H
         else:
             HC = ca.diagcat(*[b for Hc, n in zip(HCk, nz) for b in ca.horzsplit(Hc, n)])  # (nZ, nZ)
-            K = ca.mtimes(JC.T, ca.mtimes(HYY, JC)) + HC  # (nZ, nZ): the light and core curvature in Z
+            K = ca.mtimes(JC().T, ca.mtimes(HYY, JC())) + HC  # (nZ, nZ): the light and core curvature in Z
             H = ca.triu(Hx + ca.mtimes(S.T, ca.mtimes(K, S)))
         self.hess_lag = ca.Function("hess_lag", [x, p, lam_f, lam_g], [H],
                                     ["x", "p", "lam_f", "lam_g"], ["hess"])

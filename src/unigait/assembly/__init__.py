@@ -251,18 +251,17 @@ class JacobianPlan:
         pair_of = np.repeat(np.arange(len(pr_e)), np.diff(gptr))
         bounds = np.r_[np.flatnonzero(np.r_[True, np.diff(pr_e) != 0]), len(pr_e)]
         lens = np.zeros(len(pr_e), np.int64)
-        local, cols_of = [], []
+        sc_local, cols_of = [], []  # per evaluation, its pairs' local columns and their columns of x
         for q0, q1 in zip(bounds[:-1], bounds[1:]):
             k, t = pr_e[q0], slice(gptr[q0], gptr[q1])
             G = np.zeros((q1 - q0, ev.ny[k]))  # each pair's entries in Y_e
             G[pair_of[t] - q0, ev.loc_y[y[t]]] = 1.0
             pi, cl = np.nonzero((G @ ev.jmat(k)) @ ev.Sb[k])  # each pair's structural nonzeros, in order
             lens[q0:q1] = np.bincount(pi, minlength=q1 - q0)
-            local.append(cl), cols_of.append(ev.cols[k][cl])
+            sc_local.append(cl), cols_of.append(ev.cols[k][cl])
         sptr = np.concatenate([[0], np.cumsum(lens)])
         rows_of = np.repeat(pr_r, lens)
         cols_of = np.concatenate(cols_of) if cols_of else np.zeros(0, np.int64)
-        lists = local
         xr, xc = _triplets(gx)
         self.sparsity, index = _ccs(np.concatenate([xr, rows_of]), np.concatenate([xc, cols_of]), (ng, nx))
         gx_out, sc_out = index[:len(xr)], index[len(xr):]
@@ -272,7 +271,7 @@ class JacobianPlan:
                            len(ev.scol), len(r), len(sc_out), len(gx_out)]),
             **ev.arrays(), "gx_out": _i32(gx_out), "pairs": _i32(np.concatenate([pr_e, gptr, sptr])),
             "gy": _i32(np.concatenate([nzi, gy_joff])),
-            "sc_local": _i32(np.concatenate(lists) if lists else np.zeros(0)),
+            "sc_local": _i32(np.concatenate(sc_local) if sc_local else np.zeros(0)),
             "sc_out": _i32(sc_out)}
 
 

@@ -29,32 +29,98 @@
 #include <stdlib.h>
 #include <string.h>
 
-typedef struct {
-    int nkeys, neval, nblk, nhyy, nJd, nKb, maxw, maxx;
-    /* per key: scatter of its Jacobian input's nonzeros (those of the rows used, jsrc) into Jd,
-       and of its Hessian input's into Kb */
-    int *jptr, *jsrc, *jpos, *hptr, *hpos;
-    /* H_YY entries used (e <= f): nonzero index, row offsets in Jd, block offset in Kb, sizes */
-    int *hy_nz, *hy_a, *hy_b, *hy_k, *hy_na, *hy_nb;
-    /* evaluations: nz, local columns, first row in srow */
-    int *ev_nz, *ev_ncol, *ev_row;
-    int *srow, *scol;
-    double *sval;
-    /* blocks: evaluations e, f, offset in Kb, scatter list range */
-    int *bk_e, *bk_f, *bk_k, *bk_ptr, *sc_local, *sc_out;
-    double *Jd, *Kb, *W, *X;
-} Plan;
+/* ------------------------------------------------------------------ memory and the shared layout */
 
-static int *copy_int(const int *src, long n) {
-    int *p = (int *)malloc(sizeof(int) * (size_t)(n > 0 ? n : 1));
+#define ARENA_SLOTS 48
+
+/* Every array of a plan, kept so that one call frees them all (and one flag says whether any
+   allocation failed). */
+typedef struct {
+    void *p[ARENA_SLOTS];
+    int n, failed;
+} Arena;
+
+static void *keep(Arena *A, void *p) {
+    if (!p || A->n == ARENA_SLOTS) {
+        A->failed = 1;
+        free(p);
+        return NULL;
+    }
+    return A->p[A->n++] = p;
+}
+
+/* n ints copied from src */
+static int *take_int(Arena *A, const int *src, long n) {
+    int *p = (int *)keep(A, malloc(sizeof(int) * (size_t)(n > 0 ? n : 1)));
     if (p && n > 0) memcpy(p, src, sizeof(int) * (size_t)n);
     return p;
 }
 
-static double *copy_double(const double *src, long n) {
-    double *p = (double *)malloc(sizeof(double) * (size_t)(n > 0 ? n : 1));
-    if (p && n > 0) memcpy(p, src, sizeof(double) * (size_t)n);
+/* n doubles copied from src, or zeros where src is NULL */
+static double *take_double(Arena *A, const double *src, long n) {
+    double *p = (double *)keep(A, calloc((size_t)(n > 0 ? n : 1), sizeof(double)));
+    if (p && src && n > 0) memcpy(p, src, sizeof(double) * (size_t)n);
     return p;
+}
+
+static void arena_free(Arena *A) {
+    for (int i = 0; i < A->n; i++) free(A->p[i]);
+    A->n = 0;
+}
+
+/* What both kernels know of the core evaluations: the scatter of each key's Jacobian input
+   (those nonzeros in the rows a kernel reads: input index jsrc to Jd index jpos, by key jptr)
+   into the dense Jacobians Jd, and each evaluation's rows of S (see the layouts above). */
+typedef struct {
+    int nkeys;
+    int *jptr, *jsrc, *jpos, *ev_nz, *ev_ncol, *ev_row, *srow, *scol;
+    double *sval, *Jd;
+} Evals;
+
+/* ev: nz, local columns and first row pointer of each of the neval evaluations, side by side */
+static void evals_take(Arena *A, Evals *V, int nkeys, int neval, int nJd, int nsrow, int nsnz,
+                       const int *jptr, const int *jsrc, const int *jpos, const int *ev,
+                       const int *srow, const int *scol, const double *sval) {
+    V->nkeys = nkeys;
+    V->jptr = take_int(A, jptr, nkeys + 1);
+    V->jsrc = take_int(A, jsrc, jptr[nkeys]);
+    V->jpos = take_int(A, jpos, jptr[nkeys]);
+    V->ev_nz = take_int(A, ev, neval);
+    V->ev_ncol = take_int(A, ev + neval, neval);
+    V->ev_row = take_int(A, ev + 2 * neval, neval);
+    V->srow = take_int(A, srow, nsrow);
+    V->scol = take_int(A, scol, nsnz);
+    V->sval = take_double(A, sval, nsnz);
+    V->Jd = take_double(A, NULL, nJd);  /* entries outside the patterns, or in rows not read, stay 0 */
+}
+
+static void evals_scatter(Evals *V, const double *const *J) {
+    for (int k = 0; k < V->nkeys; k++) {
+        const double *src = J[k];
+        for (int p = V->jptr[k]; p < V->jptr[k + 1]; p++) V->Jd[V->jpos[p]] = src[V->jsrc[p]];
+    }
+}
+
+/* ------------------------------------------------------------------ the Hessian */
+
+typedef struct {
+    Arena mem;
+    Evals ev;
+    int nblk, nhyy, nKb;
+    /* per key: scatter of its Hessian input's nonzeros into Kb */
+    int *hptr, *hpos;
+    /* H_YY entries used (e <= f): nonzero index, row offsets in Jd, block offset in Kb, sizes */
+    int *hy_nz, *hy_a, *hy_b, *hy_k, *hy_na, *hy_nb;
+    /* blocks: evaluations e, f, offset in Kb, scatter list range */
+    int *bk_e, *bk_f, *bk_k, *bk_ptr, *sc_local, *sc_out;
+    double *Kb, *W, *X;
+} Plan;
+
+void unigait_hess_plan_free(void *handle) {
+    Plan *P = (Plan *)handle;
+    if (!P) return;
+    arena_free(&P->mem);
+    free(P);
 }
 
 /* sizes: nkeys, neval, nblk, nhyy, nJd, nKb, maxw, maxx, nsrow, nsnz, nsc.  Returns NULL if
@@ -65,49 +131,27 @@ void *unigait_hess_plan_new(const int *sizes, const int *jptr, const int *jsrc, 
                             const int *sc_local, const int *sc_out) {
     Plan *P = (Plan *)calloc(1, sizeof(Plan));
     if (!P) return NULL;
-    P->nkeys = sizes[0]; P->neval = sizes[1]; P->nblk = sizes[2]; P->nhyy = sizes[3];
-    P->nJd = sizes[4]; P->nKb = sizes[5]; P->maxw = sizes[6]; P->maxx = sizes[7];
-    int nsrow = sizes[8], nsnz = sizes[9], nsc = sizes[10], h = P->nhyy, E = P->neval, B = P->nblk;
-    P->jptr = copy_int(jptr, P->nkeys + 1);
-    P->jsrc = copy_int(jsrc, jptr[P->nkeys]);
-    P->jpos = copy_int(jpos, jptr[P->nkeys]);
-    P->hptr = copy_int(hptr, P->nkeys + 1);
-    P->hpos = copy_int(hpos, hptr[P->nkeys]);
+    Arena *A = &P->mem;
+    int nkeys = sizes[0], E = sizes[1], B = sizes[2], h = sizes[3], nsc = sizes[10];
+    P->nblk = B; P->nhyy = h; P->nKb = sizes[5];
+    evals_take(A, &P->ev, nkeys, E, sizes[4], sizes[8], sizes[9], jptr, jsrc, jpos, ev, srow, scol, sval);
+    P->hptr = take_int(A, hptr, nkeys + 1);
+    P->hpos = take_int(A, hpos, hptr[nkeys]);
     /* hyy: six arrays of h side by side */
-    P->hy_nz = copy_int(hyy, h); P->hy_a = copy_int(hyy + h, h); P->hy_b = copy_int(hyy + 2 * h, h);
-    P->hy_k = copy_int(hyy + 3 * h, h); P->hy_na = copy_int(hyy + 4 * h, h); P->hy_nb = copy_int(hyy + 5 * h, h);
-    P->ev_nz = copy_int(ev, E); P->ev_ncol = copy_int(ev + E, E); P->ev_row = copy_int(ev + 2 * E, E);
-    P->srow = copy_int(srow, nsrow);
-    P->scol = copy_int(scol, nsnz);
-    P->sval = copy_double(sval, nsnz);
-    P->bk_e = copy_int(bk, B); P->bk_f = copy_int(bk + B, B); P->bk_k = copy_int(bk + 2 * B, B);
-    P->bk_ptr = copy_int(bk_ptr, B + 1);
-    P->sc_local = copy_int(sc_local, nsc);
-    P->sc_out = copy_int(sc_out, nsc);
-    P->Jd = (double *)calloc((size_t)(P->nJd > 0 ? P->nJd : 1), sizeof(double));
-    P->Kb = (double *)calloc((size_t)(P->nKb > 0 ? P->nKb : 1), sizeof(double));
-    P->W = (double *)calloc((size_t)(P->maxw > 0 ? P->maxw : 1), sizeof(double));
-    P->X = (double *)calloc((size_t)(P->maxx > 0 ? P->maxx : 1), sizeof(double));
-    if (!P->jptr || !P->jsrc || !P->jpos || !P->hptr || !P->hpos || !P->hy_nz || !P->hy_a || !P->hy_b || !P->hy_k
-        || !P->hy_na || !P->hy_nb || !P->ev_nz || !P->ev_ncol || !P->ev_row || !P->srow || !P->scol
-        || !P->sval || !P->bk_e || !P->bk_f || !P->bk_k || !P->bk_ptr || !P->sc_local || !P->sc_out
-        || !P->Jd || !P->Kb || !P->W || !P->X) {
-        extern void unigait_hess_plan_free(void *);
+    P->hy_nz = take_int(A, hyy, h); P->hy_a = take_int(A, hyy + h, h); P->hy_b = take_int(A, hyy + 2 * h, h);
+    P->hy_k = take_int(A, hyy + 3 * h, h); P->hy_na = take_int(A, hyy + 4 * h, h); P->hy_nb = take_int(A, hyy + 5 * h, h);
+    P->bk_e = take_int(A, bk, B); P->bk_f = take_int(A, bk + B, B); P->bk_k = take_int(A, bk + 2 * B, B);
+    P->bk_ptr = take_int(A, bk_ptr, B + 1);
+    P->sc_local = take_int(A, sc_local, nsc);
+    P->sc_out = take_int(A, sc_out, nsc);
+    P->Kb = take_double(A, NULL, P->nKb);
+    P->W = take_double(A, NULL, sizes[6]);
+    P->X = take_double(A, NULL, sizes[7]);
+    if (A->failed) {
         unigait_hess_plan_free(P);
         return NULL;
     }
     return P;
-}
-
-void unigait_hess_plan_free(void *handle) {
-    Plan *P = (Plan *)handle;
-    if (!P) return;
-    int *ints[] = {P->jptr, P->jsrc, P->jpos, P->hptr, P->hpos, P->hy_nz, P->hy_a, P->hy_b, P->hy_k, P->hy_na,
-                   P->hy_nb, P->ev_nz, P->ev_ncol, P->ev_row, P->srow, P->scol, P->bk_e, P->bk_f,
-                   P->bk_k, P->bk_ptr, P->sc_local, P->sc_out};
-    for (size_t i = 0; i < sizeof(ints) / sizeof(ints[0]); i++) free(ints[i]);
-    free(P->sval); free(P->Jd); free(P->Kb); free(P->W); free(P->X);
-    free(P);
 }
 
 /* J[k], Hc[k]: the nonzeros of key k's Jacobian and Hessian inputs; hyy: H_YY's nonzeros;
@@ -115,15 +159,10 @@ void unigait_hess_plan_free(void *handle) {
 void unigait_hess_assemble(void *handle, const double *const *J, const double *const *Hc,
                            const double *hyy, double *out, int nout) {
     Plan *P = (Plan *)handle;
-    double *Jd = P->Jd, *Kb = P->Kb, *W = P->W, *X = P->X;
-    /* Jd's entries outside the Jacobians' patterns, or in rows not used, stay zero from the
-       plan's calloc */
-    for (int k = 0; k < P->nkeys; k++) {
-        const double *src = J[k];
-        for (int p = P->jptr[k]; p < P->jptr[k + 1]; p++) Jd[P->jpos[p]] = src[P->jsrc[p]];
-    }
+    double *Jd = P->ev.Jd, *Kb = P->Kb, *W = P->W, *X = P->X;
+    evals_scatter(&P->ev, J);
     memset(Kb, 0, sizeof(double) * (size_t)P->nKb);
-    for (int k = 0; k < P->nkeys; k++) {
+    for (int k = 0; k < P->ev.nkeys; k++) {
         const double *src = Hc[k];
         for (int p = P->hptr[k]; p < P->hptr[k + 1]; p++) Kb[P->hpos[p]] = src[p - P->hptr[k]];
     }
@@ -144,16 +183,16 @@ void unigait_hess_assemble(void *handle, const double *const *J, const double *c
     memset(out, 0, sizeof(double) * (size_t)nout);
     for (int b = 0; b < P->nblk; b++) {
         int e = P->bk_e[b], f = P->bk_f[b];
-        int ne = P->ev_nz[e], nf = P->ev_nz[f], ce = P->ev_ncol[e], cf = P->ev_ncol[f];
+        int ne = P->ev.ev_nz[e], nf = P->ev.ev_nz[f], ce = P->ev.ev_ncol[e], cf = P->ev.ev_ncol[f];
         const double *M = Kb + P->bk_k[b];
-        const int *rf = P->srow + P->ev_row[f], *re = P->srow + P->ev_row[e];
+        const int *rf = P->ev.srow + P->ev.ev_row[f], *re = P->ev.srow + P->ev.ev_row[e];
         /* W^T (cf, ne): W^T[cl] += s M[j] over the entries (cl, s) of S_f's row j */
         memset(W, 0, sizeof(double) * (size_t)cf * ne);
         for (int j = 0; j < nf; j++) {
             const double *Mj = M + (long)j * ne;
             for (int p = rf[j]; p < rf[j + 1]; p++) {
-                double s = P->sval[p];
-                double *Wc = W + (long)P->scol[p] * ne;
+                double s = P->ev.sval[p];
+                double *Wc = W + (long)P->ev.scol[p] * ne;
                 for (int i = 0; i < ne; i++) Wc[i] += s * Mj[i];
             }
         }
@@ -169,8 +208,8 @@ void unigait_hess_assemble(void *handle, const double *const *J, const double *c
                 double w = Wc[i];
                 if (w == 0.0) continue;
                 for (int p = re[i]; p < re[i + 1]; p++) {
-                    if (diag && P->scol[p] > cl) break;
-                    Xc[P->scol[p]] += w * P->sval[p];
+                    if (diag && P->ev.scol[p] > cl) break;
+                    Xc[P->ev.scol[p]] += w * P->ev.sval[p];
                 }
             }
         }
@@ -188,20 +227,17 @@ void unigait_hess_assemble(void *handle, const double *const *J, const double *c
    and the rows of S are as above. */
 
 typedef struct {
-    int nkeys, npair, nJd, maxz, maxc, ngx;
-    int *jptr, *jsrc, *jpos, *gx_out;
-    int *pr_e, *pr_gptr, *gy_nz, *gy_joff, *pr_sptr, *sc_local, *sc_out;
-    int *ev_nz, *ev_ncol, *ev_row, *srow, *scol;
-    double *sval, *Jd, *v, *acc;
+    Arena mem;
+    Evals ev;
+    int npair, ngx;
+    int *gx_out, *pr_e, *pr_gptr, *gy_nz, *gy_joff, *pr_sptr, *sc_local, *sc_out;
+    double *v, *acc;
 } JPlan;
 
 void unigait_jac_plan_free(void *handle) {
     JPlan *P = (JPlan *)handle;
     if (!P) return;
-    int *ints[] = {P->jptr, P->jsrc, P->jpos, P->gx_out, P->pr_e, P->pr_gptr, P->gy_nz, P->gy_joff, P->pr_sptr, P->sc_local,
-                   P->sc_out, P->ev_nz, P->ev_ncol, P->ev_row, P->srow, P->scol};
-    for (size_t i = 0; i < sizeof(ints) / sizeof(ints[0]); i++) free(ints[i]);
-    free(P->sval); free(P->Jd); free(P->v); free(P->acc);
+    arena_free(&P->mem);
     free(P);
 }
 
@@ -214,27 +250,19 @@ void *unigait_jac_plan_new(const int *sizes, const int *jptr, const int *jsrc, c
                            const double *sval, const int *sc_local, const int *sc_out) {
     JPlan *P = (JPlan *)calloc(1, sizeof(JPlan));
     if (!P) return NULL;
-    P->nkeys = sizes[0]; P->npair = sizes[1]; P->nJd = sizes[2]; P->maxz = sizes[3]; P->maxc = sizes[4];
-    int E = sizes[5], nsrow = sizes[6], nsnz = sizes[7], ngy = sizes[8], nsc = sizes[9], n = P->npair;
-    P->ngx = sizes[10];
-    P->jptr = copy_int(jptr, P->nkeys + 1);
-    P->jsrc = copy_int(jsrc, jptr[P->nkeys]);
-    P->jpos = copy_int(jpos, jptr[P->nkeys]);
-    P->gx_out = copy_int(gx_out, P->ngx);
-    P->pr_e = copy_int(pairs, n); P->pr_gptr = copy_int(pairs + n, n + 1); P->pr_sptr = copy_int(pairs + 2 * n + 1, n + 1);
-    P->gy_nz = copy_int(gy, ngy); P->gy_joff = copy_int(gy + ngy, ngy);
-    P->ev_nz = copy_int(ev, E); P->ev_ncol = copy_int(ev + E, E); P->ev_row = copy_int(ev + 2 * E, E);
-    P->srow = copy_int(srow, nsrow);
-    P->scol = copy_int(scol, nsnz);
-    P->sval = copy_double(sval, nsnz);
-    P->sc_local = copy_int(sc_local, nsc);
-    P->sc_out = copy_int(sc_out, nsc);
-    P->Jd = (double *)calloc((size_t)(P->nJd > 0 ? P->nJd : 1), sizeof(double));
-    P->v = (double *)calloc((size_t)(P->maxz > 0 ? P->maxz : 1), sizeof(double));
-    P->acc = (double *)calloc((size_t)(P->maxc > 0 ? P->maxc : 1), sizeof(double));
-    if (!P->jptr || !P->jsrc || !P->jpos || !P->gx_out || !P->pr_e || !P->pr_gptr || !P->pr_sptr || !P->gy_nz || !P->gy_joff
-        || !P->ev_nz || !P->ev_ncol || !P->ev_row || !P->srow || !P->scol || !P->sval || !P->sc_local
-        || !P->sc_out || !P->Jd || !P->v || !P->acc) {
+    Arena *A = &P->mem;
+    int n = sizes[1], ngy = sizes[8], nsc = sizes[9];
+    P->npair = n; P->ngx = sizes[10];
+    evals_take(A, &P->ev, sizes[0], sizes[5], sizes[2], sizes[6], sizes[7], jptr, jsrc, jpos, ev, srow, scol, sval);
+    P->gx_out = take_int(A, gx_out, P->ngx);
+    P->pr_e = take_int(A, pairs, n); P->pr_gptr = take_int(A, pairs + n, n + 1);
+    P->pr_sptr = take_int(A, pairs + 2 * n + 1, n + 1);
+    P->gy_nz = take_int(A, gy, ngy); P->gy_joff = take_int(A, gy + ngy, ngy);
+    P->sc_local = take_int(A, sc_local, nsc);
+    P->sc_out = take_int(A, sc_out, nsc);
+    P->v = take_double(A, NULL, sizes[3]);
+    P->acc = take_double(A, NULL, sizes[4]);
+    if (A->failed) {
         unigait_jac_plan_free(P);
         return NULL;
     }
@@ -245,16 +273,13 @@ void *unigait_jac_plan_new(const int *sizes, const int *jptr, const int *jsrc, c
 void unigait_jac_assemble(void *handle, const double *const *J, const double *gx, const double *gy,
                           double *out, int nout) {
     JPlan *P = (JPlan *)handle;
-    double *Jd = P->Jd, *v = P->v, *acc = P->acc;
-    for (int k = 0; k < P->nkeys; k++) {
-        const double *src = J[k];
-        for (int p = P->jptr[k]; p < P->jptr[k + 1]; p++) Jd[P->jpos[p]] = src[P->jsrc[p]];
-    }
+    double *Jd = P->ev.Jd, *v = P->v, *acc = P->acc;
+    evals_scatter(&P->ev, J);
     memset(out, 0, sizeof(double) * (size_t)nout);
     for (int p = 0; p < P->ngx; p++) out[P->gx_out[p]] = gx[p];
     for (int q = 0; q < P->npair; q++) {
-        int e = P->pr_e[q], ne = P->ev_nz[e], ce = P->ev_ncol[e];
-        const int *re = P->srow + P->ev_row[e];
+        int e = P->pr_e[q], ne = P->ev.ev_nz[e], ce = P->ev.ev_ncol[e];
+        const int *re = P->ev.srow + P->ev.ev_row[e];
         memset(v, 0, sizeof(double) * (size_t)ne);
         for (int t = P->pr_gptr[q]; t < P->pr_gptr[q + 1]; t++) {
             double g = gy[P->gy_nz[t]];
@@ -264,7 +289,7 @@ void unigait_jac_assemble(void *handle, const double *const *J, const double *gx
         memset(acc, 0, sizeof(double) * (size_t)ce);
         for (int i = 0; i < ne; i++) {
             if (v[i] == 0.0) continue;
-            for (int p = re[i]; p < re[i + 1]; p++) acc[P->scol[p]] += v[i] * P->sval[p];
+            for (int p = re[i]; p < re[i + 1]; p++) acc[P->ev.scol[p]] += v[i] * P->ev.sval[p];
         }
         for (int p = P->pr_sptr[q]; p < P->pr_sptr[q + 1]; p++) out[P->sc_out[p]] += acc[P->sc_local[p]];
     }
