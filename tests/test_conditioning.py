@@ -144,3 +144,42 @@ def test_flat_contact_under_lateral_coordination_is_regular(kid13):
     roll = ca.Function("roll", [qs], [ca.jacobian(terms.sole_R(out, "right")[2, 1], qs)])
     N = np.linalg.svd(J_co)[2][J_co.shape[0]:].T  # (n, n - rows) null space of the kept rows
     assert np.abs(np.array(roll(q)) @ N).max() < 1e-9
+
+
+def test_a_state_given_later_makes_the_same_problem(kid13):
+    """A stop gait built before its start state is known (``first=None``, then ``set_ends``) has the
+    rows, bounds and dropped rows of one built with it, and solves to the same x; before the state
+    is given its guess and solve refuse; a state that contradicts the rows dropped as its repeats
+    (the lateral coordination broken by 1e-4 rad) is refused after the solve, naming them."""
+    from unigait.solve import SolveError
+
+    p = make_params("paper-walk", model=WalkParams)
+    cyc = CyclicProblem(kid13, p)
+    rest = JointState.at_rest(standing_posture(kid13, cyc.fns, p))
+    first = state_at(Solution(cyc.tr, cyc.solve(verbose=False).x), 0.0)
+    kw = dict(heights={1: p.step_height, 2: p.step_height}, nodefns=cyc.fns)
+    direct = SequenceProblem(kid13, p, stop_schedule(kid13, p, stance="left", x=0.0), first, rest, **kw)
+    later = SequenceProblem(kid13, p, stop_schedule(kid13, p, stance="left", x=0.0), None, rest, **kw)
+    with pytest.raises(ValueError, match="set_ends"):
+        later.initial_guess()
+    with pytest.raises(ValueError, match="set_ends"):
+        later.solve(verbose=False)
+    later.set_ends(first=first)
+    assert later.nlp.names == direct.nlp.names
+    np.testing.assert_array_equal(later.nlp.lbg, direct.nlp.lbg)
+    np.testing.assert_array_equal(later.nlp.ubg, direct.nlp.ubg)
+    assert later.nlp.dropped == direct.nlp.dropped and {d["name"] for d in direct.nlp.dropped} == {"lateral coordination"}
+    a, b = direct.solve(verbose=False), later.solve(verbose=False)
+    assert a.iterations == b.iterations
+    np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-9)
+
+    i, j, sign = lateral_pairs(kid13)[0]
+    q = first.q.copy()
+    q[i] += 1e-4
+    later.set_ends(first=JointState(q, first.dq, first.ddq))
+    with pytest.raises(SolveError, match="contradicts") as info:
+        later.solve(verbose=False)
+    assert {w["name"] for w in info.value.worst} == {"lateral coordination"}
+    assert info.value.worst[0]["violation"] == pytest.approx(1e-4, rel=1e-3)
+    with pytest.raises(ValueError, match="expected one block"):
+        later.set_ends(first=JointState(q[:-1], first.dq[:-1], first.ddq[:-1]))

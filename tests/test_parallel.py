@@ -1,11 +1,11 @@
 """unigait.parallel: jobs in forked children come back in order, and a child's failure is raised
-in the parent as the same SolveError."""
+in the parent as the same SolveError; a job started early waits for the parent's message."""
 
 import os
 
 import pytest
 
-from unigait.parallel import can_fork, solve_side_by_side
+from unigait.parallel import can_fork, solve_side_by_side, start_job
 from unigait.solve import SolveError
 
 needs_fork = pytest.mark.skipif(not can_fork(), reason="no fork or a single core")
@@ -50,3 +50,41 @@ def test_a_childs_other_error_names_its_traceback():
 
     with pytest.raises(RuntimeError, match="bad foothold"):
         solve_side_by_side([_pid_and(0), breaks])
+
+
+def _echo(inbox):
+    """A job: its pid before it waits, then the parent's message and its own pid."""
+    before = os.getpid()
+    return before, inbox.get(), os.getpid()
+
+
+@needs_fork
+def test_a_started_job_runs_in_a_child_and_gets_the_parents_message():
+    job = start_job(_echo)
+    job.send({"x": [1.0, 2.0]})
+    before, msg, after = job.result()
+    assert msg == {"x": [1.0, 2.0]}
+    assert before == after != os.getpid()
+
+
+def test_a_started_job_without_a_child_runs_when_collected():
+    ran = []
+    job = start_job(lambda inbox: ran.append(inbox.get()) or "done", parallel=False)
+    job.send(7)
+    assert ran == []  # nothing ran yet: the job runs, whole, in result()
+    assert job.result() == "done" and ran == [7]
+
+
+@needs_fork
+def test_a_started_jobs_error_is_raised_and_a_cancelled_job_ends():
+    def fails(inbox):
+        inbox.get()
+        raise SolveError("Infeasible_Problem_Detected", [], 3)
+
+    job = start_job(fails)
+    job.send(None)
+    with pytest.raises(SolveError, match="Infeasible_Problem_Detected"):
+        job.result()
+    waiting = start_job(_echo)
+    waiting.cancel()  # the parent failed before sending: the child must not hang
+    assert not waiting._proc.is_alive() and waiting._proc.exitcode == 0

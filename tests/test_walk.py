@@ -264,3 +264,24 @@ def test_mirrored_base_orientation_is_the_reflected_rotation(kid13):
                 zeros(2), zeros(3), {"left": zeros(6), "right": zeros(6)})
     want = np.array([matrix_to_quat(MIRROR @ np.array(quat_to_matrix(q)) @ MIRROR) for q in quat])
     np.testing.assert_allclose(mirror_samples(robot, S).base_quat, want, atol=1e-12)
+
+
+def test_a_walk_planned_in_one_process_is_the_same(walk_plan_dir, kid13):
+    """Where it can, a walk builds its start gait in a second process while the cyclic step is
+    solved, and solves it there (``unigait.parallel.start_job``); planned in one process instead,
+    every piece takes the same iterations to the same cost and splines."""
+    import json
+
+    from unigait.walk import walk_pieces
+
+    meta = json.loads((walk_plan_dir / "plan.json").read_text())
+    written = {pc["name"]: pc for pc in json.loads((walk_plan_dir / "solution.json").read_text())["pieces"]}
+    pieces = walk_pieces(kid13, WalkParams(**meta["gait"]["parameters"]), verbose=False, parallel=False)
+    solved = {pc.name: pc for pc in pieces if pc.result is not None}
+    assert set(solved) == set(meta["solver"]["pieces"]) == {"start", "c1", "stop"}
+    for name, rec in meta["solver"]["pieces"].items():
+        res = solved[name].result
+        assert res.iterations == rec["iterations"], name
+        assert res.objective == pytest.approx(rec["objective"], rel=1e-9), name
+        ours, theirs = solved[name].solution.to_dict()["joints"], written[name]["joints"]
+        np.testing.assert_allclose(np.array(ours["coeffs"]), np.array(theirs["coeffs"]), rtol=0, atol=1e-9)

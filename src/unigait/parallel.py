@@ -75,3 +75,86 @@ def solve_side_by_side(jobs: Sequence[Callable[[], Any]], *, parallel: bool | No
         if kind == "raise":
             raise value
     return [value for _, value in msgs]
+
+
+class Inbox:
+    """Where a job started by ``start_job`` waits for the parent's one message (``get``)."""
+
+    def __init__(self, conn=None):
+        self._conn, self._msg, self._has = conn, None, False
+
+    def get(self) -> Any:
+        """The parent's message (blocks until it is sent); ``JobCancelled`` if the parent cancelled."""
+        if self._conn is not None:
+            self._msg, self._has, self._conn = self._conn.recv(), True, None
+        if not self._has:
+            raise RuntimeError("the parent has not sent the job's message")
+        if isinstance(self._msg, _Cancel):
+            raise JobCancelled()
+        return self._msg
+
+
+class JobCancelled(Exception):
+    """Raised in a job whose parent cancelled it instead of sending its message."""
+
+
+class _Cancel:
+    pass
+
+
+class Job:
+    """A job running beside the parent from now: ``start_job``."""
+
+    def __init__(self, job: Callable[[Inbox], Any], parallel: bool):
+        self._job, self._proc, self._done = job, None, False
+        if not parallel:
+            self._inbox = Inbox()
+            return
+        ctx = multiprocessing.get_context("fork")
+        to_child, self._send = ctx.Pipe(duplex=False)
+        self._recv, back = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(target=lambda: _child(lambda: job(Inbox(to_child)), back), daemon=True)
+        self._proc.start()
+        to_child.close()
+        back.close()
+
+    def send(self, msg: Any) -> None:
+        """The message the job's ``inbox.get()`` returns (picklable; once)."""
+        if self._proc is None:
+            self._inbox._msg, self._inbox._has = msg, True
+        else:
+            self._send.send(msg)
+            self._send.close()
+
+    def result(self) -> Any:
+        """The job's return value (after ``send``); its UnigaitError (or a RuntimeError with the
+        child's traceback) re-raised here.  Without a child the job runs now, in this process."""
+        if self._proc is None:
+            return self._job(self._inbox)
+        try:
+            kind, value = self._recv.recv()
+        except EOFError:
+            kind, value = "raise", RuntimeError(f"the child process (pid {self._proc.pid}) ended without a result")
+        self._proc.join()
+        if kind == "raise":
+            raise value
+        return value
+
+    def cancel(self) -> None:
+        """End the job without its message (the parent failed first): it raises JobCancelled there."""
+        if self._proc is None:
+            return
+        try:
+            self._send.send(_Cancel())
+            self._send.close()
+        except (OSError, ValueError):  # already sent or closed
+            pass
+        self._proc.join()
+
+
+def start_job(job: Callable[[Inbox], Any], *, parallel: bool | None = None) -> Job:
+    """Start ``job(inbox)`` in a forked child now (default where ``can_fork()``), so its first part
+    runs while the parent works; it may wait for one message from the parent (``inbox.get()``,
+    sent by ``Job.send``).  ``Job.result()`` collects what it returns.  Without a child the job
+    runs, whole, when ``result()`` is called (after ``send``): the same result, one after another."""
+    return Job(job, can_fork() if parallel is None else parallel)

@@ -78,9 +78,7 @@ def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled:
     else CasADi derives the whole NLP, expanded to one SX graph.  ``ipopt_options`` are IPOPT's own
     (unigait's ``linear_solver`` "condensed" already resolved: ``unigait.linsol.ipopt_options``)."""
     if oracle and nlp.lifting is not None and nlp.lifting.groups:
-        from unigait.oracle import Oracle
-
-        orc = Oracle(nlp, compiled=compiled)
+        orc = oracle_of(nlp, compiled=compiled)
         solver = ca.nlpsol("unigait", "ipopt", orc.nlpsol_input(),
                            {"ipopt": ipopt_options, "print_time": False, **orc.nlpsol_options()})
         solver.oracle = orc  # its Python callbacks (unigait.assembly) live as long as the solver
@@ -89,6 +87,22 @@ def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled:
     # then ~4x faster to evaluate than the MX one (measured on the cyclic presets)
     return ca.nlpsol("unigait", "ipopt", {"x": nlp.x, "f": nlp.f, "g": nlp.g},
                      {"ipopt": ipopt_options, "print_time": False, "expand": True})
+
+
+def oracle_of(nlp: NLP, *, compiled: bool = True):
+    """The structured oracle (``unigait.oracle.Oracle``) of a lifted ``nlp``'s rows and cost,
+    built once and kept on ``nlp`` while its rows stay the same (bounds may change: the oracle
+    does not use them).  Building it is most of a solver's set-up (the paper walk's start gait:
+    1.1 of 1.2 s), so a problem can be prepared before its bounds are known and solved later;
+    a solve repeated on the same rows (a warm start given up, another linear solver) reuses it."""
+    from unigait.oracle import Oracle
+
+    rows = [b.expr for b in nlp.blocks] + [nlp.f_lifted]
+    cache = nlp.__dict__.setdefault("_oracles", {})
+    hit = cache.get(compiled)
+    if hit is None or len(hit[0]) != len(rows) or any(a is not b for a, b in zip(hit[0], rows)):
+        hit = cache[compiled] = (rows, Oracle(nlp, compiled=compiled))
+    return hit[1]
 
 
 #: Rounds of a screened solve (``solve``): each one adds the left-out rows the last one violated.

@@ -5,9 +5,10 @@ ends at its toe-off state and the stop gait begins at the state after the N-th s
 step, or its mirror image), both as joint angles, rates and accelerations, so position,
 velocity, acceleration and torque are continuous at every join.  The N cyclic steps are that one
 solution repeated, mirrored on every other step and shifted one step along x: the cost of a walk
-does not grow with N beyond writing its samples.  The start and stop gaits depend only on the
-cyclic step, so they are solved side by side where the machine has two cores
-(``unigait.parallel``).
+does not grow with N beyond writing its samples.  Where the machine has two cores
+(``unigait.parallel``) the start gait is built in a second process while the cyclic step is
+solved (it depends on it only through its end state, the bounds of some rows, and its guess),
+and solved there while this process solves the stop gait.
 """
 
 from __future__ import annotations
@@ -22,13 +23,12 @@ from unigait import __version__, io
 from unigait.gait.params import WalkParams
 from unigait.gait.schedule import Foothold, Phase, Polygon, Schedule
 from unigait.gait.sequence import other, start_schedule, stop_schedule
-from unigait.oracle import core_derivatives
-from unigait.parallel import solve_side_by_side
+from unigait.parallel import Inbox, start_job
 from unigait.problem.cyclic import CyclicProblem
 from unigait.problem.sequence import JointState, SequenceProblem, standing_posture
 from unigait.robot import Robot
 from unigait.solution import Samples, Solution
-from unigait.solve import SolveResult
+from unigait.solve import SolveResult, oracle_of
 from unigait.warm import WALK_PIECES, WarmStart, pieces_from_dir, structure_key, warm_record
 
 
@@ -151,8 +151,8 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
                 warm: dict[str, WarmStart] | None = None) -> list[Piece]:
     """Solve the cyclic step, then the start and stop gaits that join it; the walk's pieces in
     order.  ``parts`` may leave out the start or the stop (``plan start`` / ``plan stop``).
-    ``parallel``: solve the start and stop gaits at the same time (``unigait.parallel``; default
-    where the machine can).  ``warm``: previous pieces ("start", "cyclic", "stop";
+    ``parallel``: build and solve the start gait in a second process, beside the cyclic step
+    and then the stop gait (``unigait.parallel``; default where the machine can).  ``warm``: previous pieces ("start", "cyclic", "stop";
     ``unigait.warm.pieces_from_dir``) to start those problems from; the others start cold."""
     warm = warm or {}
     L, T = p.step_length, p.period
@@ -160,49 +160,71 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
     n = p.steps if "cyclic" in parts else 0
     p_cyc, p, k_box = obstacle_in_cyclic_step(robot, p, x1, n)
     cyc = CyclicProblem(robot, p_cyc)
-    csol, cres = solve_piece(cyc, verbose=verbose, ipopt=ipopt, label="cyclic step", warm=warm.get("cyclic"))
     q0 = standing_posture(robot, cyc.fns, p)
     heights = {1: p.step_height, 2: p.step_height}
-    # the start and stop gaits depend only on the cyclic step: built here, solved side by side
-    # (unigait.parallel: the stop gait in a forked child where the machine allows)
-    seq = {}
-    if "start" in parts:
-        seq["start"] = SequenceProblem(robot, p, start_schedule(robot, p), JointState.at_rest(q0),
-                                       state_at(csol, 0.0), heights=heights, nodefns=cyc.fns, joins=(csol, "end"))
-    if "stop" in parts:
-        # solved in its own frame (stance foot at x = 0) from the cyclic step's start state and
-        # placed: the same problem for every N, whatever the rounding of footholds far along x
-        # would do.  After an odd N the walk stands on the other foot, in the mirror image of that
-        # state (the N-th step is not mirrored): the stop gait is then mirrored, as the even cyclic
-        # steps are, rather than solved again from the mirrored state (a problem that differs by
-        # rounding only, yet took 631 iterations instead of 90, or failed)
-        seq["stop"] = SequenceProblem(robot, p, stop_schedule(robot, p, stance="left", x=0.0), state_at(csol, 0.0),
-                                      JointState.at_rest(q0), heights=heights, nodefns=cyc.fns, joins=(csol, "start"))
-    # the derivative libraries both need, compiled (if missing) once here rather than by each
-    # process at the same time
-    core_derivatives(list({k: c for pr in seq.values() for k, c in pr.nlp.lifting.cores.items()}.values()))
-    # warm starts mapped here, before the stop gait's process is forked
-    starts = {k: warm[k].guess(pr) for k, pr in seq.items() if k in warm}
-    jobs = [lambda pr=pr, k=k: solve_result(pr, verbose=verbose, ipopt=ipopt, label=f"{k} gait", start=starts.get(k))
-            for k, pr in seq.items()]
-    res = dict(zip(seq, solve_side_by_side(jobs, parallel=parallel)))
+    # the start gait depends on the cyclic step only through its end state (bounds of its rows)
+    # and its guess: it is built, with its solver's derivatives, in a forked child while the
+    # cyclic step is solved here, then solved there while the stop gait is built and solved here
+    # (unigait.parallel.start_job; one after another where the machine cannot)
+    sched = start_schedule(robot, p) if "start" in parts else None
+    job = None
+    if sched is not None:
+        job = start_job(lambda inbox: _start_gait(robot, p, sched, q0, heights, cyc, inbox, verbose=verbose,
+                                                  ipopt=ipopt, warm=warm.get("start")), parallel=parallel)
+    try:
+        csol, cres = solve_piece(cyc, verbose=verbose, ipopt=ipopt, label="cyclic step", warm=warm.get("cyclic"))
+    except BaseException:
+        if job is not None:
+            job.cancel()
+        raise
+    if job is not None:
+        job.send(cres.x)
+    stop = stop_res = None
+    try:
+        if "stop" in parts:
+            # solved in its own frame (stance foot at x = 0) from the cyclic step's start state and
+            # placed: the same problem for every N, whatever the rounding of footholds far along x
+            # would do.  After an odd N the walk stands on the other foot, in the mirror image of
+            # that state (the N-th step is not mirrored): the stop gait is then mirrored, as the
+            # even cyclic steps are, rather than solved again from the mirrored state (a problem
+            # that differs by rounding only, yet took 631 iterations instead of 90, or failed)
+            stop = SequenceProblem(robot, p, stop_schedule(robot, p, stance="left", x=0.0), state_at(csol, 0.0),
+                                   JointState.at_rest(q0), heights=heights, nodefns=cyc.fns, joins=(csol, "start"))
+            stop_res = solve_result(stop, verbose=verbose, ipopt=ipopt, label="stop gait",
+                                    start=warm["stop"].guess(stop) if "stop" in warm else None)
+    finally:  # the start gait collected (and its error raised) even where the stop gait failed
+        start_out = job.result() if job is not None else None
     pieces: list[Piece] = []
     t = 0.0
-    if "start" in seq:
-        start = seq["start"]
-        pieces.append(Piece("start", Solution(start.tr, res["start"].x), start.schedule, res["start"],
-                            structure=structure_key(start.nlp)))
-        t = start.schedule.t1
+    if start_out is not None:
+        start_res, key = start_out
+        start_tr = SequenceProblem.transcription(robot, p, sched, cyc.fns)  # the child's x layout
+        pieces.append(Piece("start", Solution(start_tr, start_res.x), sched, start_res, structure=key))
+        t = sched.t1
     for k in range(1, n + 1):
         pieces.append(Piece(f"c{k}", csol, cyc.schedule, cres if k == 1 else None, t, x1 + (k - 1) * L, k % 2 == 0,
                             k == k_box, structure_key(cyc.nlp) if k == 1 else None))
         t += T
-    if "stop" in seq:
-        stop = seq["stop"]
+    if stop is not None:
         x = x1 + n * L if "start" in parts else 0.0
-        pieces.append(Piece("stop", Solution(stop.tr, res["stop"].x), stop.schedule, res["stop"], t, x, n % 2 == 1,
+        pieces.append(Piece("stop", Solution(stop.tr, stop_res.x), stop.schedule, stop_res, t, x, n % 2 == 1,
                             structure=structure_key(stop.nlp)))
     return pieces
+
+
+def _start_gait(robot: Robot, p: WalkParams, schedule: Schedule, q0: np.ndarray, heights: dict[int, float],
+                cyc: CyclicProblem, inbox: Inbox, *, verbose: bool, ipopt: dict | None,
+                warm: WarmStart | None) -> tuple[SolveResult, str]:
+    """The start gait from standing at q0 [rad] to the cyclic step's toe-off state: built (rows
+    and the solver's derivatives) before that state is known, then solved from the cyclic step's
+    x, which ``inbox`` gives.  Returns (its result, ``structure_key`` of its rows)."""
+    pr = SequenceProblem(robot, p, schedule, JointState.at_rest(q0), None, heights=heights, nodefns=cyc.fns)
+    oracle_of(pr.nlp)
+    csol = Solution(cyc.tr, inbox.get())
+    pr.set_ends(last=state_at(csol, 0.0), joins=(csol, "end"))
+    res = solve_result(pr, verbose=verbose, ipopt=ipopt, label="start gait",
+                       start=warm.guess(pr) if warm is not None else None)
+    return res, structure_key(pr.nlp)
 
 
 def obstacle_in_cyclic_step(robot: Robot, p: WalkParams, x1: float, n: int) -> tuple[WalkParams, WalkParams, int]:

@@ -84,6 +84,27 @@ class GaitProblem:
             check_obstacle(robot, schedule, self.obstacle)
             schedule.extra["obstacle"] = self.obstacle
         self.fns = nodefns or NodeFunctions(SymbolicModel(robot))
+        self.tr = self.transcription(robot, params, schedule, self.fns, lifted=lifted)
+        self.nlp = NLP(self.tr.x, lifting=self.tr.lifting)
+        self.bc = Boundary(self.nlp, self.tr)
+        self._build_path()
+        self.boundary()
+        # after the boundary: the grid leaves out the instants where it fixes a wrench to zero
+        terms.add_wrench_grid(self.nlp, self.tr, mu=params.friction)
+        #: dependent rows dropped without their right-hand sides (``drop_options``): checked after a solve
+        self.drop_unchecked = False
+        # e.g. a fixed joint state (start, stop, kick) repeats the lateral coordination there
+        if self.drop_dependent_rows:
+            opts = self.drop_options()
+            self.drop_unchecked = "consistency" in opts and opts["consistency"] is None
+            self.nlp.drop_dependent_linear_equalities(**opts)
+
+    @classmethod
+    def transcription(cls, robot: Robot, params: CyclicParams, schedule: Schedule, nodefns: NodeFunctions, *,
+                      lifted: bool = True) -> Transcription:
+        """The transcription (variables, splines, nodes) this kind of problem builds on ``schedule``:
+        the same x layout as the problem's, without its rows (a ``Solution`` of a problem solved
+        in another process)."""
         p = params
         # sections per phase: the parameter, or more where a phase is long (a weight shift, a
         # settle): at most 0.12 s per section in single support, 0.15 s in double support (long
@@ -102,20 +123,15 @@ class GaitProblem:
         for i, ph in enumerate(schedule.phases):
             if len(ph.in_contact()) == 2:
                 flat = all(ph.contact[s] is Contact.FLAT for s in ph.in_contact())
-                start = 3 if (flat or ph.kind == "ds_toe" or (i == 0 and self.fixed_ends[0])) else 2
-                end = 3 if (flat or ph.kind == "ds_heel" or (i == len(schedule.phases) - 1 and self.fixed_ends[1])) else 2
+                start = 3 if (flat or ph.kind == "ds_toe" or (i == 0 and cls.fixed_ends[0])) else 2
+                end = 3 if (flat or ph.kind == "ds_heel" or (i == len(schedule.phases) - 1 and cls.fixed_ends[1])) else 2
                 contact_nodes[ph.name] = 2 * sections[ph.name] + 3 - start - end
-        self.tr = Transcription(robot, schedule, self.fns, sections=sections, gl_points=p.nodes,
-                                contact_nodes=contact_nodes, lifted=lifted, basis=self.spline_basis)
-        self.nlp = NLP(self.tr.x, lifting=self.tr.lifting)
-        self.bc = Boundary(self.nlp, self.tr)
-        self._build_path()
-        self.boundary()
-        # after the boundary: the grid leaves out the instants where it fixes a wrench to zero
-        terms.add_wrench_grid(self.nlp, self.tr, mu=p.friction)
-        # e.g. a fixed joint state (start, stop, kick) repeats the lateral coordination there
-        if self.drop_dependent_rows:
-            self.nlp.drop_dependent_linear_equalities()
+        return Transcription(robot, schedule, nodefns, sections=sections, gl_points=p.nodes,
+                             contact_nodes=contact_nodes, lifted=lifted, basis=cls.spline_basis)
+
+    def drop_options(self) -> dict:
+        """Keyword arguments of ``NLP.drop_dependent_linear_equalities`` for this problem."""
+        return {}
 
     def ipopt(self, overrides: dict | None = None) -> dict:
         """IPOPT options for this problem: its kind's ``ipopt_options`` under the caller's."""
@@ -127,9 +143,19 @@ class GaitProblem:
         its kind's IPOPT options under ``ipopt`` and its ``screened_rows``; a SolveResult."""
         from unigait.solve import solve
 
+        if np.isnan(self.nlp.lbg).any():
+            raise ValueError("rows without bounds yet (a SequenceProblem's state not set: set_ends)")
         x0 = self.initial_guess() if x0 is None else x0
-        return solve(self.nlp, x0, verbose=verbose, ipopt=self.ipopt(ipopt), lam_g0=lam_g0,
-                     screen=self.screened_rows)
+        res = solve(self.nlp, x0, verbose=verbose, ipopt=self.ipopt(ipopt), lam_g0=lam_g0,
+                    screen=self.screened_rows)
+        # rows dropped as dependent before their bounds were known: did they hold after all?
+        bad = self.nlp.dropped_violation(res.x) if self.drop_unchecked else []
+        if bad:
+            from unigait.solve import SolveError
+
+            raise SolveError("Infeasible_Problem_Detected (a fixed state contradicts rows dropped as its repeats)",
+                             bad, res.iterations)
+        return res
 
     def phase(self, name: str):
         return next(ph for ph in self.schedule.phases if ph.name == name)

@@ -16,6 +16,25 @@ from unigait.problem.nlp import NLP
 from unigait.problem.transcription import Transcription
 
 
+def state_row_names(what: str) -> tuple[str, str, str]:
+    """Names of ``Boundary.state``'s rows of the angles, rates and accelerations."""
+    return tuple(f"{what} ({k})" for k in ("angles", "rates", "accelerations"))
+
+
+def set_state(nlp: NLP, what: str, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> None:
+    """Set the values (n,) each [rad, rad/s, rad/s^2] of ``Boundary.state``'s rows ``what`` in
+    ``nlp``, kept or dropped (``NLP.drop_dependent_linear_equalities``): one block of n rows each."""
+    found = []
+    for name, v in zip(state_row_names(what), (q, dq, ddq)):
+        blocks = [b for b in nlp.blocks + nlp.dropped_blocks if b.name and b.name[0] == name]
+        if len(blocks) != 1 or len(blocks[0].lb) != len(v):
+            raise ValueError(f"{name!r}: expected one block of {len(v)} rows, found "
+                             f"{[len(b.lb) for b in blocks]} (rows of it dropped?)")
+        found.append((blocks[0], np.asarray(v, dtype=float)))
+    for b, v in found:  # all checked first: nothing half set
+        b.lb[:] = b.ub[:] = v
+
+
 class Boundary:
     """Rows at instants of one transcription; node values are evaluated once per (t, phase)."""
 
@@ -98,8 +117,12 @@ class Boundary:
                                                               coordinated=coordinated), t, ph, "m")
 
     # ------------------------------------------------------------------ joint state
-    def state(self, t: float, ph: Phase, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, what: str) -> None:
-        """Joint angles, rates and accelerations equal given values (Eqs. 21-24, 25, 31)."""
-        for d, (v, unit) in enumerate(((q, "rad"), (dq, "rad/s"), (ddq, "rad/s^2"))):
-            self._eq(f"{what} ({['angles', 'rates', 'accelerations'][d]})",
-                     self.tr.joints(t, d).T - ca.DM(np.asarray(v, dtype=float)), t, ph, unit)
+    def state(self, t: float, ph: Phase, q: np.ndarray | None, dq: np.ndarray | None, ddq: np.ndarray | None,
+              what: str) -> None:
+        """Joint angles, rates and accelerations equal given values (Eqs. 21-24, 25, 31): rows
+        ``state_row_names(what)``, the values in their bounds (None: NaN, to be set later by
+        ``set_state``; the rows' expressions do not depend on the values)."""
+        n = self.robot.n
+        for name, v, d, unit in zip(state_row_names(what), (q, dq, ddq), range(3), ("rad", "rad/s", "rad/s^2")):
+            value = np.full(n, np.nan) if v is None else np.asarray(v, dtype=float)
+            self.nlp.equal(name, self.tr.joints(t, d).T, value, t=t, phase=ph.name, unit=unit)

@@ -67,6 +67,7 @@ class NLP:
         self._f = ca.MX(0)
         self.blocks: list[Block] = []
         self.dropped: list[dict] = []  # see drop_dependent_linear_equalities
+        self.dropped_blocks: list[Block] = []  # the dropped rows themselves, one block per block they left
 
     def add(self, name: str, expr, lb, ub, *, t, phase, unit: str = "") -> None:
         """Constraint rows lb <= expr <= ub; expr is (k,) or (k, m) (flattened column-major), t and
@@ -147,23 +148,29 @@ class NLP:
             i += k
         return sorted(out, key=lambda r: -r["violation"])
 
-    def drop_dependent_linear_equalities(self, tol: float = 1e-9, consistency: float = 1e-7) -> list[dict]:
+    def drop_dependent_linear_equalities(self, tol: float = 1e-9, consistency: float | None = 1e-7,
+                                         first: tuple[str, ...] = ()) -> list[dict]:
         """Remove equality rows that are *linear* in x and exact linear combinations of earlier
         linear equality rows (with consistent right-hand sides): e.g. a fixed joint state repeating
         the lateral coordination at the same instant.  Dependent rows make every KKT matrix
-        singular; since they are linear, dropping them changes the feasible set nowhere.  Later
-        blocks are kept first (a gait's boundary rows, added after the path rows, stay).  A dependent row whose right-hand side
+        singular; since they are linear, dropping them changes the feasible set nowhere.  The
+        blocks named in ``first`` are kept first, then later blocks before earlier ones (a gait's
+        boundary rows, added after the path rows, stay).  A dependent row whose right-hand side
         disagrees with the others' by more than ``consistency`` (its own unit) stays: the problem
-        is then infeasible, and IPOPT says so.  Returns the dropped rows (name, t,
-        phase), also kept in ``self.dropped``."""
+        is then infeasible, and IPOPT says so.  ``consistency`` None: every dependent row is
+        dropped whatever the right-hand sides (bounds not known yet); ``dropped_violation`` then
+        says at a solution whether they held.  Returns the dropped rows (name, t, phase), also
+        kept in ``self.dropped`` (and the rows themselves in ``self.dropped_blocks``)."""
         lifted = self.lifting.symbols() if self.lifting is not None else []
         # one test against all the lifted symbols at once: a tenth of the time of one per symbol
         allY = ca.vertcat(*[ca.vec(y) for y in lifted]) if lifted else None
         cand = []  # (block index, row index, jacobian row (nx,), constant)
         x0 = ca.DM.zeros(self.x.shape[0])
-        for bi in reversed(range(len(self.blocks))):  # the later (boundary) rows are kept first
+        order = list(reversed(range(len(self.blocks))))  # the later (boundary) rows are kept first
+        order.sort(key=lambda bi: self.blocks[bi].name[0] not in first)  # stable: ``first`` before
+        for bi in order:
             b = self.blocks[bi]
-            eq = np.nonzero(b.lb == b.ub)[0]
+            eq = np.nonzero((b.lb == b.ub) | (np.isnan(b.lb) & np.isnan(b.ub)))[0]  # NaN: a value set later
             if len(eq) == 0 or (allY is not None and ca.depends_on(b.expr, allY)):
                 continue
             J = ca.jacobian(b.expr, self.x)
@@ -192,7 +199,7 @@ class NLP:
         drop = []
         for k in dep:  # consistent right-hand side: a row that contradicts the others stays
             lam = np.linalg.lstsq(A[keep].T, A[k], rcond=None)[0]
-            if abs(rhs[k] - lam @ rhs[keep]) <= consistency:
+            if consistency is None or abs(rhs[k] - lam @ rhs[keep]) <= consistency:
                 drop.append(k)
         by_block: dict[int, set[int]] = {}
         for k in drop:
@@ -201,11 +208,25 @@ class NLP:
         for bi, rows in by_block.items():
             b = self.blocks[bi]
             dropped += [{"name": b.name[r], "t": float(b.t[r]), "phase": b.phase[r]} for r in sorted(rows)]
+            self.dropped_blocks.append(b.select(sorted(rows)))
             kept = [r for r in range(len(b.lb)) if r not in rows]
             self.blocks[bi] = b.select(kept)
         self.blocks = [b for b in self.blocks if len(b.lb)]
         self.dropped += dropped
         return dropped
+
+    def dropped_violation(self, x: np.ndarray) -> list[dict]:
+        """The dropped rows (``drop_dependent_linear_equalities``) violated at x (nx,), worst
+        first: name, t, phase, violation [their own unit]; empty where all hold (to 1e-6)."""
+        if not self.dropped_blocks:
+            return []
+        g = np.array(ca.Function("dropped", [self.x], [ca.vertcat(*[b.expr for b in self.dropped_blocks])])(x)).ravel()
+        lb, ub = (np.concatenate([getattr(b, k) for b in self.dropped_blocks]) for k in ("lb", "ub"))
+        v = np.maximum(lb - g, g - ub)
+        rows = [(b, r) for b in self.dropped_blocks for r in range(len(b.lb))]
+        out = [{"name": b.name[r], "t": float(b.t[r]), "phase": b.phase[r], "violation": float(v[i]),
+                "unit": b.unit[r]} for i, (b, r) in enumerate(rows) if not v[i] <= 1e-6]
+        return sorted(out, key=lambda w: -np.nan_to_num(w["violation"], nan=np.inf))  # NaN: bounds not set
 
     def rows(self, keep: np.ndarray) -> NLP:
         """The same x, lifting and cost with only the rows where ``keep`` (ng,) is True, in the
@@ -214,7 +235,7 @@ class NLP:
         if keep.shape != (len(self.lbg),):
             raise ValueError(f"keep has {keep.size} entries; the NLP has {len(self.lbg)} rows")
         out = NLP(self.x, lifting=self.lifting)
-        out._f, out.dropped = self._f, list(self.dropped)
+        out._f, out.dropped, out.dropped_blocks = self._f, list(self.dropped), list(self.dropped_blocks)
         i = 0
         for b in self.blocks:
             k = len(b.lb)

@@ -18,6 +18,7 @@ from unigait.gait.params import CyclicParams
 from unigait.gait.schedule import Contact, Foothold, Schedule
 from unigait.problem import terms
 from unigait.problem.base import GaitProblem
+from unigait.problem.boundary import set_state, state_row_names
 from unigait.problem.guess import (bent_posture, blend_joint_guess, fit_joint_guess, pitched_about_edge,
                                    rolling_sole, rot_y, smoothstep, wrench_guess)
 from unigait.problem.ik import PoseIK
@@ -79,18 +80,38 @@ class SequenceProblem(GaitProblem):
     # crouches near a limit: the start gait then took 973 iterations instead of 237
     hull_angle_limits = False
 
-    def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, first: JointState,
-                 last: JointState, *, heights: dict[int, float], nodefns: NodeFunctions | None = None,
+    def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, first: JointState | None,
+                 last: JointState | None, *, heights: dict[int, float], nodefns: NodeFunctions | None = None,
                  lifted: bool = True, joins: tuple[Solution, str] | None = None):
         """joins: (the cyclic step, "end" or "start") when this sequence ends in the cyclic step's
         toe-off state (a start gait: its last period is then guessed as the mirrored cyclic step,
         the step before it in a walk) or begins there (a stop gait: its first period as the
         cyclic step), blended over that step's single support into the IK guess
-        (``initial_guess``)."""
+        (``initial_guess``).  first or last None: that state is not known yet and is given
+        later (``set_ends``), before the guess and the solve.  No row's expression depends on
+        the states (they are in the bounds), so the problem and its solver's derivatives can be
+        built first: a walk builds its start gait while the cyclic step is solved."""
         if joins is not None and joins[1] not in ("start", "end"):
             raise ValueError(f"joins[1] = {joins[1]!r}: must be 'start' or 'end'")
         self.first, self.last, self.heights, self.joins = first, last, heights, joins
         super().__init__(robot, params, schedule, nodefns=nodefns, lifted=lifted)
+
+    def drop_options(self) -> dict:
+        # the fixed states are kept over rows they repeat, so set_ends finds each whole; without
+        # both states every dependent row goes, and the solve checks the dropped rows after
+        return {"first": state_row_names("start state") + state_row_names("end state"),
+                "consistency": None if self.first is None or self.last is None else 1e-7}
+
+    def set_ends(self, first: JointState | None = None, last: JointState | None = None,
+                 joins: tuple[Solution, str] | None = None) -> None:
+        """Give the start or end state (and the cyclic step ``joins``) of a problem built
+        without them (see ``__init__``); the rows and the solver's derivatives stay as built."""
+        for what, st in (("start state", first), ("end state", last)):
+            if st is not None:
+                set_state(self.nlp, what, st.q, st.dq, st.ddq)
+        self.first = first if first is not None else self.first
+        self.last = last if last is not None else self.last
+        self.joins = joins if joins is not None else self.joins
 
     def _steps(self) -> list[int]:
         return sorted({int(m.group(1)) for k in self.schedule.events if (m := re.match(r"s(\d+)\.", k))})
@@ -99,8 +120,8 @@ class SequenceProblem(GaitProblem):
         p, r, s, bc = self.params, self.robot, self.schedule, self.bc
         ev = s.events
         phases = {ph.name: ph for ph in s.phases}
-        bc.state(s.t0, s.phases[0], self.first.q, self.first.dq, self.first.ddq, "start state")
-        bc.state(s.t1, s.phases[-1], self.last.q, self.last.dq, self.last.ddq, "end state")
+        for t, ph, st, what in ((s.t0, s.phases[0], self.first, "start state"), (s.t1, s.phases[-1], self.last, "end state")):
+            bc.state(t, ph, *((st.q, st.dq, st.ddq) if st is not None else (None,) * 3), what)
         if s.phases[-1].kind == "ds_toe":  # ends at a toe-off: the rear foot leaves unloaded
             bc.unloaded(s.phases[-1].name, s.t1, "rear", s.phases[-1])
         for k in self._steps():
@@ -140,6 +161,8 @@ class SequenceProblem(GaitProblem):
     def initial_guess(self) -> np.ndarray:
         """IK along a pelvis path through the start and end states' pelvis positions, swaying
         over each stance foot, and the moving foot's arcs and rolls; then spline fits."""
+        if self.first is None or self.last is None:
+            raise ValueError("the start or end state is not set yet (SequenceProblem.set_ends)")
         p, r, s, tr = self.params, self.robot, self.schedule, self.tr
         half = {side: r.legs[side].sole.length / 2 for side in ("left", "right")}
         z0 = terms.standing_base_height(r) - p.squat - 0.01
