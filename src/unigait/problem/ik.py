@@ -4,7 +4,7 @@ damped Newton)."""
 
 from __future__ import annotations
 
-from functools import cached_property
+import weakref
 
 import casadi as ca
 import numpy as np
@@ -26,34 +26,48 @@ class PoseIK:
 
     def __init__(self, model: SymbolicModel):
         self.model = model
+        self._calls: dict[str, tuple] = {}
 
-    @cached_property
+    @property
     def residual(self) -> dict[str, ca.Function]:
-        out = {}
-        m = self.model
-        for side in SIDES:
-            q = ca.SX.sym("q", m.n)
-            anchor = ca.SX.sym("anchor", 3)
-            Rb_t, pb_t = ca.SX.sym("Rb", 3, 3), ca.SX.sym("pb", 3)
-            Ro_t, po_t = ca.SX.sym("Ro", 3, 3), ca.SX.sym("po", 3)
-            R_s, p_s = flat_sole_pose(anchor[0], anchor[1], anchor[2])
-            R_b, p_b = anchor_base_pose(m, side, R_s, p_s, q)
-            R_o, p_o = m.sole_frame(other(side), m.body_poses(R_b, p_b, q))
-            r = ca.vertcat(p_b - pb_t, vee(Rb_t.T @ R_b), p_o - po_t, vee(Ro_t.T @ R_o))
-            out[side] = ca.Function(f"ik_{side}", [q, anchor, Rb_t, pb_t, Ro_t, po_t], [r, ca.jacobian(r, q)])
-        return out
+        """Per anchor side: (q, anchor, Rb, pb, Ro, po) -> (r (12,), dr/dq (12, n), dense); built once
+        per model."""
+        if self.model not in _RESIDUALS:
+            _RESIDUALS[self.model] = {side: _residual(self.model, side) for side in SIDES}
+        return _RESIDUALS[self.model]
+
+    def _call(self, side: str):
+        """(inputs, outputs, evaluate) of ``residual[side]`` on fixed numpy buffers (column-major,
+        as CasADi stores them): a call costs about a microsecond instead of 45."""
+        if side not in self._calls:
+            f = self.residual[side]
+            flat_in = [np.zeros(f.numel_in(i)) for i in range(f.n_in())]
+            flat_out = [np.zeros(f.numel_out(i)) for i in range(f.n_out())]
+            buf, evaluate = f.buffer()
+            for i, a in enumerate(flat_in):
+                buf.set_arg(i, memoryview(a))
+            for i, a in enumerate(flat_out):
+                buf.set_res(i, memoryview(a))
+            ins = [a.reshape(f.size_in(i), order="F") for i, a in enumerate(flat_in)]  # views
+            outs = [a.reshape(f.size_out(i), order="F") for i, a in enumerate(flat_out)]
+            self._calls[side] = (ins, outs, evaluate, (buf, flat_in, flat_out))  # the buffers kept alive
+        return self._calls[side]
 
     def solve(self, anchor_side: str, anchor: np.ndarray, base: tuple, sole: tuple,
               q0: np.ndarray, *, lower=None, upper=None, tol: float = 1e-10, iters: int = 60) -> np.ndarray:
         """Joint angles (n,) [rad].  base, sole: (R (3, 3), p (3,)) world targets; q0: start."""
-        f = self.residual[anchor_side]
+        ins, (r_out, J_out), evaluate, _ = self._call(anchor_side)
+        for a, v in zip(ins[1:], (anchor, base[0], base[1], sole[0], sole[1])):
+            a[...] = np.reshape(v, a.shape)
         q = np.array(q0, dtype=float)
+        n = len(q)
         for _ in range(iters):
-            r, J = f(q, anchor, base[0], base[1], sole[0], sole[1])
-            r, J = np.array(r).ravel(), np.array(J)
+            ins[0][:, 0] = q
+            evaluate()
+            r, J = r_out[:, 0], np.ascontiguousarray(J_out)  # C order, as np.array(DM) gave: the same bits
             if np.linalg.norm(r) < tol:
                 return q
-            step = np.linalg.solve(J.T @ J + 1e-8 * np.eye(len(q)), J.T @ r)
+            step = np.linalg.solve(J.T @ J + 1e-8 * np.eye(n), J.T @ r)
             scale = min(1.0, 0.5 / max(1e-12, np.max(np.abs(step))))
             q = q - scale * step
             if lower is not None:
@@ -64,3 +78,19 @@ class PoseIK:
                 "the step or the swing height may be beyond the legs' reach"
             )
         return q
+
+
+#: PoseIK's residual functions per model (weakly: they go with it)
+_RESIDUALS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _residual(m: SymbolicModel, side: str) -> ca.Function:
+    q = ca.SX.sym("q", m.n)
+    anchor = ca.SX.sym("anchor", 3)
+    Rb_t, pb_t = ca.SX.sym("Rb", 3, 3), ca.SX.sym("pb", 3)
+    Ro_t, po_t = ca.SX.sym("Ro", 3, 3), ca.SX.sym("po", 3)
+    R_s, p_s = flat_sole_pose(anchor[0], anchor[1], anchor[2])
+    R_b, p_b = anchor_base_pose(m, side, R_s, p_s, q)
+    R_o, p_o = m.sole_frame(other(side), m.body_poses(R_b, p_b, q))
+    r = ca.vertcat(p_b - pb_t, vee(Rb_t.T @ R_b), p_o - po_t, vee(Ro_t.T @ R_o))
+    return ca.Function(f"ik_{side}", [q, anchor, Rb_t, pb_t, Ro_t, po_t], [ca.densify(r), ca.densify(ca.jacobian(r, q))])
