@@ -4,7 +4,7 @@ side by side in one run.
 
     .venv/bin/python benchmarks/solve.py [--presets static dynamic] [--repeats 5] [--fd-limit 600]
     .venv/bin/python benchmarks/solve.py --warm [--repeats 5]         # re-plan after +10 % speed
-    .venv/bin/python benchmarks/solve.py --walk 2 4 8 16             # whole walks, and the kick
+    .venv/bin/python benchmarks/solve.py --walk 2 4 8 16 [--repeats 5]  # whole walks, and the kick
     .venv/bin/python benchmarks/solve.py --warm --walk 2 [--repeats 5]  # a walk re-planned warm
     .venv/bin/python benchmarks/solve.py --warm-grid                  # warm options on ten re-plans
     .venv/bin/python benchmarks/solve.py --hessian [--repeats 5]      # exact Hessian against L-BFGS
@@ -162,7 +162,7 @@ def main() -> None:
              (args.warm_grid, warm_grid),
              (args.warm and bool(args.walk), lambda: warm_walks(args.walk, args.repeats)),
              (args.warm, lambda: warm(args.presets, args.repeats)),
-             (bool(args.walk), lambda: walks(args.walk))]
+             (bool(args.walk), lambda: walks(args.walk, args.repeats))]
     for chosen, run in modes:
         if chosen:
             run()
@@ -512,9 +512,9 @@ def warm_grid() -> None:
     print(f"{'all':<45s} {totals[0]:>12d} {totals[1]:>12d}")
 
 
-def walks(steps: list[int]) -> None:
+def walks(steps: list[int], repeats: int) -> None:
     """Whole walks of N cyclic steps (solve the pieces, write and verify the plan directory) and
-    the kick: wall time against N, one run each."""
+    the kick: wall times against N, medians of ``repeats``, the modes alternating in each round."""
     import tempfile
     from pathlib import Path
 
@@ -529,37 +529,46 @@ def walks(steps: list[int]) -> None:
     mumps = {"linear_solver": "mumps"}
     modes = [("serial", False, None)] + ([("parallel", True, None), ("par MUMPS", True, mumps)] if can_fork() else
                                           [("MUMPS", False, mumps)])
-    print(f"kid13 paper-walk, {platform.machine()}, {os.cpu_count()} cores, one run each; 'plan': building and "
-          "solving the pieces (wall clock), 'IPOPT sum': the pieces' IPOPT times added up; 'parallel': the start "
-          "and stop gaits solved side by side (unigait.parallel); 'MUMPS': IPOPT's MUMPS instead of unigait's "
-          "condensed KKT solver (unigait.linsol)")
+    print(f"kid13 paper-walk, {platform.machine()}, {os.cpu_count()} cores, medians of {repeats}; 'plan': building "
+          "and solving the pieces (wall clock), 'IPOPT sum': the pieces' IPOPT times added up; 'parallel': the start "
+          "gait built beside the cyclic step and solved beside the stop gait (unigait.parallel); 'MUMPS': IPOPT's "
+          "MUMPS instead of unigait's condensed KKT solver (unigait.linsol)")
     print(f"{'N':>4s} {'mode':>9s} {'plan':>8s} {'IPOPT sum':>10s} {'write+verify':>12s} {'total':>8s} "
           f"{'per step':>9s} {'verify':>7s}")
     for n in steps:
         p = make_params("paper-walk", model=WalkParams, overrides={"steps": n})
-        for mode, parallel, ipopt in modes:
-            with tempfile.TemporaryDirectory() as tmp:
-                t0 = time.perf_counter()
-                res = plan_walk(robot, p, Path(tmp) / "walk", verbose=False, verify_fn=verify_plan, parallel=parallel,
-                                ipopt=ipopt)
-                total = time.perf_counter() - t0
-                meta = json.loads((res.out / "plan.json").read_text())
-            ipopt_s = sum(v["wall_time_s"] for v in meta["solver"]["pieces"].values())
-            plan_s = meta["gait"]["planning_wall_time_s"]
-            print(f"{n:4d} {mode:>9s} {plan_s:6.1f} s {ipopt_s:8.1f} s {total - plan_s:10.1f} s {total:6.1f} s "
-                  f"{total / (n + 4):7.2f} s {'passed' if res.verification['pass'] else 'FAILED':>7s}", flush=True)
+        runs = {mode: [] for mode, _, _ in modes}
+        for _ in range(repeats):
+            for mode, parallel, ipopt in modes:
+                with tempfile.TemporaryDirectory() as tmp:
+                    t0 = time.perf_counter()
+                    res = plan_walk(robot, p, Path(tmp) / "walk", verbose=False, verify_fn=verify_plan,
+                                    parallel=parallel, ipopt=ipopt)
+                    total = time.perf_counter() - t0
+                    meta = json.loads((res.out / "plan.json").read_text())
+                runs[mode].append((meta["gait"]["planning_wall_time_s"],
+                                   sum(v["wall_time_s"] for v in meta["solver"]["pieces"].values()), total,
+                                   res.verification["pass"]))
+        for mode, _, _ in modes:
+            plan_s, ipopt_s, total = (statistics.median(r[k] for r in runs[mode]) for k in range(3))
+            ok = all(r[3] for r in runs[mode])
+            print(f"{n:4d} {mode:>9s} {plan_s:6.2f} s {ipopt_s:8.2f} s {total - plan_s:10.2f} s {total:6.2f} s "
+                  f"{total / (n + 4):7.2f} s {'passed' if ok else 'FAILED':>7s}", flush=True)
     p = make_params("paper-kick", model=KickParams)
     for label, ipopt in (("condensed", None), ("MUMPS", mumps)):
-        with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            try:
-                res = plan(robot, KickProblem(robot, p), Path(tmp) / "kick", verbose=False, ipopt=ipopt,
-                           gait={"kind": "kick", "preset": "paper-kick", "parameters": p.model_dump()},
-                           verify_fn=verify_plan)
-                status = f"{res.result.iterations} iterations, IPOPT {res.result.wall_time:.1f} s, verify passed"
-            except Exception as exc:  # a failed solve or verification: say so, with its time
-                status = type(exc).__name__
-            print(f"kick ({label}) {time.perf_counter() - t0:6.1f} s  ({status})", flush=True)
+        times, status = [], ""
+        for _ in range(repeats):
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                try:
+                    res = plan(robot, KickProblem(robot, p), Path(tmp) / "kick", verbose=False, ipopt=ipopt,
+                               gait={"kind": "kick", "preset": "paper-kick", "parameters": p.model_dump()},
+                               verify_fn=verify_plan)
+                    status = f"{res.result.iterations} iterations, IPOPT {res.result.wall_time:.1f} s, verify passed"
+                except Exception as exc:  # a failed solve or verification: say so, with its time
+                    status = type(exc).__name__
+                times.append(time.perf_counter() - t0)
+        print(f"kick ({label}) {statistics.median(times):6.2f} s, median of {repeats}  (last: {status})", flush=True)
 
 
 if __name__ == "__main__":
