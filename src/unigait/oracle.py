@@ -119,6 +119,27 @@ def core_derivatives(cores: list[ca.Function], *, compiled: bool = True) -> list
     return [CoreDerivatives(**{k: next(fns) for k in bs}, lanes=LANES) for bs in builders]
 
 
+def linear_blocks(nlp: NLP) -> dict[int, ca.DM]:
+    """Block index -> its constant Jacobian d g / dx (rows, nx), for every block of ``nlp`` whose
+    rows are linear in x and use no lifted output: found and evaluated on the blocks' MX
+    expressions, where a product by a constant matrix differentiates to that matrix (the start
+    gait's 63 blocks in 0.1 s, against 0.35 s of SX differentiation).  Its sparsity is that of
+    its nonzero values: the SX Jacobian's, which folds the products by zero away."""
+    lifted = nlp.lifting.symbols() if nlp.lifting is not None else []
+    allY = ca.vertcat(*[ca.vec(y) for y in lifted]) if lifted else None
+    x0 = ca.DM.zeros(nlp.x.shape[0])
+    out = {}
+    for bi, b in enumerate(nlp.blocks):
+        if allY is not None and ca.depends_on(b.expr, allY):
+            continue
+        J = ca.jacobian(b.expr, nlp.x)
+        if ca.depends_on(J, nlp.x):
+            continue
+        # the product's structural zeros (a B-spline's value outside its support) dropped
+        out[bi] = ca.sparsify(ca.Function("lin", [nlp.x], [J])(x0))
+    return out
+
+
 @dataclass
 class OracleTimes:
     """Set-up wall times [s] of the oracle's parts."""
@@ -177,9 +198,7 @@ class Oracle:
         ng = g.shape[0]
         self.ng = ng
         w = ca.vertcat(x, Y)
-        # one Jacobian in (x, Y), split: a quarter less set-up than two (the start gait's 19k
-        # rows 0.52 -> 0.39 s); the same derivatives up to rounding
-        J = ca.jacobian(g, w)
+        J = self._light_jacobian(g, w, nx, nY)
         self.light_first = ca.Function("light_first", [x, Y], [g, J[:, :nx], J[:, nx:]])
         # the cost and its gradient alone, for grad_f (through the cores' vector-Jacobian products)
         self.light_cost = ca.Function("light_cost", [x, Y], [f, ca.gradient(f, x), ca.gradient(f, Y)])
@@ -195,6 +214,27 @@ class Oracle:
         mu = ca.mtimes(J[:, nx:].T, lam) + sigma * gw[nx:]  # d/dY of the light Lagrangian, every row
         self.light_second = ca.Function(
             "light_second", [x, Y, sigma, lam], [H[:nx, :nx], H[:nx, nx:], H[nx:, nx:], mu])
+
+    def _light_jacobian(self, g: ca.SX, w: ca.SX, nx: int, nY: int) -> ca.SX:
+        """d g / d(x, Y) (ng, nx + nY) of the light rows g.  Blocks of rows that are linear in x
+        alone (joint angle and rate limits, the wrench grid: the start gait's 15 156 of 18 873
+        rows) have a constant Jacobian, read off their MX expressions (``linear_blocks``); only
+        the others are differentiated here, in one SX Jacobian (the start gait's light rows
+        0.52 -> 0.16 s; before, one Jacobian in (x, Y) split was a quarter less than two)."""
+        nlp = self.nlp
+        lin = linear_blocks(nlp)
+        sizes = [len(b.lb) for b in nlp.blocks]
+        edges = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        other = [r for bi in range(len(sizes)) if bi not in lin for r in range(edges[bi], edges[bi + 1])]
+        Jo = ca.jacobian(g[other], w) if other else ca.SX(0, w.shape[0])
+        pieces, k = [], 0
+        for bi, n in enumerate(sizes):
+            if bi in lin:
+                pieces.append(ca.horzcat(ca.SX(lin[bi]), ca.SX(n, nY)))
+            else:
+                pieces.append(Jo[k: k + n, :])
+                k += n
+        return ca.vertcat(*pieces)
 
     # ---------------------------------------------------------------- assembly
     def _cores_at(self, Z: ca.MX, per_key):
