@@ -52,7 +52,7 @@ def test_a_failed_compile_leaves_no_library(tmp_path, monkeypatch):
     specs, _, _ = _specs([])
     with pytest.raises(subprocess.CalledProcessError):
         cached_functions(specs, flags=("-fPIC", "-shared", "--no-such-compiler-flag"))
-    assert list(tmp_path.iterdir()) == []
+    assert [p.name for p in tmp_path.iterdir()] == [".compile.lock"]  # no library, whole or half
 
 
 def test_lane_libraries_equal_the_scalar_map(tmp_path, monkeypatch):
@@ -91,3 +91,33 @@ def test_without_a_compiler_lane_specs_run_the_scalar_map(tmp_path, monkeypatch)
     assert lanes.size_in(0) == (2, 4)
     assert np.allclose(np.array(lanes(Z)), np.array(fn.map(4)(Z)), rtol=0, atol=0)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_compile_lock_excludes_other_processes(tmp_path, monkeypatch):
+    """One process compiles into the cache at a time (a walk's two processes need some of the
+    same libraries): a second process waits for the lock until the first lets it go."""
+    import multiprocessing
+    import time
+
+    from unigait.codegen import compile_lock
+    from unigait.parallel import can_fork
+
+    if not can_fork():
+        pytest.skip("no fork")
+    monkeypatch.setenv("UNIGAIT_CACHE", str(tmp_path))
+    ctx = multiprocessing.get_context("fork")
+    held, released = ctx.Event(), ctx.Value("d", 0.0)
+
+    def hold():
+        with compile_lock():
+            held.set()
+            time.sleep(0.5)
+            released.value = time.time()
+
+    proc = ctx.Process(target=hold)
+    proc.start()
+    assert held.wait(10)
+    with compile_lock():
+        got = time.time()
+    proc.join()
+    assert released.value > 0 and got >= released.value

@@ -10,6 +10,7 @@ found, the function runs in CasADi's virtual machine and a warning says so.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
@@ -18,7 +19,7 @@ import sys
 import tempfile
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import casadi as ca
@@ -136,11 +137,33 @@ def compiled_library(name: str, source: bytes, flags: tuple[str, ...]) -> Path |
     key = hashlib.sha256(source + __version__.encode() + " ".join(flags).encode()).hexdigest()[:16]
     lib = cache_dir() / f"{name}_{key}.so"
     if not lib.exists():
-        with tempfile.TemporaryDirectory() as tmp:
-            src = Path(tmp, f"{name}.c")
-            src.write_bytes(source)
-            _compile_all([(src, flags, lib)], cc, 1)
+        with compile_lock(), tempfile.TemporaryDirectory() as tmp:
+            if not lib.exists():  # another process's, meanwhile
+                src = Path(tmp, f"{name}.c")
+                src.write_bytes(source)
+                _compile_all([(src, flags, lib)], cc, 1)
     return lib
+
+
+@contextlib.contextmanager
+def compile_lock() -> Iterator[None]:
+    """Held while a process compiles into the cache: one at a time (an exclusive ``flock`` on
+    ``cache_dir()/.compile.lock``; none where ``fcntl`` does not exist).  A walk's two processes
+    need some of the same libraries: on an empty cache the second waits, then finds them,
+    instead of compiling them again beside the first."""
+    try:
+        import fcntl
+    except ImportError:  # Windows: no fork there either, so no second process
+        yield
+        return
+    path = cache_dir() / ".compile.lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def _flags_tag(flags: tuple[str, ...] | None) -> str:
@@ -173,25 +196,36 @@ def cached_functions(specs: list[tuple], *, flags: tuple[str, ...] | None = None
         libs.append(cache_dir() / f"{name}_{key}.so")
     missing = [k for k, lib in enumerate(libs) if not lib.exists()]
     if missing:
-        print(f"unigait: generating and compiling {len(missing)} derivative libraries (once per robot "
-              "and model, then cached)", file=sys.stderr, flush=True)
-        with tempfile.TemporaryDirectory() as tmp:
-            jobs = []
-            for k in missing:
-                name, _, build, lanes = specs[k]
-                fn = build()
-                sub = Path(tmp, str(k))
-                sub.mkdir()
-                if lanes:
-                    src = sub / f"{name}.c"
-                    src.write_text(vectorize.lane_source(fn, name, lanes)[0])
-                    jobs.append((src, flags or vectorize.LANE_FLAGS, libs[k]))
-                    continue
-                if fn.name() != name:
-                    raise ValueError(f"built function is named {fn.name()!r}, expected {name!r}")
-                jobs.append((_generate(fn, str(sub)), flags or default_flags(fn), libs[k]))
-            _compile_all(jobs, cc, workers())
+        with compile_lock():
+            missing = [k for k in missing if not libs[k].exists()]  # another process's, meanwhile
+            if missing:
+                _compile_missing(specs, libs, missing, flags, cc)
     return [ca.external(name, str(lib)) for (name, _, _, _), lib in zip(specs, libs)]
+
+
+def _compile_missing(specs: list[tuple], libs: list[Path], missing: list[int], flags: tuple[str, ...] | None,
+                     cc: str) -> None:
+    """Generate and compile the libraries ``libs[k]`` of ``specs[k]`` for k in ``missing``."""
+    from unigait import vectorize
+
+    print(f"unigait: generating and compiling {len(missing)} derivative libraries (once per robot "
+          "and model, then cached)", file=sys.stderr, flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        jobs = []
+        for k in missing:
+            name, _, build, lanes = specs[k]
+            fn = build()
+            sub = Path(tmp, str(k))
+            sub.mkdir()
+            if lanes:
+                src = sub / f"{name}.c"
+                src.write_text(vectorize.lane_source(fn, name, lanes)[0])
+                jobs.append((src, flags or vectorize.LANE_FLAGS, libs[k]))
+                continue
+            if fn.name() != name:
+                raise ValueError(f"built function is named {fn.name()!r}, expected {name!r}")
+            jobs.append((_generate(fn, str(sub)), flags or default_flags(fn), libs[k]))
+        _compile_all(jobs, cc, workers())
 
 
 def cached_function(name: str, identity: bytes, build: Callable[[], ca.Function], *,

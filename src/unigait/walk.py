@@ -152,8 +152,9 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
     """Solve the cyclic step, then the start and stop gaits that join it; the walk's pieces in
     order.  ``parts`` may leave out the start or the stop (``plan start`` / ``plan stop``).
     ``parallel``: build and solve the start gait in a second process, beside the cyclic step
-    and then the stop gait (``unigait.parallel``; default where the machine can).  ``warm``: previous pieces ("start", "cyclic", "stop";
-    ``unigait.warm.pieces_from_dir``) to start those problems from; the others start cold."""
+    and then the stop gait (``unigait.parallel``; default where the machine can).  ``warm``:
+    previous pieces ("start", "cyclic", "stop"; ``unigait.warm.pieces_from_dir``) to start
+    those problems from; the others start cold."""
     warm = warm or {}
     L, T = p.step_length, p.period
     x1 = p.start_step + L  # the stance foot of the first cyclic step
