@@ -88,3 +88,18 @@ def test_a_started_jobs_error_is_raised_and_a_cancelled_job_ends():
     waiting = start_job(_echo)
     waiting.cancel()  # the parent failed before sending: the child must not hang
     assert not waiting._proc.is_alive() and waiting._proc.exitcode == 0
+
+
+@needs_fork
+def test_a_job_cancelled_after_its_message_is_terminated():
+    import time
+
+    def slow(inbox):
+        inbox.get()
+        time.sleep(30)
+
+    job = start_job(slow)
+    job.send(1)
+    t0 = time.perf_counter()
+    job.cancel()
+    assert time.perf_counter() - t0 < 5 and not job._proc.is_alive()

@@ -141,14 +141,15 @@ class Job:
         return value
 
     def cancel(self) -> None:
-        """End the job without its message (the parent failed first): it raises JobCancelled there."""
+        """End the job (the parent failed): before its message it raises JobCancelled in the
+        child; after it, the child is terminated."""
         if self._proc is None:
             return
-        try:
+        if self._send.closed:  # the message went: the job is working on it
+            self._proc.terminate()
+        else:
             self._send.send(_Cancel())
             self._send.close()
-        except (OSError, ValueError):  # already sent or closed
-            pass
         self._proc.join()
 
 

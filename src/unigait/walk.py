@@ -193,8 +193,11 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
                                    JointState.at_rest(q0), heights=heights, nodefns=cyc.fns, joins=(csol, "start"))
             stop_res = solve_result(stop, verbose=verbose, ipopt=ipopt, label="stop gait",
                                     start=warm["stop"].guess(stop) if "stop" in warm else None)
-    finally:  # the start gait collected (and its error raised) even where the stop gait failed
-        start_out = job.result() if job is not None else None
+    except BaseException:  # the stop gait failed (or an interrupt): the start gait is not waited for
+        if job is not None:
+            job.cancel()
+        raise
+    start_out = job.result() if job is not None else None
     pieces: list[Piece] = []
     t = 0.0
     if start_out is not None:
