@@ -106,7 +106,7 @@ class Job:
     """A job running beside the parent from now: ``start_job``."""
 
     def __init__(self, job: Callable[[Inbox], Any], parallel: bool):
-        self._job, self._proc, self._done = job, None, False
+        self._job, self._proc = job, None
         if not parallel:
             self._inbox = Inbox()
             return
