@@ -119,27 +119,6 @@ def core_derivatives(cores: list[ca.Function], *, compiled: bool = True) -> list
     return [CoreDerivatives(**{k: next(fns) for k in bs}, lanes=LANES) for bs in builders]
 
 
-def linear_blocks(nlp: NLP) -> dict[int, ca.DM]:
-    """Block index -> its constant Jacobian d g / dx (rows, nx), for every block of ``nlp`` whose
-    rows are linear in x and use no lifted output: found and evaluated on the blocks' MX
-    expressions, where a product by a constant matrix differentiates to that matrix (the start
-    gait's 63 blocks in 0.1 s, against 0.35 s of SX differentiation).  Its sparsity is that of
-    its nonzero values: the SX Jacobian's, which folds the products by zero away."""
-    lifted = nlp.lifting.symbols() if nlp.lifting is not None else []
-    allY = ca.vertcat(*[ca.vec(y) for y in lifted]) if lifted else None
-    x0 = ca.DM.zeros(nlp.x.shape[0])
-    out = {}
-    for bi, b in enumerate(nlp.blocks):
-        if allY is not None and ca.depends_on(b.expr, allY):
-            continue
-        J = ca.jacobian(b.expr, nlp.x)
-        if ca.depends_on(J, nlp.x):
-            continue
-        # the product's structural zeros (a B-spline's value outside its support) dropped
-        out[bi] = ca.sparsify(ca.Function("lin", [nlp.x], [J])(x0))
-    return out
-
-
 @dataclass
 class OracleTimes:
     """Set-up wall times [s] of the oracle's parts."""
@@ -218,11 +197,11 @@ class Oracle:
     def _light_jacobian(self, g: ca.SX, w: ca.SX, nx: int, nY: int) -> ca.SX:
         """d g / d(x, Y) (ng, nx + nY) of the light rows g.  Blocks of rows that are linear in x
         alone (joint angle and rate limits, the wrench grid: the start gait's 15 156 of 18 873
-        rows) have a constant Jacobian, read off their MX expressions (``linear_blocks``); only
+        rows) have a constant Jacobian, read off their MX expressions (``NLP.linear_parts``); only
         the others are differentiated here, in one SX Jacobian (the start gait's light rows
         0.52 -> 0.16 s; before, one Jacobian in (x, Y) split was a quarter less than two)."""
         nlp = self.nlp
-        lin = linear_blocks(nlp)
+        lin = {bi: A for bi, (A, _) in nlp.linear_parts().items()}
         sizes = [len(b.lb) for b in nlp.blocks]
         edges = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
         other = [r for bi in range(len(sizes)) if bi not in lin for r in range(edges[bi], edges[bi + 1])]

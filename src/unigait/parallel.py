@@ -53,24 +53,12 @@ def solve_side_by_side(jobs: Sequence[Callable[[], Any]], *, parallel: bool | No
         parallel = can_fork()
     if not parallel or len(jobs) < 2:
         return [job() for job in jobs]
-    ctx = multiprocessing.get_context("fork")
-    children = []
-    for job in jobs[1:]:
-        recv, send = ctx.Pipe(duplex=False)
-        proc = ctx.Process(target=_child, args=(job, send), daemon=True)
-        proc.start()
-        send.close()
-        children.append((proc, recv))
+    children = [Job(lambda _inbox, job=job: job(), True) for job in jobs[1:]]
     try:
         msgs = [("ok", jobs[0]())]
     except BaseException as exc:  # still collect the children, then raise
         msgs = [("raise", exc)]
-    for proc, recv in children:
-        try:
-            msgs.append(recv.recv())
-        except EOFError:
-            msgs.append(("raise", RuntimeError(f"the child process (pid {proc.pid}) ended without a result")))
-        proc.join()
+    msgs += [child.collect() for child in children]
     for kind, value in msgs:
         if kind == "raise":
             raise value
@@ -126,16 +114,21 @@ class Job:
             self._send.send(msg)
             self._send.close()
 
+    def collect(self) -> tuple[str, Any]:
+        """("ok", the child's result) or ("raise", its exception), once the child has ended."""
+        try:
+            msg = self._recv.recv()
+        except EOFError:
+            msg = ("raise", RuntimeError(f"the child process (pid {self._proc.pid}) ended without a result"))
+        self._proc.join()
+        return msg
+
     def result(self) -> Any:
         """The job's return value (after ``send``); its UnigaitError (or a RuntimeError with the
         child's traceback) re-raised here.  Without a child the job runs now, in this process."""
         if self._proc is None:
             return self._job(self._inbox)
-        try:
-            kind, value = self._recv.recv()
-        except EOFError:
-            kind, value = "raise", RuntimeError(f"the child process (pid {self._proc.pid}) ended without a result")
-        self._proc.join()
+        kind, value = self.collect()
         if kind == "raise":
             raise value
         return value

@@ -68,6 +68,13 @@ static void arena_free(Arena *A) {
     A->n = 0;
 }
 
+/* Free a plan (Plan or JPlan) and every array it took: each begins with its Arena. */
+static void plan_free(void *plan) {
+    if (!plan) return;
+    arena_free((Arena *)plan);
+    free(plan);
+}
+
 /* What both kernels know of the core evaluations: the scatter of each key's Jacobian input
    (those nonzeros in the rows a kernel reads: input index jsrc to Jd index jpos, by key jptr)
    into the dense Jacobians Jd, and each evaluation's rows of S (see the layouts above). */
@@ -116,12 +123,7 @@ typedef struct {
     double *Kb, *W, *X;
 } Plan;
 
-void unigait_hess_plan_free(void *handle) {
-    Plan *P = (Plan *)handle;
-    if (!P) return;
-    arena_free(&P->mem);
-    free(P);
-}
+void unigait_hess_plan_free(void *handle) { plan_free(handle); }
 
 /* sizes: nkeys, neval, nblk, nhyy, nJd, nKb, maxw, maxx, nsrow, nsnz, nsc.  Returns NULL if
    memory runs out. */
@@ -234,12 +236,7 @@ typedef struct {
     double *v, *acc;
 } JPlan;
 
-void unigait_jac_plan_free(void *handle) {
-    JPlan *P = (JPlan *)handle;
-    if (!P) return;
-    arena_free(&P->mem);
-    free(P);
-}
+void unigait_jac_plan_free(void *handle) { plan_free(handle); }
 
 /* sizes: nkeys, npair, nJd, maxz, maxc, neval, nsrow, nsnz, ngy, nsc, ngx.  pairs: pr_e (npair),
    pr_gptr (npair + 1), pr_sptr (npair + 1) side by side; gy: gy_nz, gy_joff (ngy each); gx_out:

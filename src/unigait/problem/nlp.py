@@ -3,7 +3,7 @@ infeasible result and the printed problem can all say "zmp, ds_heel, t = 0.41 s,
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -18,12 +18,15 @@ class Block:
     t: np.ndarray
     phase: list[str]
     unit: list[str]
+    #: ``NLP.linear_parts``' answer, once asked: (A, c), or False where the rows are not linear
+    linear: tuple | bool | None = field(default=None, repr=False, compare=False)
 
     def select(self, rows) -> Block:
         """The block of only ``rows`` (indices into this block's rows, in order)."""
         rows = [int(r) for r in rows]
+        lin = (self.linear[0][rows, :], self.linear[1][rows]) if self.linear else None
         return Block([self.name[r] for r in rows], self.expr[rows], self.lb[rows], self.ub[rows], self.t[rows],
-                     [self.phase[r] for r in rows], [self.unit[r] for r in rows])
+                     [self.phase[r] for r in rows], [self.unit[r] for r in rows], lin)
 
 
 class Rows:
@@ -161,25 +164,19 @@ class NLP:
         dropped whatever the right-hand sides (bounds not known yet); ``dropped_violation`` then
         says at a solution whether they held.  Returns the dropped rows (name, t, phase), also
         kept in ``self.dropped`` (and the rows themselves in ``self.dropped_blocks``)."""
-        lifted = self.lifting.symbols() if self.lifting is not None else []
-        # one test against all the lifted symbols at once: a tenth of the time of one per symbol
-        allY = ca.vertcat(*[ca.vec(y) for y in lifted]) if lifted else None
         cand = []  # (block index, row index, jacobian row (nx,), constant)
-        x0 = ca.DM.zeros(self.x.shape[0])
+        eqs = {bi: np.nonzero((b.lb == b.ub) | (np.isnan(b.lb) & np.isnan(b.ub)))[0]  # NaN: a value set later
+               for bi, b in enumerate(self.blocks)}
+        lin = self.linear_parts([bi for bi, eq in eqs.items() if len(eq)])
         order = list(reversed(range(len(self.blocks))))  # the later (boundary) rows are kept first
         order.sort(key=lambda bi: self.blocks[bi].name[0] not in first)  # stable: ``first`` before
         for bi in order:
+            if bi not in lin:
+                continue
+            Jv, c = np.array(lin[bi][0]), lin[bi][1]
             b = self.blocks[bi]
-            eq = np.nonzero((b.lb == b.ub) | (np.isnan(b.lb) & np.isnan(b.ub)))[0]  # NaN: a value set later
-            if len(eq) == 0 or (allY is not None and ca.depends_on(b.expr, allY)):
-                continue
-            J = ca.jacobian(b.expr, self.x)
-            if ca.depends_on(J, self.x):
-                continue
-            fn = ca.Function("lin", [self.x], [J, b.expr])
-            Jv, c = (np.array(v) for v in fn(x0))
-            for r in eq:
-                cand.append((bi, r, Jv[r], float(c[r, 0]) - b.lb[r]))
+            for r in eqs[bi]:
+                cand.append((bi, r, Jv[r], float(c[r]) - b.lb[r]))
         if not cand:
             return []
         A = np.array([c[2] for c in cand])
@@ -214,6 +211,33 @@ class NLP:
         self.blocks = [b for b in self.blocks if len(b.lb)]
         self.dropped += dropped
         return dropped
+
+    def linear_parts(self, blocks: list[int] | None = None) -> dict[int, tuple[ca.DM, np.ndarray]]:
+        """Block index -> (A (k, nx), c (k,)), the block's rows being A x + c, for each of
+        ``blocks`` (default: all) whose rows are linear in x and use no lifted output.  Read off
+        the blocks' MX expressions, where a product by a constant matrix differentiates to that
+        matrix (the start gait's 63 such blocks in 0.1 s, against 0.35 s of SX differentiation),
+        with the product's structural zeros (a B-spline outside its support) dropped: the
+        sparsity an SX Jacobian has.  Kept on each block (``Block.linear``), so the oracle reuses
+        what the build found."""
+        todo = [bi for bi in (range(len(self.blocks)) if blocks is None else blocks) if self.blocks[bi].linear is None]
+        if todo:
+            lifted = self.lifting.symbols() if self.lifting is not None else []
+            # one test against all the lifted symbols at once: a tenth of the time of one per symbol
+            allY = ca.vertcat(*[ca.vec(y) for y in lifted]) if lifted else None
+            x0 = ca.DM.zeros(self.x.shape[0])
+            for bi in todo:
+                b = self.blocks[bi]
+                b.linear = False
+                if allY is not None and ca.depends_on(b.expr, allY):
+                    continue
+                J = ca.jacobian(b.expr, self.x)
+                if ca.depends_on(J, self.x):
+                    continue
+                A, c = ca.Function("lin", [self.x], [J, b.expr])(x0)
+                b.linear = (ca.sparsify(A), np.array(c).ravel())
+        wanted = range(len(self.blocks)) if blocks is None else blocks
+        return {bi: self.blocks[bi].linear for bi in wanted if self.blocks[bi].linear}
 
     def dropped_violation(self, x: np.ndarray) -> list[dict]:
         """The dropped rows (``drop_dependent_linear_equalities``) violated at x (nx,), worst
