@@ -193,11 +193,11 @@ class NLP:
                 keep.append(k)
             else:
                 dep.append(k)
-        drop = []
-        for k in dep:  # consistent right-hand side: a row that contradicts the others stays
-            lam = np.linalg.lstsq(A[keep].T, A[k], rcond=None)[0]
-            if consistency is None or abs(rhs[k] - lam @ rhs[keep]) <= consistency:
-                drop.append(k)
+        drop = dep
+        if consistency is not None and dep:  # consistent right-hand side: a row that contradicts the others stays
+            # one least-squares solve for every dependent row (a factorisation each cost 17 ms)
+            lam = np.linalg.lstsq(A[keep].T, A[dep].T, rcond=None)[0]  # (len(keep), len(dep))
+            drop = [k for k, mis in zip(dep, np.abs(rhs[dep] - rhs[keep] @ lam)) if mis <= consistency]
         by_block: dict[int, set[int]] = {}
         for k in drop:
             by_block.setdefault(cand[k][0], set()).add(cand[k][1])
