@@ -27,6 +27,7 @@ from __future__ import annotations
 import functools
 import inspect
 import time
+import weakref
 from dataclasses import dataclass, replace
 
 import casadi as ca
@@ -106,17 +107,28 @@ def core_derivatives(cores: list[ca.Function], *, compiled: bool = True) -> list
     VM, one column per call: the same numbers, slower)."""
     from unigait.vectorize import LANES
 
-    builders = [_derivative_builders(core) for core in cores]
     if not compiled:
-        return [CoreDerivatives(**{k: b() for k, b in bs.items()}) for bs in builders]
-    # the cached libraries are keyed by the core and by how its derivatives are built
-    how = inspect.getsource(_derivative_builders).encode()
-    ids = [core.serialize().encode() + how for core in cores]  # once per core (~7 ms each)
-    specs = [(f"{core.name()}_{k}" + (f"_x{LANES}" if k in LANE_KINDS else ""), i + k.encode(), b,
-              LANES if k in LANE_KINDS else 0)
-             for core, i, bs in zip(cores, ids, builders) for k, b in bs.items()]
-    fns = iter(cached_functions(specs))
-    return [CoreDerivatives(**{k: next(fns) for k in bs}, lanes=LANES) for bs in builders]
+        return [CoreDerivatives(**{k: b() for k, b in _derivative_builders(core).items()}) for core in cores]
+    # the problems of one robot share their cores (a walk's three: ``NodeFunctions``): each core's
+    # compiled derivatives are loaded once per process, not serialised, hashed and opened again
+    # for every oracle (the stop gait's set-up 0.05 s less)
+    todo = [core for core in dict.fromkeys(cores) if core not in _LOADED]
+    if todo:
+        builders = [_derivative_builders(core) for core in todo]
+        # the cached libraries are keyed by the core and by how its derivatives are built
+        how = inspect.getsource(_derivative_builders).encode()
+        ids = [core.serialize().encode() + how for core in todo]  # once per core (~7 ms each)
+        specs = [(f"{core.name()}_{k}" + (f"_x{LANES}" if k in LANE_KINDS else ""), i + k.encode(), b,
+                  LANES if k in LANE_KINDS else 0)
+                 for core, i, bs in zip(todo, ids, builders) for k, b in bs.items()]
+        fns = iter(cached_functions(specs))
+        for core, bs in zip(todo, builders):
+            _LOADED[core] = CoreDerivatives(**{k: next(fns) for k in bs}, lanes=LANES)
+    return [_LOADED[core] for core in cores]
+
+
+#: core Function -> its compiled CoreDerivatives, while the core lives (``core_derivatives``)
+_LOADED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 @dataclass

@@ -12,11 +12,10 @@ import numpy as np
 from unigait.errors import ParameterError
 from unigait.gait.params import CyclicParams
 from unigait.gait.schedule import Contact, Schedule
-from unigait.model.model import SymbolicModel
 from unigait.problem import terms
 from unigait.problem.boundary import Boundary
 from unigait.problem.nlp import NLP
-from unigait.problem.nodes import NodeFunctions
+from unigait.problem.nodes import NodeFunctions, node_functions
 from unigait.problem.transcription import Transcription
 from unigait.robot import Robot
 
@@ -83,7 +82,7 @@ class GaitProblem:
         if self.obstacle is not None:
             check_obstacle(robot, schedule, self.obstacle)
             schedule.extra["obstacle"] = self.obstacle
-        self.fns = nodefns or NodeFunctions(SymbolicModel(robot))
+        self.fns = nodefns or node_functions(robot)
         self.tr = self.transcription(robot, params, schedule, self.fns, lifted=lifted)
         self.nlp = NLP(self.tr.x, lifting=self.tr.lifting)
         self.bc = Boundary(self.nlp, self.tr)

@@ -175,6 +175,11 @@ class NodeFunctions:
             self._cores[key] = ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
         return self._cores[key]
 
+    def cores(self) -> list[ca.Function]:
+        """Every core the gaits use: the node core of each anchor (the other foot's wrench given),
+        and the motion and corner cores of each."""
+        return [f(s) for s in SIDES for f in (lambda a: self.node_core(a, other(a)), self.motion_core, self.corners_core)]
+
     def corners_core(self, anchor_side: str) -> ca.Function:
         """``corners`` as a core function: z = q (n,), p = anchor (3,) -> y = heights (8,)."""
         key = f"corners_{anchor_side}"
@@ -182,6 +187,17 @@ class NodeFunctions:
             z, p = ca.SX.sym("z", self.n), ca.SX.sym("p", 3)
             self._cores[key] = ca.Function(key, [z, p], [self.corners[anchor_side](z, p)], ["z", "p"], ["y"])
         return self._cores[key]
+
+
+def node_functions(robot) -> NodeFunctions:
+    """``robot``'s NodeFunctions, made once per Robot object and kept on it: the gaits planned
+    in one process (a walk's pieces, a benchmark's repeats, a re-plan) share their expressions
+    and compiled derivatives (``unigait.oracle.core_derivatives``) instead of building and
+    loading them again (0.8 s of each walk's cyclic step, before its start gait could be forked)."""
+    fns = robot.__dict__.get("_node_functions")
+    if fns is None:
+        fns = robot._node_functions = NodeFunctions(SymbolicModel(robot))
+    return fns
 
 
 def core_outputs(fn: ca.Function, y) -> dict:
