@@ -175,11 +175,6 @@ class NodeFunctions:
             self._cores[key] = ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
         return self._cores[key]
 
-    def cores(self) -> list[ca.Function]:
-        """Every core the gaits use: the node core of each anchor (the other foot's wrench given),
-        and the motion and corner cores of each."""
-        return [f(s) for s in SIDES for f in (lambda a: self.node_core(a, other(a)), self.motion_core, self.corners_core)]
-
     def corners_core(self, anchor_side: str) -> ca.Function:
         """``corners`` as a core function: z = q (n,), p = anchor (3,) -> y = heights (8,)."""
         key = f"corners_{anchor_side}"
