@@ -180,3 +180,27 @@ def test_compiled_assembly_equals_casadis_products(problems, oracle, point):
         assert a.sparsity() == b.sparsity()
         a, b = np.array(a.nonzeros()), np.array(b.nonzeros())
         assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a))
+
+
+def test_a_robots_problems_share_their_compiled_functions(kid13):
+    """Problems of one Robot object share its node functions (``node_functions``), and a core's
+    compiled derivatives are loaded once (``core_derivatives``) and let go with the core."""
+    from unigait.codegen import compiler
+    from unigait.oracle import _LOADED, core_derivatives
+    from unigait.problem.nodes import node_functions
+
+    prm = make_params("static", overrides=PARAMS)
+    a, b = CyclicProblem(kid13, prm), CyclicProblem(kid13, prm)
+    assert a.fns is b.fns is node_functions(kid13)
+    assert NodeFunctions(SymbolicModel(kid13)) is not a.fns  # made on purpose: a new one
+    if compiler() is None:
+        pytest.skip("no C compiler")
+    own = NodeFunctions(SymbolicModel(kid13))
+    core = own.corners_core("left")
+    first = core_derivatives([core])[0]
+    assert core_derivatives([core])[0] is first
+    assert core_derivatives([own.corners_core("left")])[0] is first  # the same Function, kept by its owner
+    before = len(_LOADED)
+    del own, core
+    gc.collect()
+    assert len(_LOADED) == before - 1
