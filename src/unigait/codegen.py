@@ -11,6 +11,7 @@ found, the function runs in CasADi's virtual machine and a warning says so.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import os
 import shutil
@@ -235,3 +236,40 @@ def cached_function(name: str, identity: bytes, build: Callable[[], ca.Function]
     serialised function it is derived from and how) exists: then ``build`` is not called.  With
     no C compiler, ``build()`` itself (CasADi's virtual machine) and a warning."""
     return cached_functions([(name, identity, build)], flags=flags)[0]
+
+
+@functools.cache
+def source_digest() -> bytes:
+    """sha256 of every Python file of the unigait package (their paths and bytes) and CasADi's
+    version: a change to any of them changes the key of every ``saved_function``."""
+    root = Path(__file__).parent
+    h = hashlib.sha256(ca.__version__.encode())
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
+    return h.digest()
+
+
+def saved_function(name: str, identity: bytes, build: Callable[[], ca.Function]) -> ca.Function:
+    """The CasADi function ``build()`` makes, kept in ``cache_dir()/functions``, keyed by
+    ``name``, ``identity`` (what it depends on besides unigait's code: a robot's
+    ``SymbolicModel.fingerprint``) and ``source_digest()``; loaded from there when present.  A
+    node function's SX graph takes 0.15-0.3 s to build in Python and 10 ms to load, so a new
+    process plans its first gait about 0.7 s sooner.  A file that cannot be read is built again;
+    where the cache cannot be written the function is only built.  Written under a temporary
+    name and renamed, so a half-written file is never loaded."""
+    key = hashlib.sha256(name.encode() + b"\0" + identity + source_digest()).hexdigest()[:20]
+    path = cache_dir() / "functions" / f"{name}_{key}.casadi"
+    if path.exists():
+        try:
+            return ca.Function.load(str(path))
+        except RuntimeError:
+            pass
+    fn = build()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        partial = path.with_name(f"{path.name}.{os.getpid()}.partial")
+        fn.save(str(partial))
+        os.replace(partial, path)
+    except (OSError, RuntimeError):
+        pass
+    return fn

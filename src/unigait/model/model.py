@@ -7,6 +7,8 @@ q = [p_b (3), quaternion x y z w (4), joints (n)]) for checks and benchmarks.
 
 from __future__ import annotations
 
+import hashlib
+import pickle
 from functools import cached_property
 
 import casadi as ca
@@ -25,6 +27,14 @@ class SymbolicModel:
         self.tree = robot.tree
         self.n = robot.n
         self.nv = 6 + robot.n
+
+    @cached_property
+    def fingerprint(self) -> bytes:
+        """sha256 of what this model's expressions read of the robot (its tree, legs and joint
+        names, pickled): with unigait's code, the identity of every function built from them
+        (``unigait.codegen.saved_function``)."""
+        r = self.robot
+        return hashlib.sha256(pickle.dumps((r.tree, r.legs, r.joint_names), protocol=4)).digest()
 
     # ------------------------------------------------------------ expressions
     def body_poses(self, R_b, p_b, q) -> list[rbd.Pose]:

@@ -9,6 +9,7 @@ import weakref
 import casadi as ca
 import numpy as np
 
+from unigait.codegen import saved_function
 from unigait.errors import UnigaitError
 from unigait.model.anchor import anchor_base_pose, flat_sole_pose
 from unigait.model.model import SymbolicModel
@@ -33,7 +34,9 @@ class PoseIK:
         """Per anchor side: (q, anchor, Rb, pb, Ro, po) -> (r (12,), dr/dq (12, n), dense); built once
         per model."""
         if self.model not in _RESIDUALS:
-            _RESIDUALS[self.model] = {side: _residual(self.model, side) for side in SIDES}
+            m = self.model  # kept on disk for the robot (unigait.codegen.saved_function)
+            _RESIDUALS[m] = {side: saved_function(f"ik_{side}", m.fingerprint, lambda side=side: _residual(m, side))
+                             for side in SIDES}
         return _RESIDUALS[self.model]
 
     def _call(self, side: str):

@@ -29,6 +29,7 @@ from functools import cached_property
 
 import casadi as ca
 
+from unigait.codegen import saved_function
 from unigait.model.anchor import anchor_base_motion, flat_sole_pose
 from unigait.model.contact import shift_moment, total_contact_wrench, zmp
 from unigait.model.model import SymbolicModel
@@ -98,12 +99,17 @@ class NodeFunctions:
         """The node function of (anchor, given) (see module docstring), built once."""
         key = (anchor_side, given)
         if key not in self._nodes:
-            syms = self._symbols()
-            self._nodes[key] = ca.Function(
-                f"node_{anchor_side}_{given}", list(syms), self._node_expr(anchor_side, given, *syms),
-                ["q", "dq", "ddq", "w_given", "anchor", "frame"], list(NODE_OUT),
-            )
+            def build():
+                syms = self._symbols()
+                return ca.Function(f"node_{anchor_side}_{given}", list(syms), self._node_expr(anchor_side, given, *syms),
+                                   ["q", "dq", "ddq", "w_given", "anchor", "frame"], list(NODE_OUT))
+
+            self._nodes[key] = self._saved(f"node_{anchor_side}_{given}", build)
         return self._nodes[key]
+
+    def _saved(self, name: str, build) -> ca.Function:
+        """``build()``'s function, kept on disk for this robot (``unigait.codegen.saved_function``)."""
+        return saved_function(name, self.model.fingerprint, build)
 
     def _poses(self, anchor_side: str):
         """(q, dq, ddq, anchor) symbols and the world poses of every body with ``anchor_side``'s
@@ -132,7 +138,7 @@ class NodeFunctions:
     @cached_property
     def motion(self) -> dict[str, ca.Function]:
         """anchor side -> motion function (sole twists and their rates, ankle positions)."""
-        return {s: self._build_motion(s) for s in SIDES}
+        return {s: self._saved(f"motion_{s}", lambda s=s: self._build_motion(s)) for s in SIDES}
 
     def _build_corners(self, anchor_side: str) -> ca.Function:
         m = self.model
@@ -148,7 +154,7 @@ class NodeFunctions:
         """anchor side -> (q (n,), anchor (3,)) -> heights (8,) [m] of the sole corners above the
         ground, left then right, each in ``Sole.corners_local`` order: kinematics only, for
         bounds on a grid denser than the nodes (``terms.add_clearance_grid``)."""
-        return {s: self._build_corners(s) for s in SIDES}
+        return {s: self._saved(f"corners_{s}", lambda s=s: self._build_corners(s)) for s in SIDES}
 
     # ------------------------------------------------------------- cores (for lifting)
     def node_core(self, anchor_side: str, given: str) -> ca.Function:
@@ -157,11 +163,14 @@ class NodeFunctions:
         with ``core_outputs``."""
         key = f"node_{anchor_side}_{given}"
         if key not in self._cores:
-            n = self.n
-            z, p = ca.SX.sym("z", 3 * n + 6), ca.SX.sym("p", 7)
-            out = self.node(anchor_side, given)(z[:n], z[n:2 * n], z[2 * n:3 * n], z[3 * n:], p[:3], p[3:])
-            out = [o for k, o in zip(NODE_OUT, out) if k in CORE_OUT]
-            self._cores[key] = ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
+            def build():
+                n = self.n
+                z, p = ca.SX.sym("z", 3 * n + 6), ca.SX.sym("p", 7)
+                out = self.node(anchor_side, given)(z[:n], z[n:2 * n], z[2 * n:3 * n], z[3 * n:], p[:3], p[3:])
+                out = [o for k, o in zip(NODE_OUT, out) if k in CORE_OUT]
+                return ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
+
+            self._cores[key] = self._saved(f"core_{key}", build)
         return self._cores[key]
 
     def motion_core(self, anchor_side: str) -> ca.Function:
@@ -169,18 +178,24 @@ class NodeFunctions:
         outputs MOTION_OUT stacked (36,)."""
         key = f"motion_{anchor_side}"
         if key not in self._cores:
-            n = self.n
-            z, p = ca.SX.sym("z", 3 * n), ca.SX.sym("p", 3)
-            out = self.motion[anchor_side](z[:n], z[n:2 * n], z[2 * n:], p)
-            self._cores[key] = ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
+            def build():
+                n = self.n
+                z, p = ca.SX.sym("z", 3 * n), ca.SX.sym("p", 3)
+                out = self.motion[anchor_side](z[:n], z[n:2 * n], z[2 * n:], p)
+                return ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
+
+            self._cores[key] = self._saved(f"core_{key}", build)
         return self._cores[key]
 
     def corners_core(self, anchor_side: str) -> ca.Function:
         """``corners`` as a core function: z = q (n,), p = anchor (3,) -> y = heights (8,)."""
         key = f"corners_{anchor_side}"
         if key not in self._cores:
-            z, p = ca.SX.sym("z", self.n), ca.SX.sym("p", 3)
-            self._cores[key] = ca.Function(key, [z, p], [self.corners[anchor_side](z, p)], ["z", "p"], ["y"])
+            def build():
+                z, p = ca.SX.sym("z", self.n), ca.SX.sym("p", 3)
+                return ca.Function(key, [z, p], [self.corners[anchor_side](z, p)], ["z", "p"], ["y"])
+
+            self._cores[key] = self._saved(f"core_{key}", build)
         return self._cores[key]
 
 
