@@ -67,3 +67,20 @@ def test_node_functions_from_the_cache_are_the_built_ones(kid13, tmp_path, monke
     other.__dict__["fingerprint"] = b"another robot"
     NodeFunctions(other).node_core("left", "right")
     assert len(list((tmp_path / "functions").iterdir())) == 7
+
+
+def test_a_function_saved_by_other_sources_is_replaced(tmp_path, monkeypatch):
+    """Another source digest (an edit of unigait) is another key: the function is built again,
+    and its file replaces the one the older sources saved."""
+    import unigait.codegen as cg
+
+    monkeypatch.setenv("UNIGAIT_CACHE", str(tmp_path))
+    built: list[str] = []
+    saved_function("sv", b"one", _builder(built, 2.0))
+    saved_function("sv", b"two", _builder(built, 2.0))
+    before = sorted(p.name for p in (tmp_path / "functions").iterdir())
+    monkeypatch.setattr(cg, "source_digest", lambda: b"edited")
+    saved_function("sv", b"one", _builder(built, 2.0))
+    after = sorted(p.name for p in (tmp_path / "functions").iterdir())
+    assert built == ["built"] * 3 and len(after) == 2
+    assert len(set(before) & set(after)) == 1  # "two"'s file stayed, "one"'s old one went

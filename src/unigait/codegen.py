@@ -256,9 +256,11 @@ def saved_function(name: str, identity: bytes, build: Callable[[], ca.Function])
     node function's SX graph takes 0.15-0.3 s to build in Python and 10 ms to load, so a new
     process plans its first gait about 0.7 s sooner.  A file that cannot be read is built again;
     where the cache cannot be written the function is only built.  Written under a temporary
-    name and renamed, so a half-written file is never loaded."""
-    key = hashlib.sha256(name.encode() + b"\0" + identity + source_digest()).hexdigest()[:20]
-    path = cache_dir() / "functions" / f"{name}_{key}.casadi"
+    name and renamed, so a half-written file is never loaded; the same function (name and
+    identity) saved by other sources is removed then, so edits do not pile files up."""
+    who = hashlib.sha256(name.encode() + b"\0" + identity).hexdigest()[:12]
+    key = hashlib.sha256(who.encode() + source_digest()).hexdigest()[:16]
+    path = cache_dir() / "functions" / f"{name}_{who}_{key}.casadi"
     if path.exists():
         try:
             return ca.Function.load(str(path))
@@ -270,6 +272,9 @@ def saved_function(name: str, identity: bytes, build: Callable[[], ca.Function])
         partial = path.with_name(f"{path.name}.{os.getpid()}.partial")
         fn.save(str(partial))
         os.replace(partial, path)
+        for old in path.parent.glob(f"{name}_{who}_*.casadi"):  # the same function of older sources
+            if old != path:
+                old.unlink(missing_ok=True)
     except (OSError, RuntimeError):
         pass
     return fn
