@@ -34,6 +34,7 @@ from unigait.model.anchor import anchor_base_motion, flat_sole_pose
 from unigait.model.contact import shift_moment, total_contact_wrench, zmp
 from unigait.model.model import SymbolicModel
 from unigait.model.spatial import rot_z, vee
+from unigait.robot import Robot
 from unigait.robot.spec import SIDES
 
 NODE_OUT = ("tau", "F", "M", "zmp", "com", "base_p", "base_R",
@@ -199,7 +200,7 @@ class NodeFunctions:
         return self._cores[key]
 
 
-def node_functions(robot) -> NodeFunctions:
+def node_functions(robot: Robot) -> NodeFunctions:
     """``robot``'s NodeFunctions, made once per Robot object and kept on it: the gaits planned
     in one process (a walk's pieces, a benchmark's repeats, a re-plan) share their expressions
     and compiled derivatives (``unigait.oracle.core_derivatives``) instead of building and
