@@ -172,16 +172,11 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
     if sched is not None:
         job = start_job(lambda inbox: _start_gait(robot, p, sched, q0, heights, cyc, inbox, verbose=verbose,
                                                   ipopt=ipopt, warm=warm.get("start")), parallel=parallel)
-    try:
-        csol, cres = solve_piece(cyc, verbose=verbose, ipopt=ipopt, label="cyclic step", warm=warm.get("cyclic"))
-    except BaseException:
-        if job is not None:
-            job.cancel()
-        raise
-    if job is not None:
-        job.send(cres.x)
     stop = stop_res = None
     try:
+        csol, cres = solve_piece(cyc, verbose=verbose, ipopt=ipopt, label="cyclic step", warm=warm.get("cyclic"))
+        if job is not None:
+            job.send(cres.x)
         if "stop" in parts:
             # solved in its own frame (stance foot at x = 0) from the cyclic step's start state and
             # placed: the same problem for every N, whatever the rounding of footholds far along x
@@ -193,7 +188,8 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
                                    JointState.at_rest(q0), heights=heights, nodefns=cyc.fns, joins=(csol, "start"))
             stop_res = solve_result(stop, verbose=verbose, ipopt=ipopt, label="stop gait",
                                     start=warm["stop"].guess(stop) if "stop" in warm else None)
-    except BaseException:  # the stop gait failed (or an interrupt): the start gait is not waited for
+    except BaseException:  # the cyclic step or the stop gait failed (or an interrupt): the start gait is
+        # not waited for
         if job is not None:
             job.cancel()
         raise

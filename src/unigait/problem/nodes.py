@@ -102,7 +102,8 @@ class NodeFunctions:
         if key not in self._nodes:
             def build():
                 syms = self._symbols()
-                return ca.Function(f"node_{anchor_side}_{given}", list(syms), self._node_expr(anchor_side, given, *syms),
+                return ca.Function(f"node_{anchor_side}_{given}", list(syms),
+                                   self._node_expr(anchor_side, given, *syms),
                                    ["q", "dq", "ddq", "w_given", "anchor", "frame"], list(NODE_OUT))
 
             self._nodes[key] = self._saved(f"node_{anchor_side}_{given}", build)
@@ -111,6 +112,12 @@ class NodeFunctions:
     def _saved(self, name: str, build) -> ca.Function:
         """``build()``'s function, kept on disk for this robot (``unigait.codegen.saved_function``)."""
         return saved_function(name, self.model.fingerprint, build)
+
+    def _core(self, key: str, build) -> ca.Function:
+        """The core ``key``: ``build()``'s, made (or loaded) once."""
+        if key not in self._cores:
+            self._cores[key] = self._saved(f"core_{key}", build)
+        return self._cores[key]
 
     def _poses(self, anchor_side: str):
         """(q, dq, ddq, anchor) symbols and the world poses of every body with ``anchor_side``'s
@@ -163,41 +170,38 @@ class NodeFunctions:
         (3 n + 6,), p = (anchor, frame) (7,) -> y = the outputs CORE_OUT stacked (69,); read them
         with ``core_outputs``."""
         key = f"node_{anchor_side}_{given}"
-        if key not in self._cores:
-            def build():
-                n = self.n
-                z, p = ca.SX.sym("z", 3 * n + 6), ca.SX.sym("p", 7)
-                out = self.node(anchor_side, given)(z[:n], z[n:2 * n], z[2 * n:3 * n], z[3 * n:], p[:3], p[3:])
-                out = [o for k, o in zip(NODE_OUT, out) if k in CORE_OUT]
-                return ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
 
-            self._cores[key] = self._saved(f"core_{key}", build)
-        return self._cores[key]
+        def build():
+            n = self.n
+            z, p = ca.SX.sym("z", 3 * n + 6), ca.SX.sym("p", 7)
+            out = self.node(anchor_side, given)(z[:n], z[n:2 * n], z[2 * n:3 * n], z[3 * n:], p[:3], p[3:])
+            out = [o for k, o in zip(NODE_OUT, out) if k in CORE_OUT]
+            return ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
+
+        return self._core(key, build)
 
     def motion_core(self, anchor_side: str) -> ca.Function:
         """``motion`` as a core function: z = (q, dq, ddq) (3 n,), p = anchor (3,) -> y = the
         outputs MOTION_OUT stacked (36,)."""
         key = f"motion_{anchor_side}"
-        if key not in self._cores:
-            def build():
-                n = self.n
-                z, p = ca.SX.sym("z", 3 * n), ca.SX.sym("p", 3)
-                out = self.motion[anchor_side](z[:n], z[n:2 * n], z[2 * n:], p)
-                return ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
 
-            self._cores[key] = self._saved(f"core_{key}", build)
-        return self._cores[key]
+        def build():
+            n = self.n
+            z, p = ca.SX.sym("z", 3 * n), ca.SX.sym("p", 3)
+            out = self.motion[anchor_side](z[:n], z[n:2 * n], z[2 * n:], p)
+            return ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
+
+        return self._core(key, build)
 
     def corners_core(self, anchor_side: str) -> ca.Function:
         """``corners`` as a core function: z = q (n,), p = anchor (3,) -> y = heights (8,)."""
         key = f"corners_{anchor_side}"
-        if key not in self._cores:
-            def build():
-                z, p = ca.SX.sym("z", self.n), ca.SX.sym("p", 3)
-                return ca.Function(key, [z, p], [self.corners[anchor_side](z, p)], ["z", "p"], ["y"])
 
-            self._cores[key] = self._saved(f"core_{key}", build)
-        return self._cores[key]
+        def build():
+            z, p = ca.SX.sym("z", self.n), ca.SX.sym("p", 3)
+            return ca.Function(key, [z, p], [self.corners[anchor_side](z, p)], ["z", "p"], ["y"])
+
+        return self._core(key, build)
 
 
 def node_functions(robot: Robot) -> NodeFunctions:
