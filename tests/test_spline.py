@@ -275,3 +275,29 @@ def test_bad_call_arguments():
         gauss_legendre([1.0, 0.0], 2)
     # within 1e-12 of the span a time counts as the end knot (rounding in t0 + k*dt)
     assert s.section_of(KNOTS[-1] + 1e-15)[0] == s.n_sections - 1
+
+
+def test_bspline_values_are_scipys_design_matrix(rng):
+    """unigait's Cox-de Boor recurrence gives scipy's B-spline values (its own replaces scipy's so
+    that a plan does not import scipy.interpolate): random degrees, knots and multiplicities,
+    times inside the sections, on the knots and at both ends."""
+    from scipy.interpolate import BSpline
+
+    from unigait.spline import bspline_values
+
+    for _ in range(300):
+        k = int(rng.integers(1, 6))
+        knots = np.sort(np.concatenate([[0.0, 1.0], rng.uniform(0, 1, int(rng.integers(1, 10)))]))
+        mult = int(rng.integers(1, k + 1))
+        t = np.concatenate([[knots[0]] * (k + 1), np.repeat(knots[1:-1], mult), [knots[-1]] * (k + 1)])
+        x = np.concatenate([rng.uniform(0, 1, 15), knots])
+        D = bspline_values(x, t, k)
+        # the same operations in the same order: with scipy 1.17 equal to the last bit (the
+        # tolerance leaves room for another scipy's rounding)
+        np.testing.assert_allclose(D, BSpline.design_matrix(x, t, k).toarray(), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(D.sum(axis=1), 1.0, atol=1e-14)  # a partition of unity
+        assert (D >= 0).all()
+    with pytest.raises(ValueError, match="outside the knots' span"):
+        bspline_values([1.5], [0, 0, 1, 1], 1)
+    with pytest.raises(ValueError, match="at least 2 k"):
+        bspline_values([0.5], [0, 0, 1], 1)

@@ -27,8 +27,10 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-# scipy (linalg, interpolate, sparse) is imported in the functions that use it: at the top it
-# would add about 0.5 s to importing any module that needs a spline, as unigait.walk does.
+# scipy (linalg, sparse) is imported in the functions that use it: at the top it would add about
+# 0.5 s to importing any module that needs a spline, as unigait.walk does.  The B-spline values
+# are computed here (``bspline_values``), not by scipy.interpolate, whose import (with
+# scipy.optimize and scipy.spatial) took 0.2-0.45 s of every new process's first plan.
 
 __all__ = ["QuarticSpline", "Sampler", "gauss_legendre"]
 
@@ -64,6 +66,41 @@ def _check_derivative(derivative: int) -> int:
 
 def _is_casadi(x: Any) -> bool:
     return isinstance(x, (ca.SX, ca.MX, ca.DM))
+
+
+
+def bspline_values(x: ArrayLike, t: ArrayLike, k: int) -> np.ndarray:
+    """The B-splines of degree ``k`` on the knots ``t`` (nt,) at the times ``x`` (m,), each in
+    ``[t[k], t[nt - k - 1]]``: the dense design matrix (m, nt - k - 1), row i holding the k + 1
+    splines that can be nonzero at x[i].
+
+    Cox-de Boor's recurrence in the order of scipy's ``BSpline.design_matrix`` (``_deBoor_D``:
+    the same operations on the same numbers, so the same bits; tests/test_spline.py compares
+    them), for each x on its interval ``t[l] <= x < t[l + 1]`` (the last one closed)."""
+    x, t = np.asarray(x, dtype=float), np.asarray(t, dtype=float)
+    n = len(t) - k - 1
+    if n < k + 1 or np.any(np.diff(t) < 0):
+        raise ValueError(f"knots: {len(t)} of them, sorted, at least 2 k + 2 = {2 * k + 2} needed")
+    if np.any(x < t[k]) or np.any(x > t[n]):
+        raise ValueError(f"times outside the knots' span [{t[k]}, {t[n]}]")
+    ell = np.minimum(np.searchsorted(t, x, side="right") - 1, n - 1)
+    while np.any(t[ell] == t[ell + 1]):  # x == t[n] with t[n - 1] == t[n]: the last proper interval
+        ell = np.where(t[ell] == t[ell + 1], ell - 1, ell)
+    h = np.zeros((len(x), k + 1))
+    h[:, 0] = 1.0
+    for j in range(1, k + 1):
+        hh = h[:, :j].copy()
+        h[:, 0] = 0.0
+        for m in range(1, j + 1):
+            xb, xa = t[ell + m], t[ell + m - j]
+            same = xb == xa
+            with np.errstate(divide="ignore", invalid="ignore"):
+                w = hh[:, m - 1] / (xb - xa)
+            h[:, m - 1] = np.where(same, h[:, m - 1], h[:, m - 1] + w * (xb - x))
+            h[:, m] = np.where(same, 0.0, w * (x - xa))
+    D = np.zeros((len(x), n))
+    D[np.arange(len(x))[:, None], ell[:, None] - k + np.arange(k + 1)[None, :]] = h
+    return D
 
 
 class QuarticSpline:
@@ -247,8 +284,6 @@ class QuarticSpline:
             (the convex-hull property).
         """
         if self._local is None:
-            import scipy.interpolate
-
             t = self._extended_knots()
             # each section's power coefficients from 5 interior samples of the B-splines: exact
             # (a quartic through 5 points), the Vandermonde of these tau is well conditioned
@@ -257,7 +292,7 @@ class QuarticSpline:
             L = np.zeros((self.n_coeffs, self.n_free))
             for k in range(self.n_sections):
                 x = self.knots[k] + tau * self._h[k]
-                D = scipy.interpolate.BSpline.design_matrix(x, t, DEGREE).toarray()
+                D = bspline_values(x, t, DEGREE)
                 L[_NC * k: _NC * (k + 1)] = V_inv @ D
             L[np.abs(L) < 1e-13] = 0.0
             L.setflags(write=False)

@@ -61,12 +61,34 @@ class Polygon:
         return {"vertices": self.vertices.tolist(), "A": self.A.tolist(), "b": self.b.tolist()}
 
 
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """Indices of the convex hull's vertices of ground points (k, 2), counter-clockwise from the
+    point of least x (of least y among those); points on an edge are not vertices.  Andrew's
+    monotone chain (not scipy.spatial, whose import took 0.3 s of a new process's first plan)."""
+    P = np.asarray(points, dtype=float)
+    order = np.lexsort((P[:, 1], P[:, 0]))
+
+    def chain(idx) -> list[int]:
+        out: list[int] = []
+        for i in idx:
+            while len(out) >= 2:
+                o, a = P[out[-2]], P[out[-1]]
+                if (a[0] - o[0]) * (P[i, 1] - o[1]) - (a[1] - o[1]) * (P[i, 0] - o[0]) > 0:
+                    break
+                out.pop()
+            out.append(int(i))
+        return out
+
+    lower, upper = chain(order), chain(order[::-1])
+    hull = lower[:-1] + upper[:-1]
+    if len(hull) < 3:
+        raise ParameterError(f"the contact points {P.tolist()} span no area: no support polygon")
+    return np.array(hull)
+
+
 def support_polygon(points: np.ndarray, margin: float) -> Polygon:
     """Convex hull of ground points (k, 2), each edge moved inward by ``margin`` [m]."""
-    from scipy.spatial import ConvexHull  # here, not at the top: scipy.spatial takes ~0.5 s to import
-
-    hull = ConvexHull(points)
-    v = points[hull.vertices]  # counter-clockwise
+    v = points[convex_hull(points)]  # counter-clockwise
     edges = np.roll(v, -1, axis=0) - v
     normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
@@ -77,9 +99,17 @@ def support_polygon(points: np.ndarray, margin: float) -> Polygon:
         A2 = np.stack([normals[i - 1], normals[i]])
         verts.append(np.linalg.solve(A2, np.array([b[i - 1], b[i]])))
     verts = np.array(verts)
-    if margin > 0 and ConvexHull(verts).volume <= 0:
+    # each corner of the shrunk polygon must lie inside every other edge: a margin wider than the
+    # polygon turns it inside out, and its corners then break the opposite edges
+    if margin > 0 and (np.any(normals @ verts.T > b[:, None] + 1e-12) or _area(verts) <= 0):
         raise ParameterError(f"zmp_margin = {margin} m leaves no support polygon")
     return Polygon(verts, normals, b)
+
+
+def _area(v: np.ndarray) -> float:
+    """Signed area [m^2] of the polygon of vertices v (k, 2), positive counter-clockwise."""
+    x, y = v[:, 0], v[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,78 @@ from unigait.problem.transcription import Transcription
 from unigait.spline import section_grid
 
 
+class Pchip:
+    """Monotone piecewise cubic through key points (Fritsch-Carlson derivatives, the ends by
+    Moler's one-sided estimate): x (n,) strictly increasing [s], y (n, ...) values.  Calling it at
+    t (a time or times, [s]) gives the values (t.shape + y.shape[1:]), extrapolated past the ends.
+
+    scipy's ``PchipInterpolator``, written out in the same operations (the same bits; compared in
+    tests/test_guess.py), so that a plan need not import scipy.interpolate (0.2-0.45 s)."""
+
+    def __init__(self, x, y):
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        if x.ndim != 1 or len(x) < 2 or y.shape[:1] != x.shape:
+            raise ValueError(f"Pchip: x {x.shape} must be (n,) with n >= 2 and y (n, ...); y is {y.shape}")
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+            raise ValueError("Pchip: x and y must be finite")
+        dx = np.diff(x)
+        if np.any(dx <= 0):
+            raise ValueError("Pchip: x must be strictly increasing")
+        d = self._derivatives(x.reshape((len(x),) + (1,) * (y.ndim - 1)), y)
+        dxr = dx.reshape((len(dx),) + (1,) * (y.ndim - 1))
+        slope = np.diff(y, axis=0) / dxr
+        t = (d[:-1] + d[1:] - 2 * slope) / dxr
+        self.x = x
+        self.c = np.stack((t / dxr, (slope - d[:-1]) / dxr - t, d[:-1], y[:-1]))  # (4, n - 1, ...)
+
+    @staticmethod
+    def _derivatives(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        shape = y.shape
+        if y.ndim == 1:
+            x, y = x[:, None], y[:, None]
+        hk = x[1:] - x[:-1]
+        mk = (y[1:] - y[:-1]) / hk
+        if y.shape[0] == 2:  # two points: the line
+            dk = np.zeros_like(y)
+            dk[0] = mk
+            dk[1] = mk
+            return dk.reshape(shape)
+        smk = np.sign(mk)
+        flat = (smk[1:] != smk[:-1]) | (mk[1:] == 0) | (mk[:-1] == 0)
+        w1 = 2 * hk[1:] + hk[:-1]
+        w2 = hk[1:] + 2 * hk[:-1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            whmean = (w1 / mk[:-1] + w2 / mk[1:]) / (w1 + w2)
+        dk = np.zeros_like(y)
+        dk[1:-1][flat] = 0.0
+        dk[1:-1][~flat] = 1.0 / whmean[~flat]
+        dk[0] = Pchip._edge(hk[0], hk[1], mk[0], mk[1])
+        dk[-1] = Pchip._edge(hk[-1], hk[-2], mk[-1], mk[-2])
+        return dk.reshape(shape)
+
+    @staticmethod
+    def _edge(h0, h1, m0, m1) -> np.ndarray:
+        d = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+        mask = np.sign(d) != np.sign(m0)
+        mmm = ~mask & (np.sign(m0) != np.sign(m1)) & (np.abs(d) > 3.0 * np.abs(m0))
+        d[mask] = 0.0
+        d[mmm] = 3.0 * m0[mmm]
+        return d
+
+    def __call__(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        tt = t.ravel()
+        i = np.clip(np.searchsorted(self.x, tt, side="right") - 1, 0, len(self.x) - 2)
+        s = (tt - self.x[i]).reshape((len(tt),) + (1,) * (self.c.ndim - 2))
+        c = self.c[:, i]
+        res, z = np.zeros_like(c[0]), np.ones_like(s)
+        for k in range(4):  # scipy's PPoly order: the constant first, powers of s built by products
+            res = res + c[3 - k] * z
+            if k < 3:
+                z = z * s
+        return res.reshape(t.shape + self.c.shape[2:])
+
+
 def smoothstep(u: np.ndarray | float) -> np.ndarray | float:
     u = np.clip(u, 0.0, 1.0)
     return u * u * (3 - 2 * u)

@@ -11,13 +11,11 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
-from scipy.interpolate import PchipInterpolator
-
 from unigait.gait.kick import check_kick, kick_schedule
 from unigait.gait.params import KickParams
 from unigait.problem import terms
 from unigait.problem.base import GaitProblem
-from unigait.problem.guess import fit_joint_guess, wrench_guess
+from unigait.problem.guess import Pchip, fit_joint_guess, wrench_guess
 from unigait.problem.nodes import NodeFunctions
 from unigait.problem.sequence import JointState, standing_posture
 from unigait.robot import Robot
@@ -104,12 +102,12 @@ class KickProblem(GaitProblem):
         hold_k, hold_s = s.phases[0].footholds[kick], s.phases[0].footholds[stance]
         half = r.legs[kick].sole.length / 2
         z0 = terms.standing_base_height(r) - p.squat - 0.01
-        base = PchipInterpolator([ev["t1_standing"], ev["t2_stable"], ev["t6_stable"], ev["t7_standing"]],
+        base = Pchip([ev["t1_standing"], ev["t2_stable"], ev["t6_stable"], ev["t7_standing"]],
                                  [0.0, 0.8 * hold_s.y, 0.8 * hold_s.y, 0.0])
         keys_t = [ev["t2_stable"], ev["t3_lifted"], ev["t4_ball"], ev["t5_x_max"], ev["t6_stable"]]
         keys_x = [hold_k.x, hold_k.x - 0.02, p.ball_x - half, p.ball_x + p.follow_through - half, hold_k.x]
         keys_z = [0.0, p.lift_height, 0.02, 0.03, 0.0]
-        fx, fz = PchipInterpolator(keys_t, keys_x), PchipInterpolator(keys_t, keys_z)
+        fx, fz = Pchip(keys_t, keys_x), Pchip(keys_t, keys_z)
 
         def targets(t: float):
             ph = s.phase_at(t)

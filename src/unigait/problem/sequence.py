@@ -19,7 +19,7 @@ from unigait.gait.schedule import Contact, Foothold, Schedule
 from unigait.problem import terms
 from unigait.problem.base import GaitProblem
 from unigait.problem.boundary import set_state, state_row_names
-from unigait.problem.guess import (bent_posture, blend_joint_guess, fit_joint_guess, pitched_about_edge,
+from unigait.problem.guess import (Pchip, bent_posture, blend_joint_guess, fit_joint_guess, pitched_about_edge,
                                    rolling_sole, rot_y, smoothstep, wrench_guess)
 from unigait.problem.ik import PoseIK
 from unigait.problem.nodes import NodeFunctions
@@ -176,9 +176,7 @@ class SequenceProblem(GaitProblem):
         keys_t.append(s.t1)
         keys_xy.append(b1[:2])
         keys_xy = np.array(keys_xy)
-        from scipy.interpolate import PchipInterpolator
-
-        path = PchipInterpolator(np.array(keys_t), keys_xy, axis=0)
+        path = Pchip(np.array(keys_t), keys_xy)
         hold_of = {}  # swing foot: origin and target footholds and times per step
         for ph in s.phases:
             if ph.kind == "ssp_rise":
