@@ -84,10 +84,20 @@ def _triplets(spy: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
 
 def _ccs(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]) -> tuple[ca.Sparsity, np.ndarray]:
     """The sparsity of the (row, col) pairs (repeats allowed) and each pair's nonzero index in it."""
-    key = cols * shape[0] + rows
-    uniq, index = np.unique(key, return_inverse=True)
+    key = np.asarray(cols, dtype=np.int64) * shape[0] + rows
+    # np.unique(key, return_inverse=True) by hand: a stable argsort is a third of its time here
+    order = np.argsort(key, kind="stable")
+    sk = key[order]
+    new = np.empty(len(sk), bool)
+    new[:1] = True
+    np.not_equal(sk[1:], sk[:-1], out=new[1:])
+    uniq = sk[new]
+    index = np.empty(len(key), np.int64)
+    index[order] = np.cumsum(new) - 1
     colind = np.concatenate([[0], np.cumsum(np.bincount(uniq // shape[0], minlength=shape[1]))])
-    return ca.Sparsity(shape[0], shape[1], colind.tolist(), (uniq % shape[0]).tolist()), index
+    # one list for Sparsity.compressed: half the time of the constructor's two (the paper walk's
+    # start gait's Jacobian, 325k nonzeros: 25 ms against 46 ms)
+    return ca.Sparsity.compressed(np.concatenate([shape, colind, uniq % shape[0]]).tolist()), index
 
 
 def used_rows(nY: int, *sparsities: ca.Sparsity) -> np.ndarray:
@@ -134,15 +144,16 @@ class Evaluations:
         self.loc_y = np.arange(len(self.of_y)) - np.repeat(self.y0, self.ny)
         srow, scol, sval, self.ev_row, self.cols, self.Sb = [], [], [], [], [], []
         nsnz = nsrow = 0
-        for e in range(E):
-            Se = S[z0[e]: z0[e] + nz[e]]
-            C = np.unique(Se.indices)
-            local = np.searchsorted(C, Se.indices)
+        for e in range(E):  # each evaluation's rows of S, sliced by hand (scipy's slicing took 0.2 ms each)
+            p0, p1 = S.indptr[z0[e]], S.indptr[z0[e] + nz[e]]
+            indptr, indices = S.indptr[z0[e]: z0[e] + nz[e] + 1] - p0, S.indices[p0:p1]
+            C = np.unique(indices)
+            local = np.searchsorted(C, indices)
             m = np.zeros((nz[e], len(C)))
-            m[np.repeat(np.arange(nz[e]), np.diff(Se.indptr)), local] = 1.0
+            m[np.repeat(np.arange(nz[e]), np.diff(indptr)), local] = 1.0
             self.cols.append(C), self.Sb.append(m), self.ev_row.append(nsrow)
-            srow.append(Se.indptr + nsnz), scol.append(local), sval.append(Se.data)
-            nsnz, nsrow = nsnz + Se.nnz, nsrow + len(Se.indptr)
+            srow.append(indptr + nsnz), scol.append(local), sval.append(S.data[p0:p1])
+            nsnz, nsrow = nsnz + (p1 - p0), nsrow + len(indptr)
         self.srow, self.scol = np.concatenate(srow), np.concatenate(scol)
         self.sval = np.ascontiguousarray(np.concatenate(sval), dtype=float)
         self.ncol = np.array([len(c) for c in self.cols])

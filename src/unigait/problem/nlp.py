@@ -184,12 +184,14 @@ class NLP:
         scale = np.linalg.norm(A, axis=1)
         A, rhs = A / scale[:, None], rhs / scale
         # in order: row k depends on the independent rows before it iff its residual is tiny
-        keep, dep, basis = [], [], np.zeros((0, A.shape[1]))
+        # (the basis grows in place: stacking a copy per row cost the start gait's build 0.05 s)
+        keep, dep, space = [], [], np.zeros((min(len(A), A.shape[1]), A.shape[1]))
         for k in range(len(A)):
+            basis = space[:len(keep)]
             v = A[k] - basis.T @ (basis @ A[k])
             v -= basis.T @ (basis @ v)  # once more, for orthogonality to rounding
             if np.linalg.norm(v) > tol:
-                basis = np.vstack([basis, v / np.linalg.norm(v)])
+                space[len(keep)] = v / np.linalg.norm(v)
                 keep.append(k)
             else:
                 dep.append(k)
