@@ -96,9 +96,9 @@ def test_support_polygons_are_shrunk_hulls(kid13):
     np.testing.assert_allclose(sorted(square.vertices.tolist()), [[0.1, 0.1], [0.1, 0.9], [0.9, 0.1], [0.9, 0.9]])
 
 
-def test_convex_hull_is_qhulls_from_the_rear_right_corner(rng):
+def test_convex_hull_is_qhulls_from_the_front_left_corner(rng):
     """unigait's hull (which spares a plan scipy.spatial's import) has qhull's vertices in qhull's
-    counter-clockwise order, started at the point of least y (then least x); points inside or on
+    counter-clockwise order, started at the point of greatest y (then greatest x); points inside or on
     an edge are not vertices."""
     from scipy.spatial import ConvexHull
 
@@ -107,9 +107,9 @@ def test_convex_hull_is_qhulls_from_the_rear_right_corner(rng):
         ours, theirs = convex_hull(P).tolist(), ConvexHull(P).vertices.tolist()
         k = ours.index(theirs[0])
         assert ours[k:] + ours[:k] == theirs
-        assert ours[0] == np.lexsort((P[:, 0], P[:, 1]))[0]
+        assert ours[0] == np.lexsort((-P[:, 0], -P[:, 1]))[0]
     square = np.array([[1, 1], [0, 0], [1, 0], [0.5, 0], [0, 1.0], [0.5, 0.5]])  # an edge point, an inside one
-    assert convex_hull(square).tolist() == [1, 2, 0, 4]
+    assert convex_hull(square).tolist() == [0, 4, 1, 2]
     with pytest.raises(ParameterError, match="span no area"):
         convex_hull(np.array([[0, 0], [1, 1], [2, 2.0]]))
 

@@ -63,12 +63,13 @@ class Polygon:
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
     """Indices of the convex hull's vertices of ground points (k, 2), counter-clockwise from the
-    point of least y (of least x among those: a foot's rear right corner); points on an edge are
-    not vertices.  Andrew's monotone chain (not scipy.spatial's qhull, whose import took 0.3 s of
-    a new process's first plan).  The start orders each polygon's ZMP rows, which moves the
-    solver's rounding: over nine gaits (the presets, two walks' pieces, the kick) this start takes
-    325 iterations, as qhull's order did, the least x 330 (the paper walk's stop gait 46 instead
-    of 41), the greatest x 331 and the greatest y 326."""
+    point of greatest y (of greatest x among those: a foot's front left corner); points on an
+    edge are not vertices.  Andrew's monotone chain (not scipy.spatial's qhull, whose import took
+    0.3 s of a new process's first plan).  The first vertex orders each polygon's ZMP rows, which
+    moves the solver's rounding.  Over nine gaits (the presets, two walks' pieces, the kick) this
+    start takes qhull's 325 iterations, each gait as many as with qhull, to costs within 1.2e-7
+    relative; the least y took 323 (the paper walk's stop gait 39, to a cost 2e-5 higher), the
+    least x 330 and the greatest x 326."""
     P = np.asarray(points, dtype=float)
     order = np.lexsort((P[:, 1], P[:, 0]))
 
@@ -87,7 +88,7 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
     hull = lower[:-1] + upper[:-1]
     if len(hull) < 3:
         raise ParameterError(f"the contact points {P.tolist()} span no area: no support polygon")
-    first = int(np.lexsort((P[:, 0], P[:, 1]))[0])  # an extreme point: always a vertex
+    first = int(np.lexsort((-P[:, 0], -P[:, 1]))[0])  # an extreme point: always a vertex
     k = hull.index(first)
     return np.array(hull[k:] + hull[:k])
 
