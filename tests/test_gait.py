@@ -8,7 +8,7 @@ import pytest
 from unigait.cli import main
 from unigait.errors import ParameterError
 from unigait.gait.params import PRESETS, make_params
-from unigait.gait.schedule import Contact, convex_hull, cyclic_schedule, support_polygon
+from unigait.gait.schedule import Contact, cyclic_schedule, support_polygon
 
 
 def test_presets_match_the_paper():
@@ -94,24 +94,6 @@ def test_support_polygons_are_shrunk_hulls(kid13):
     assert heel.margin(np.array([p.step_length + 0.03, -p.foot_distance / 2])) < 0
     square = support_polygon(np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]), 0.1)
     np.testing.assert_allclose(sorted(square.vertices.tolist()), [[0.1, 0.1], [0.1, 0.9], [0.9, 0.1], [0.9, 0.9]])
-
-
-def test_convex_hull_is_qhulls_from_the_front_left_corner(rng):
-    """unigait's hull (which spares a plan scipy.spatial's import) has qhull's vertices in qhull's
-    counter-clockwise order, started at the point of greatest y (then greatest x); points inside or on
-    an edge are not vertices."""
-    from scipy.spatial import ConvexHull
-
-    for _ in range(300):
-        P = rng.normal(size=(int(rng.integers(3, 12)), 2))
-        ours, theirs = convex_hull(P).tolist(), ConvexHull(P).vertices.tolist()
-        k = ours.index(theirs[0])
-        assert ours[k:] + ours[:k] == theirs
-        assert ours[0] == np.lexsort((-P[:, 0], -P[:, 1]))[0]
-    square = np.array([[1, 1], [0, 0], [1, 0], [0.5, 0], [0, 1.0], [0.5, 0.5]])  # an edge point, an inside one
-    assert convex_hull(square).tolist() == [0, 4, 1, 2]
-    with pytest.raises(ParameterError, match="span no area"):
-        convex_hull(np.array([[0, 0], [1, 1], [2, 2.0]]))
 
 
 def test_a_margin_wider_than_the_polygon_is_refused():

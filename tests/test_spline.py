@@ -64,17 +64,6 @@ def test_nullspace_orthonormal_and_complete(continuity):
 
 
 
-@pytest.mark.parametrize("continuity", [1, 2, 3])
-def test_nullspace_is_scipys(continuity):
-    """The null space (numpy's SVD, so that a plan need not import scipy.linalg) spans what
-    scipy.linalg.null_space's does: the same projector."""
-    from scipy.linalg import null_space
-
-    s = QuarticSpline([0.0, 0.1, 0.25, 0.3, 0.6], n_dims=1, continuity=continuity)
-    A = s.continuity_matrix()
-    Z, Zs = s.nullspace(), null_space(A / np.linalg.norm(A, axis=1, keepdims=True))
-    np.testing.assert_allclose(Z @ Z.T, Zs @ Zs.T, atol=1e-13)
-
 @pytest.mark.parametrize("continuity", [0, 1, 2, 3])
 def test_local_basis_is_a_banded_basis_of_the_continuous_splines(continuity, rng):
     """Every column is continuous, the columns span all continuous splines (as many as the null

@@ -27,10 +27,10 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-# scipy.sparse is imported in the functions that use it: at the top it would slow the import of
-# any module that needs a spline, as unigait.walk does.  The B-spline values (``bspline_values``)
-# and the null space are computed here, not by scipy.interpolate and scipy.linalg, whose imports
-# (with scipy.optimize and scipy.spatial) took 0.3-0.6 s of every new process's first plan.
+# scipy (linalg, sparse) is imported in the functions that use it: at the top it would add about
+# 0.5 s to importing any module that needs a spline, as unigait.walk does.  The B-spline values
+# are computed here (``bspline_values``), not by scipy.interpolate, whose import (with
+# scipy.optimize) took 0.11-0.19 s of every new process's first plan.
 
 __all__ = ["QuarticSpline", "Sampler", "gauss_legendre"]
 
@@ -254,14 +254,11 @@ class QuarticSpline:
             if A.shape[0] == 0:
                 Z = np.eye(self.n_coeffs)
             else:
+                import scipy.linalg
+
                 # Row scaling does not change the null space but equalises 1/h^r magnitudes.
                 A = A / np.linalg.norm(A, axis=1, keepdims=True)
-                # scipy.linalg.null_space's steps with numpy's SVD (the same LAPACK routine,
-                # gesdd: the same bits on every gait's matrices here), so that a plan does not
-                # import scipy.linalg (0.1-0.2 s)
-                _, sv, vh = np.linalg.svd(A, full_matrices=True)
-                rank = int(np.sum(sv > np.amax(sv) * np.finfo(float).eps * max(A.shape)))
-                Z = vh[rank:, :].T.copy()
+                Z = scipy.linalg.null_space(A)
             Z.setflags(write=False)
             self._nullspace = Z
         return self._nullspace

@@ -61,41 +61,16 @@ class Polygon:
         return {"vertices": self.vertices.tolist(), "A": self.A.tolist(), "b": self.b.tolist()}
 
 
-def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Indices of the convex hull's vertices of ground points (k, 2), counter-clockwise from the
-    point of greatest y (of greatest x among those: a foot's front left corner); points on an
-    edge are not vertices.  Andrew's monotone chain (not scipy.spatial's qhull, whose import took
-    0.3 s of a new process's first plan).  The first vertex orders each polygon's ZMP rows, which
-    moves the solver's rounding.  Over nine gaits (the presets, two walks' pieces, the kick) this
-    start takes qhull's 325 iterations, each gait as many as with qhull, to costs within 1.2e-7
-    relative; the least y took 323 (the paper walk's stop gait 39, to a cost 2e-5 higher), the
-    least x 330 and the greatest x 326."""
-    P = np.asarray(points, dtype=float)
-    order = np.lexsort((P[:, 1], P[:, 0]))
-
-    def chain(idx) -> list[int]:
-        out: list[int] = []
-        for i in idx:
-            while len(out) >= 2:
-                o, a = P[out[-2]], P[out[-1]]
-                if (a[0] - o[0]) * (P[i, 1] - o[1]) - (a[1] - o[1]) * (P[i, 0] - o[0]) > 0:
-                    break
-                out.pop()
-            out.append(int(i))
-        return out
-
-    lower, upper = chain(order), chain(order[::-1])
-    hull = lower[:-1] + upper[:-1]
-    if len(hull) < 3:
-        raise ParameterError(f"the contact points {P.tolist()} span no area: no support polygon")
-    first = int(np.lexsort((-P[:, 0], -P[:, 1]))[0])  # an extreme point: always a vertex
-    k = hull.index(first)
-    return np.array(hull[k:] + hull[:k])
-
-
 def support_polygon(points: np.ndarray, margin: float) -> Polygon:
     """Convex hull of ground points (k, 2), each edge moved inward by ``margin`` [m]."""
-    v = points[convex_hull(points)]  # counter-clockwise
+    # qhull, here and not at the top: scipy.spatial takes 0.13-0.3 s to import.  Its vertices'
+    # order (counter-clockwise from a vertex of qhull's choosing) orders the ZMP rows, and so the
+    # solver's rounding: a monotone chain from the least x, y or greatest x or y took 323 to 330
+    # iterations over nine gaits against its 325, and 404 against 359 over the warm re-plans of
+    # ``benchmarks/solve.py --warm-grid`` (the dynamic walk's start gait 55 instead of 14)
+    from scipy.spatial import ConvexHull
+
+    v = points[ConvexHull(points).vertices]  # counter-clockwise
     edges = np.roll(v, -1, axis=0) - v
     normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
