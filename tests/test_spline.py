@@ -302,3 +302,5 @@ def test_bspline_values_are_scipys_design_matrix(rng):
         bspline_values([1.5], [0, 0, 1, 1], 1)
     with pytest.raises(ValueError, match="at least 2 k"):
         bspline_values([0.5], [0, 0, 1], 1)
+    with pytest.raises(ValueError, match="span no interval"):
+        bspline_values([0.0], [0, 0, 0, 0], 1)

@@ -81,6 +81,8 @@ def bspline_values(x: ArrayLike, t: ArrayLike, k: int) -> np.ndarray:
     n = len(t) - k - 1
     if n < k + 1 or np.any(np.diff(t) < 0):
         raise ValueError(f"knots: {len(t)} of them, sorted, at least 2 k + 2 = {2 * k + 2} needed")
+    if not t[k] < t[n]:
+        raise ValueError(f"knots: t[k] = {t[k]} and t[nt - k - 1] = {t[n]} span no interval")
     if np.any(x < t[k]) or np.any(x > t[n]):
         raise ValueError(f"times outside the knots' span [{t[k]}, {t[n]}]")
     ell = np.minimum(np.searchsorted(t, x, side="right") - 1, n - 1)
