@@ -75,8 +75,8 @@ def bspline_values(x: ArrayLike, t: ArrayLike, k: int) -> np.ndarray:
     splines that can be nonzero at x[i].
 
     Cox-de Boor's recurrence in the order of scipy's ``BSpline.design_matrix`` (``_deBoor_D``:
-    the same operations on the same numbers, so the same bits; tests/test_spline.py compares
-    them), for each x on its interval ``t[l] <= x < t[l + 1]`` (the last one closed)."""
+    the same operations on the same numbers, with scipy 1.17 the same bits; tests/test_spline.py
+    compares them), for each x on its interval ``t[l] <= x < t[l + 1]`` (the last one closed)."""
     x, t = np.asarray(x, dtype=float), np.asarray(t, dtype=float)
     n = len(t) - k - 1
     if n < k + 1 or np.any(np.diff(t) < 0):

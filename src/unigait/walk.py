@@ -170,12 +170,6 @@ def walk_pieces(robot: Robot, p: WalkParams, *, verbose: bool = True, ipopt: dic
     sched = start_schedule(robot, p) if "start" in parts else None
     job = None
     if sched is not None:
-        # the solvers' modules imported once, before the fork, rather than in each process (0.01 s
-        # once the support polygons have imported scipy.spatial, and with it scipy.sparse; 0.15 s
-        # before that)
-        import unigait.assembly  # noqa: F401
-        import unigait.oracle  # noqa: F401
-
         job = start_job(lambda inbox: _start_gait(robot, p, sched, q0, heights, cyc, inbox, verbose=verbose,
                                                   ipopt=ipopt, warm=warm.get("start")), parallel=parallel)
     stop = stop_res = None

@@ -17,8 +17,9 @@ class Pchip:
     Moler's one-sided estimate): x (n,) strictly increasing [s], y (n, ...) values.  Calling it at
     t (a time or times, [s]) gives the values (t.shape + y.shape[1:]), extrapolated past the ends.
 
-    scipy's ``PchipInterpolator``, written out in the same operations (the same bits; compared in
-    tests/test_guess.py), so that a plan need not import scipy.interpolate (0.11-0.19 s)."""
+    scipy's ``PchipInterpolator``, written out in the same operations (with scipy 1.17 the same
+    bits; tests/test_guess.py compares them), so that a plan need not import scipy.interpolate
+    (0.11-0.19 s)."""
 
     def __init__(self, x, y):
         x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
