@@ -23,19 +23,23 @@ def _dm(mask: np.ndarray, values: np.ndarray) -> ca.DM:
     return ca.DM(ca.Sparsity.triplet(mask.shape[0], mask.shape[1], c.tolist(), r.tolist()), values[c, r].tolist())
 
 
-@pytest.fixture(scope="module")
-def case():
-    """Two core keys (3 evaluations of nz 4, ny 5; 2 of nz 3, ny 2), S of 3 columns per row out of
-    9, random sparse Jacobians and symmetric Hessians per evaluation and their block-diagonal
-    J_C, H_C (dense, with their masks)."""
+#: (keys (N, nz, ny), nx, columns per row of S): small evaluations, and wider ones whose rows of S
+#: touch up to 30 columns of x (the kernel's products then run four columns at a time with a rest)
+CASES = [([(3, 4, 5), (2, 3, 2)], 9, 3), ([(3, 7, 5), (2, 6, 3)], 30, 5)]
+
+
+@pytest.fixture(scope="module", params=CASES, ids=["small", "wide"])
+def case(request):
+    """Two core keys (e.g. 3 evaluations of nz 4, ny 5; 2 of nz 3, ny 2), S of a few columns per
+    row out of nx, random sparse Jacobians and symmetric Hessians per evaluation and their
+    block-diagonal J_C, H_C (dense, with their masks)."""
     rng = np.random.default_rng(7)
-    keys = [(3, 4, 5), (2, 3, 2)]  # (N, nz, ny)
-    nx = 9
+    keys, nx, per_row = request.param
     nZ = sum(N * nz for N, nz, _ in keys)
     nY = sum(N * ny for N, _, ny in keys)
     Smask = np.zeros((nZ, nx), bool)
     for i in range(nZ):
-        Smask[i, rng.choice(nx, size=3, replace=False)] = True
+        Smask[i, rng.choice(nx, size=per_row, replace=False)] = True
     S = np.where(Smask, rng.standard_normal((nZ, nx)), 0.0)
     blocks, Jins, Hins = [], [], []
     JC, HC = np.zeros((nY, nZ)), np.zeros((nZ, nZ))

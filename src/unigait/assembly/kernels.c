@@ -120,8 +120,51 @@ typedef struct {
     int *hy_nz, *hy_a, *hy_b, *hy_k, *hy_na, *hy_nb;
     /* blocks: evaluations e, f, offset in Kb, scatter list range */
     int *bk_e, *bk_f, *bk_k, *bk_ptr, *sc_local, *sc_out;
+    /* each evaluation's rows of S by column (CSC over its local columns, rows ascending within
+       a column): column pointers at cptr[ev_cptr[e]], entries (row, value) crow / cval */
+    int *ev_cptr, *cptr, *crow;
+    double *cval;
     double *Kb, *W, *X;
 } Plan;
+
+/* The column form of each evaluation's rows of S (Plan.cptr, crow, cval).  0 if memory ran out. */
+static int columns_take(Arena *A, Plan *P, int E) {
+    Evals *V = &P->ev;
+    long nc = 0, nnz = 0;
+    for (int e = 0; e < E; e++) {
+        const int *re = V->srow + V->ev_row[e];
+        nc += V->ev_ncol[e] + 1;
+        nnz += re[V->ev_nz[e]] - re[0];
+    }
+    P->ev_cptr = (int *)keep(A, malloc(sizeof(int) * (size_t)(E + 1)));
+    P->cptr = (int *)keep(A, calloc((size_t)(nc > 0 ? nc : 1), sizeof(int)));
+    P->crow = (int *)keep(A, malloc(sizeof(int) * (size_t)(nnz > 0 ? nnz : 1)));
+    P->cval = (double *)keep(A, malloc(sizeof(double) * (size_t)(nnz > 0 ? nnz : 1)));
+    if (A->failed) return 0;
+    long c0 = 0, q0 = 0;
+    for (int e = 0; e < E; e++) {
+        int ne = V->ev_nz[e], ce = V->ev_ncol[e];
+        const int *re = V->srow + V->ev_row[e];
+        int *cp = P->cptr + c0;
+        P->ev_cptr[e] = (int)c0;
+        for (int p = re[0]; p < re[ne]; p++) cp[V->scol[p] + 1]++;
+        cp[0] = (int)q0;
+        for (int c = 0; c < ce; c++) cp[c + 1] += cp[c];
+        /* rows in ascending order fill each column in ascending row order */
+        for (int i = 0; i < ne; i++)
+            for (int p = re[i]; p < re[i + 1]; p++) {
+                int q = cp[V->scol[p]]++;
+                P->crow[q] = i;
+                P->cval[q] = V->sval[p];
+            }
+        for (int c = ce; c > 0; c--) cp[c] = cp[c - 1];
+        cp[0] = (int)q0;
+        c0 += ce + 1;
+        q0 += re[ne] - re[0];
+    }
+    P->ev_cptr[E] = (int)c0;
+    return 1;
+}
 
 void unigait_hess_plan_free(void *handle) { plan_free(handle); }
 
@@ -149,7 +192,7 @@ void *unigait_hess_plan_new(const int *sizes, const int *jptr, const int *jsrc, 
     P->Kb = take_double(A, NULL, P->nKb);
     P->W = take_double(A, NULL, sizes[6]);
     P->X = take_double(A, NULL, sizes[7]);
-    if (A->failed) {
+    if (A->failed || !columns_take(A, P, E)) {
         unigait_hess_plan_free(P);
         return NULL;
     }
@@ -198,21 +241,50 @@ void unigait_hess_assemble(void *handle, const double *const *J, const double *c
                 for (int i = 0; i < ne; i++) Wc[i] += s * Mj[i];
             }
         }
-        /* X^T (cf, ce): X^T[cl][al] += W^T[cl][i] s over the entries (al, s) of S_e's row i; of a
-           diagonal block (X symmetric) only al <= cl, the upper triangle (a row's local columns
-           ascend, as x's do) */
-        memset(X, 0, sizeof(double) * (size_t)cf * ce);
+        /* X^T (cf, ce): X^T[cl][al] = sum_i W^T[cl][i] s over the entries (i, s) of S_e's column
+           al, rows ascending (the terms of each sum in the order of S_e's rows, each a fused
+           multiply-add; a term of w = 0 adds +-0 to a sum that starts at +0, the same bits as
+           leaving it out, for finite S); of a diagonal block (X symmetric) only al <= cl, the
+           upper triangle.  Every entry the scatter list reads is written, so X needs no clearing.
+           (By rows, X^T[cl][al] += w s entry by entry, each sum waited on its last store.) */
         int diag = e == f;
-        for (int cl = 0; cl < cf; cl++) {
+        const int *cp = P->cptr + P->ev_cptr[e];
+        (void)re;
+        int cl = 0;
+        /* four columns of X^T's rows at a time: four independent sums per entry of S_e */
+        for (; cl + 4 <= cf; cl += 4) {
+            const double *W0 = W + (long)cl * ne, *W1 = W0 + ne, *W2 = W1 + ne, *W3 = W2 + ne;
+            double *X0 = X + (long)cl * ce, *X1 = X0 + ce, *X2 = X1 + ce, *X3 = X2 + ce;
+            int na = diag ? cl + 1 : ce;
+            for (int al = 0; al < na; al++) {
+                double a0 = 0.0, a1 = 0.0, a2 = 0.0, a3 = 0.0;
+                for (int q = cp[al]; q < cp[al + 1]; q++) {
+                    int i = P->crow[q];
+                    double v = P->cval[q];
+                    a0 = __builtin_fma(W0[i], v, a0);
+                    a1 = __builtin_fma(W1[i], v, a1);
+                    a2 = __builtin_fma(W2[i], v, a2);
+                    a3 = __builtin_fma(W3[i], v, a3);
+                }
+                X0[al] = a0; X1[al] = a1; X2[al] = a2; X3[al] = a3;
+            }
+            if (diag)  /* the rest of the upper triangle of rows cl + 1 .. cl + 3 */
+                for (int r = 1; r < 4; r++)
+                    for (int al = cl + 1; al <= cl + r; al++) {
+                        const double *Wr = W0 + (long)r * ne;
+                        double acc = 0.0;
+                        for (int q = cp[al]; q < cp[al + 1]; q++) acc = __builtin_fma(Wr[P->crow[q]], P->cval[q], acc);
+                        X0[(long)r * ce + al] = acc;
+                    }
+        }
+        for (; cl < cf; cl++) {
             const double *Wc = W + (long)cl * ne;
             double *Xc = X + (long)cl * ce;
-            for (int i = 0; i < ne; i++) {
-                double w = Wc[i];
-                if (w == 0.0) continue;
-                for (int p = re[i]; p < re[i + 1]; p++) {
-                    if (diag && P->ev.scol[p] > cl) break;
-                    Xc[P->ev.scol[p]] += w * P->ev.sval[p];
-                }
+            int na = diag ? cl + 1 : ce;
+            for (int al = 0; al < na; al++) {
+                double acc = 0.0;
+                for (int q = cp[al]; q < cp[al + 1]; q++) acc = __builtin_fma(Wc[P->crow[q]], P->cval[q], acc);
+                Xc[al] = acc;
             }
         }
         for (int p = P->bk_ptr[b]; p < P->bk_ptr[b + 1]; p++) out[P->sc_out[p]] += X[P->sc_local[p]];
