@@ -230,7 +230,7 @@ void unigait_hess_assemble(void *handle, const double *const *J, const double *c
         int e = P->bk_e[b], f = P->bk_f[b];
         int ne = P->ev.ev_nz[e], nf = P->ev.ev_nz[f], ce = P->ev.ev_ncol[e], cf = P->ev.ev_ncol[f];
         const double *M = Kb + P->bk_k[b];
-        const int *rf = P->ev.srow + P->ev.ev_row[f], *re = P->ev.srow + P->ev.ev_row[e];
+        const int *rf = P->ev.srow + P->ev.ev_row[f];
         /* W^T (cf, ne): W^T[cl] += s M[j] over the entries (cl, s) of S_f's row j */
         memset(W, 0, sizeof(double) * (size_t)cf * ne);
         for (int j = 0; j < nf; j++) {
@@ -249,7 +249,6 @@ void unigait_hess_assemble(void *handle, const double *const *J, const double *c
            (By rows, X^T[cl][al] += w s entry by entry, each sum waited on its last store.) */
         int diag = e == f;
         const int *cp = P->cptr + P->ev_cptr[e];
-        (void)re;
         int cl = 0;
         /* four columns of X^T's rows at a time: four independent sums per entry of S_e */
         for (; cl + 4 <= cf; cl += 4) {
