@@ -166,6 +166,14 @@ static int columns_take(Arena *A, Plan *P, int E) {
     return 1;
 }
 
+/* sum_q W[crow[q]] cval[q] over the entries q0 .. q1 - 1 of a column of S_e, in their order, each
+   a fused multiply-add (one entry of X^T = S_e^T W, see unigait_hess_assemble) */
+static inline double column_dot(const double *W, const int *crow, const double *cval, int q0, int q1) {
+    double acc = 0.0;
+    for (int q = q0; q < q1; q++) acc = __builtin_fma(W[crow[q]], cval[q], acc);
+    return acc;
+}
+
 void unigait_hess_plan_free(void *handle) { plan_free(handle); }
 
 /* sizes: nkeys, neval, nblk, nhyy, nJd, nKb, maxw, maxx, nsrow, nsnz, nsc.  Returns NULL if
@@ -269,22 +277,14 @@ void unigait_hess_assemble(void *handle, const double *const *J, const double *c
             }
             if (diag)  /* the rest of the upper triangle of rows cl + 1 .. cl + 3 */
                 for (int r = 1; r < 4; r++)
-                    for (int al = cl + 1; al <= cl + r; al++) {
-                        const double *Wr = W0 + (long)r * ne;
-                        double acc = 0.0;
-                        for (int q = cp[al]; q < cp[al + 1]; q++) acc = __builtin_fma(Wr[P->crow[q]], P->cval[q], acc);
-                        X0[(long)r * ce + al] = acc;
-                    }
+                    for (int al = cl + 1; al <= cl + r; al++)
+                        X0[(long)r * ce + al] = column_dot(W0 + (long)r * ne, P->crow, P->cval, cp[al], cp[al + 1]);
         }
         for (; cl < cf; cl++) {
             const double *Wc = W + (long)cl * ne;
             double *Xc = X + (long)cl * ce;
             int na = diag ? cl + 1 : ce;
-            for (int al = 0; al < na; al++) {
-                double acc = 0.0;
-                for (int q = cp[al]; q < cp[al + 1]; q++) acc = __builtin_fma(Wc[P->crow[q]], P->cval[q], acc);
-                Xc[al] = acc;
-            }
+            for (int al = 0; al < na; al++) Xc[al] = column_dot(Wc, P->crow, P->cval, cp[al], cp[al + 1]);
         }
         for (int p = P->bk_ptr[b]; p < P->bk_ptr[b + 1]; p++) out[P->sc_out[p]] += X[P->sc_local[p]];
     }

@@ -55,8 +55,7 @@ class Pchip:
         w2 = hk[1:] + 2 * hk[:-1]
         with np.errstate(divide="ignore", invalid="ignore"):
             whmean = (w1 / mk[:-1] + w2 / mk[1:]) / (w1 + w2)
-        dk = np.zeros_like(y)
-        dk[1:-1][flat] = 0.0
+        dk = np.zeros_like(y)  # 0 where the slopes change sign or one is 0
         dk[1:-1][~flat] = 1.0 / whmean[~flat]
         dk[0] = Pchip._edge(hk[0], hk[1], mk[0], mk[1])
         dk[-1] = Pchip._edge(hk[-1], hk[-2], mk[-1], mk[-2])
