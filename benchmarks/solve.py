@@ -10,7 +10,7 @@ side by side in one run.
     .venv/bin/python benchmarks/solve.py --hessian [--repeats 5]      # exact Hessian against L-BFGS
     .venv/bin/python benchmarks/solve.py --options '{"alpha_for_y": "max"}' [--repeats 5]  # IPOPT options on a grid
     .venv/bin/python benchmarks/solve.py --breakdown [--repeats 5]    # where an iteration's time goes
-    .venv/bin/python benchmarks/solve.py --assembly [--repeats 5]     # compiled products against CasADi's
+    .venv/bin/python benchmarks/solve.py --assembly [--repeats 5]     # the oracle's variants: threads, maps, CasADi's products
 
 For each preset: problem build + solver set-up time (the compiled oracle, cached on disk after
 the first run), IPOPT wall time, iterations and time per iteration (medians over the repeats), and IPOPT's own split between
@@ -275,12 +275,23 @@ def breakdown(presets: list[str], repeats: int) -> None:
             print(breakdown_row(f"paper-walk {piece.name}", [r[i].result for r in runs]), flush=True)
 
 
+#: The oracle's variants that ``assemblies`` runs side by side: name -> what is patched for it.
+#: The default: the compiled kernels and the core derivatives on two threads; then one thread;
+#: then CasADi's maps of the cores; then CasADi's sparse products too.
+VARIANTS = {"2 threads": {}, "1 thread": {"unigait.assembly.batch.threads": 1},
+            "maps": {"unigait.assembly.batch.runnable": False},
+            "CasADi": {"unigait.assembly.available": False}}
+
+
 def assemblies(presets: list[str], repeats: int) -> None:
-    """IPOPT wall time with the Hessian and Jacobian assembled by unigait.assembly's compiled
-    kernels (the default) and by CasADi's sparse products, the two solves alternating
-    ``repeats`` times from the same guess (so that both see the machine alike), medians: each
-    preset and the paper walk's start gait.  Also ms per Hessian and Jacobian evaluation
-    (CasADi's timings of IPOPT's callbacks)."""
+    """IPOPT wall time with the oracle's variants (``VARIANTS``: the compiled kernels with the
+    core derivatives on two threads, the default; on one thread; CasADi's maps of the cores; and
+    CasADi's sparse products too), the solves alternating ``repeats`` times from the same guess
+    (so that all see the machine alike), medians: each preset and the paper walk's start gait.
+    Also ms per Hessian and Jacobian evaluation (CasADi's timings of IPOPT's callbacks), and the
+    ratio of each variant's wall time to the default's."""
+    import contextlib
+
     from unigait.gait.params import WalkParams
     from unigait.problem.sequence import SequenceProblem
     from unigait.walk import walk_pieces
@@ -298,27 +309,27 @@ def assemblies(presets: list[str], repeats: int) -> None:
         walk_pieces(robot, make_params("paper-walk", model=WalkParams, overrides={"steps": 1}), verbose=False,
                     parts=("start", "cyclic"), parallel=False)
     problems.append(("paper-walk start", built["start"]))
-    print(f"kid13, {platform.machine()}, {repeats} alternating repeats (medians); IPOPT wall time, and ms per "
-          "evaluation of the Hessian / Jacobian")
-    print(f"{'problem':<18s} {'iters':>6s} {'compiled':>9s} {'H ms':>6s} {'J ms':>6s} {'CasADi':>8s} {'H ms':>6s} "
-          f"{'J ms':>6s} {'ratio':>6s}")
+    print(f"kid13, {platform.machine()}, {repeats} alternating repeats (medians); IPOPT wall time, ms per "
+          "evaluation of the Hessian / Jacobian, and the wall time's ratio to the first variant's")
+    print(f"{'problem':<18s} {'iters':>6s}" + "".join(f" {v:>10s} {'H ms':>5s} {'J ms':>5s} {'ratio':>5s}"
+                                                     for v in VARIANTS))
     for name, problem in problems:
         x0 = problem.initial_guess()
-        runs = {"compiled": [], "casadi": []}
+        runs = {v: [] for v in VARIANTS}
         for _ in range(repeats):
-            runs["compiled"].append(problem.solve(x0, verbose=False))
-            with mock.patch("unigait.assembly.available", return_value=False):
-                runs["casadi"].append(problem.solve(x0, verbose=False))
-        cols = []
-        for key in ("compiled", "casadi"):
-            rs = runs[key]
+            for v, patches in VARIANTS.items():
+                with contextlib.ExitStack() as stack:
+                    for target, value in patches.items():
+                        stack.enter_context(mock.patch(target, return_value=value))
+                    runs[v].append(problem.solve(x0, verbose=False))
+        row, first = f"{name:<18s} {runs['2 threads'][0].iterations:6d}", None
+        for v, rs in runs.items():
             wall = statistics.median(r.wall_time for r in rs)
             per = [statistics.median(1e3 * r.stats.get(f"t_wall_{k}", 0.0) / max(r.stats.get(f"n_call_{k}", 1), 1)
                                      for r in rs) for k in ("nlp_hess_l", "nlp_jac_g")]
-            cols.append((wall, *per))
-        (a, ha, ja), (b, hb, jb) = cols
-        print(f"{name:<18s} {runs['compiled'][0].iterations:6d} {a:7.2f} s {ha:6.1f} {ja:6.1f} {b:6.2f} s {hb:6.1f} "
-              f"{jb:6.1f} {b / a:6.2f}", flush=True)
+            first = first or wall
+            row += f" {wall:8.2f} s {per[0]:5.1f} {per[1]:5.1f} {wall / first:5.2f}"
+        print(row, flush=True)
 
 
 #: Cyclic steps an IPOPT option has to help on, not only the presets: (preset, overrides).

@@ -179,7 +179,8 @@ def cached_functions(specs: list[tuple], *, flags: tuple[str, ...] | None = None
     lanes) each; the missing libraries are generated one by one, then compiled side by side
     (``workers()`` compilers at once).  With ``lanes`` > 0 the library is the lane-vectorised batch
     function ``name`` of ``build()`` (``unigait.vectorize``: the interface of ``build().map(lanes)``,
-    which is what runs where no compiler is found)."""
+    which is what runs where no compiler is found).  Each compiled Function has the path of its
+    library as ``.library``."""
     from unigait import vectorize
 
     specs = [(*s, 0) if len(s) == 3 else tuple(s) for s in specs]
@@ -201,7 +202,12 @@ def cached_functions(specs: list[tuple], *, flags: tuple[str, ...] | None = None
             missing = [k for k in missing if not libs[k].exists()]  # another process's, meanwhile
             if missing:
                 _compile_missing(specs, libs, missing, flags, cc)
-    return [ca.external(name, str(lib)) for (name, _, _, _), lib in zip(specs, libs)]
+    out = []
+    for (name, _, _, _), lib in zip(specs, libs):
+        fn = ca.external(name, str(lib))
+        fn.library = lib  # for callers that run its C entry point themselves (unigait.assembly.batch)
+        out.append(fn)
+    return out
 
 
 def _compile_missing(specs: list[tuple], libs: list[Path], missing: list[int], flags: tuple[str, ...] | None,

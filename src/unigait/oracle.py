@@ -145,21 +145,23 @@ class Oracle:
 
     ``assembly``: the Hessian's S^T K S and the Jacobian's G_Y J_C S by ``unigait.assembly``'s
     compiled kernels (default: where a C compiler exists) rather than CasADi's sparse products
-    (the same sparsities and values).
+    (the same sparsities and values).  ``batch`` (with ``assembly``): the core derivatives of a
+    Hessian or Jacobian evaluation shared by two threads (``unigait.assembly.batch``; default:
+    where every core is compiled) rather than CasADi's maps, to the same bits.
 
     Attributes (MX Functions, all of x (nx,) and an empty parameter p (0,)):
       grad_f: (x, p) -> (f (1,), grad f (nx,));  jac_g: (x, p) -> (g (ng,), dg/dx (ng, nx));
       hess_lag: (x, p, lam_f (1,), lam_g (ng,)) -> upper triangle of the Lagrangian's Hessian (nx, nx).
     """
 
-    def __init__(self, nlp: NLP, *, compiled: bool = True, assembly: bool | None = None):
+    def __init__(self, nlp: NLP, *, compiled: bool = True, assembly: bool | None = None, batch: bool | None = None):
         if nlp.lifting is None or not nlp.lifting.groups:
             raise ValueError("the oracle needs a lifted NLP (CyclicProblem(..., lifted=True))")
         if assembly is None:
             from unigait.assembly import available
 
             assembly = available()
-        self.nlp, self.times, self.assembly = nlp, OracleTimes(), assembly
+        self.nlp, self.times, self.assembly, self.batch = nlp, OracleTimes(), assembly, batch
         lift = nlp.lifting
         t0 = time.perf_counter()
         keys = lift.keys()
@@ -247,10 +249,15 @@ class Oracle:
         S = ca.DM(lay.S)
         Z = ca.mtimes(S, x) + ca.DM(lay.c)
 
-        Y = ca.vertcat(*self._cores_at(Z, lambda k, Zk, Pk, N: ca.vec(self.cores[k].y.map(N)(Zk, Pk))))
-
+        Yk = self._cores_at(Z, lambda k, Zk, Pk, N: self.cores[k].y.map(N)(Zk, Pk))  # (ny_k, N_k)
         Jk = self._cores_at(Z, lambda k, Zk, Pk, N: self.cores[k].over("jac", N, Zk, Pk))  # (ny_k, nz_k N_k)
         nz = [self.nlp.lifting.cores[k].size1_in(0) for k in lay.keys]
+        threaded = self.assembly and self.batch is not False and self._batchable()
+        self._batches = []
+        if threaded:  # the same blocks, the maps' calls shared by two threads (unigait.assembly.batch)
+            Yk = self._batch("core_values", Z, [("y", M) for M in Yk])
+            Jk = self._batch("core_jacobians", Z, [("jac", J) for J in Jk])
+        Y = ca.vertcat(*[ca.vec(M) for M in Yk])
 
         @functools.cache
         def JC():  # (nY, nZ) block-diagonal, for CasADi's products (the kernels take Jk as they are)
@@ -268,9 +275,12 @@ class Oracle:
         def vjp_part(k, Zk, Pk, N):
             ny = self.nlp.lifting.cores[k].size1_out(0)
             wk = ca.reshape(fY[lay.y_offset[k]: lay.y_offset[k] + ny * N], ny, N)
-            return ca.vec(self.cores[k].over("vjp", N, Zk, Pk, wk))
+            return self.cores[k].over("vjp", N, Zk, Pk, wk)  # (nz_k, N_k)
 
-        gZ = ca.vertcat(*self._cores_at(Z, vjp_part))
+        gk = self._cores_at(Z, vjp_part)
+        if threaded:
+            gk = self._batch("core_vjps", Z, [("vjp", M) for M in gk], fY)
+        gZ = ca.vertcat(*[ca.vec(M) for M in gk])
         self.grad_f = ca.Function("grad_f", [x, p], [fc, fx + ca.mtimes(S.T, gZ)], ["x", "p"], ["f", "grad"])
         Hxx, HxY, HYY, mu = self.light_second(x, Y, lam_f, lam_g)
         blocks = ev = None
@@ -288,7 +298,7 @@ class Oracle:
         self.jac_g = ca.Function("jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac"])
         # a Python callback lives only as long as a Python reference to it: the Function's own
         # (``Oracle(nlp).jac_g(x, p)``), the oracle's, and the solver's (``unigait.solve``)
-        self.jac_g.kernel = getattr(self, "_jac_kernel", None)
+        self.jac_g.kernel = (getattr(self, "_jac_kernel", None), *self._batches)
 
         def hess_over(k, Zk, Pk, N):
             ny = self.nlp.lifting.cores[k].size1_out(0)
@@ -296,6 +306,10 @@ class Oracle:
             return self.cores[k].over("hess", N, Zk, Pk, mk)  # (nz_k, nz_k N_k)
 
         HCk = self._cores_at(Z, hess_over)
+        if threaded:  # the Jacobians again with the Hessians, so that one run shares all the calls
+            # (the Jacobians' own batch, then the Hessians alone: the same warm re-plan times)
+            both = self._batch("core_hessians", Z, [("jac", J) for J in Jk] + [("hess", H) for H in HCk], mu)
+            Jk, HCk = both[: len(Jk)], both[len(Jk):]
         # the light part's own curvature in x (none in the gaits so far: their rows reach x
         # through the cores only)
         Hx = Hxx
@@ -313,7 +327,35 @@ class Oracle:
             H = ca.triu(Hx + ca.mtimes(S.T, ca.mtimes(K, S)))
         self.hess_lag = ca.Function("hess_lag", [x, p, lam_f, lam_g], [H],
                                     ["x", "p", "lam_f", "lam_g"], ["hess"])
-        self.hess_lag.kernel = getattr(self, "_hess_kernel", None)
+        self.hess_lag.kernel = (getattr(self, "_hess_kernel", None), *self._batches)
+
+    def _batchable(self) -> bool:
+        """True where every core's value and derivative functions are compiled and the batch
+        runner is too (``unigait.assembly.batch``)."""
+        from unigait.assembly.batch import runnable
+
+        return all(runnable(getattr(self.cores[k], kind)) for k in self.layout.keys
+                   for kind in ("y", "jac", "hess", "vjp"))
+
+    def _batch(self, name: str, Z: ca.MX, outs: list[tuple[str, ca.MX]], W: ca.MX | None = None) -> list[ca.MX]:
+        """The core derivatives ``outs`` ((kind, the map's MX) in the order of the layout's keys,
+        per kind) as the outputs of one ``CoreBatch`` of (Z, W): the same sparsities and values."""
+        from unigait.assembly.batch import CoreBatch, Job
+
+        lay, lift = self.layout, self.nlp.lifting
+        keys = list(lay.keys) * (len(outs) // len(lay.keys))
+        jobs = []
+        for k, (kind, M) in zip(keys, outs):
+            cd = self.cores[k]
+            ny = lift.cores[k].size1_out(0)
+            w = kind in ("hess", "vjp")
+            jobs.append(Job(getattr(cd, kind), cd.lanes if kind in LANE_KINDS else 1, lay.n[k], int(lay.z_offset[k]),
+                            np.asarray(lift.parameters(k), dtype=float).reshape(-1, lay.n[k]), M.sparsity(),
+                            ny if w else 0, int(lay.y_offset[k]) if w else 0))
+        fn = CoreBatch(name, jobs, Z.shape[0], 0 if W is None else W.shape[0])
+        self._batches.append(fn)  # kept alive here (a Python callback)
+        out = fn(Z) if W is None else fn(Z, W)
+        return list(out) if isinstance(out, (list, tuple)) else [out]
 
     # ---------------------------------------------------------------- nlpsol
     def nlpsol_input(self) -> dict:

@@ -11,6 +11,7 @@ core, the jobs run one after another.  (No CasADi here: the verifier uses this m
 
 from __future__ import annotations
 
+import functools
 import multiprocessing
 import os
 import traceback
@@ -20,9 +21,23 @@ from typing import Any
 from unigait.errors import UnigaitError
 
 
+@functools.cache
 def available_cores() -> int:
     """The cores this process may run on (its CPU affinity where the system has one)."""
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+#: pids of the children this process started that may still run (their Job not yet collected)
+_running: set[int] = set()
+#: True in a child process of ``Job``
+_in_child = False
+
+
+def sharing() -> bool:
+    """True while this process shares the cores with side-by-side jobs: it is one of them, or
+    has started some that are not yet collected.  A solve then gets one core
+    (``unigait.assembly.batch``)."""
+    return _in_child or bool(_running)
 
 
 def can_fork() -> bool:
@@ -33,6 +48,8 @@ def can_fork() -> bool:
 def _child(job: Callable[[], Any], conn) -> None:
     """Send ("ok", result) or ("raise", exception): a UnigaitError as it is (a SolveError pickles
     by its fields), anything else as a RuntimeError carrying the child's traceback."""
+    global _in_child
+    _in_child = True
     try:
         msg = ("ok", job())
     except UnigaitError as exc:
@@ -103,6 +120,7 @@ class Job:
         self._recv, back = ctx.Pipe(duplex=False)
         self._proc = ctx.Process(target=lambda: _child(lambda: job(Inbox(to_child)), back), daemon=True)
         self._proc.start()
+        _running.add(self._proc.pid)
         to_child.close()
         back.close()
 
@@ -121,6 +139,7 @@ class Job:
         except EOFError:
             msg = ("raise", RuntimeError(f"the child process (pid {self._proc.pid}) ended without a result"))
         self._proc.join()
+        _running.discard(self._proc.pid)
         return msg
 
     def result(self) -> Any:
@@ -144,6 +163,7 @@ class Job:
             self._send.send(_Cancel())
             self._send.close()
         self._proc.join()
+        _running.discard(self._proc.pid)
 
 
 def start_job(job: Callable[[Inbox], Any], *, parallel: bool | None = None) -> Job:

@@ -1,0 +1,139 @@
+"""The core functions' evaluations of one oracle call on two threads (``batch.c``).
+
+``CoreBatch`` is a CasADi Function (Z (nZ,), [W (nW,)]) -> the blocks of each job, the same
+values, to the bit, as the ``CoreDerivatives.over`` maps it replaces: a job is one compiled lane
+function (``unigait.codegen.cached_functions``, which notes its ``.library``) at the N columns of
+its core's inputs in Z (and, for a Hessian or a vector-Jacobian product, its multipliers in W).
+Its calls are shared by the calling thread and one worker, which CasADi's threaded map also
+does, but that starts its threads on every call (about 90 us; README).  A batch runs on the
+calling thread alone where the process has one core, or while it shares the cores with
+side-by-side solves of its own (``unigait.parallel.sharing``).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from unigait import parallel
+from unigait.assembly import SOURCE as KERNELS
+
+SOURCE = KERNELS.with_name("batch.c")
+FLAGS = ("-O2", "-fPIC", "-shared", "-pthread")
+
+_lib: ctypes.CDLL | None = None
+_tried = False
+
+
+def library() -> ctypes.CDLL | None:
+    """The compiled runner (cached like the derivative libraries), None without a C compiler."""
+    global _lib, _tried
+    if not _tried:
+        _tried = True
+        from unigait.codegen import compiled_library
+
+        path = compiled_library("unigait_batch", SOURCE.read_bytes(), FLAGS)
+        if path is not None:
+            lib = ctypes.CDLL(str(path))
+            lib.unigait_batch_plan_new.restype = ctypes.c_void_p
+            lib.unigait_batch_plan_new.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 5
+            lib.unigait_batch_plan_free.argtypes = [ctypes.c_void_p]
+            lib.unigait_batch_run.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
+            _lib = lib
+    return _lib
+
+
+def threads() -> int:
+    """The threads a batch may use now: 2, or 1 where this process has one core or shares the
+    cores with side-by-side solves (``unigait.parallel.sharing``)."""
+    return 1 if parallel.sharing() or parallel.available_cores() < 2 else 2
+
+
+@dataclass
+class Job:
+    """One lane function ``fn`` (compiled: ``fn.library``) over the N columns of Z[z_off:] (nz, N),
+    P (np, N) and, where ``nw``, W[w_off:] (nw, N); its output has ``sparsity`` (the blocks side by
+    side, as ``CoreDerivatives.over`` gives them)."""
+
+    fn: ca.Function
+    lanes: int
+    N: int
+    z_off: int
+    P: np.ndarray
+    sparsity: ca.Sparsity
+    nw: int = 0
+    w_off: int = 0
+
+
+def runnable(fn: ca.Function) -> bool:
+    """True where ``fn``'s C entry point can be called here (compiled, and the runner too)."""
+    return getattr(fn, "library", None) is not None and library() is not None
+
+
+class CoreBatch(ca.Callback):
+    """(Z (nZ,), W (nW,) where a job has multipliers) -> one output per job (see the module)."""
+
+    def __init__(self, name: str, jobs: list[Job], nZ: int, nW: int = 0):
+        ca.Callback.__init__(self)
+        lib = library()
+        if lib is None or not all(runnable(j.fn) for j in jobs):
+            raise RuntimeError(f"{name} needs the compiled lane functions and a C compiler")
+        self._lib, self._jobs, self._nZ, self._nW = lib, jobs, nZ, nW
+        self._dlls = [ctypes.CDLL(str(j.fn.library)) for j in jobs]  # kept open while the plan lives
+        fns, ints, longs = [], [], []
+        for j, dll in zip(jobs, self._dlls):
+            name_ = j.fn.name()
+            fns.append(ctypes.cast(getattr(dll, name_), ctypes.c_void_p).value)
+            sz = [ctypes.c_longlong() for _ in range(4)]
+            getattr(dll, f"{name_}_work")(*[ctypes.byref(s) for s in sz])
+            if sz[0].value > 8 or sz[1].value > 8:
+                raise RuntimeError(f"{name_}: more than 8 argument pointers")
+            nz, npar = j.fn.size1_in(0), j.P.shape[0]
+            if j.fn.nnz_out(0) % j.lanes:
+                raise RuntimeError(f"{name_}: {j.fn.nnz_out(0)} nonzeros for {j.lanes} lanes")
+            out_nnz = j.fn.nnz_out(0) // j.lanes
+            if j.sparsity.nnz() != out_nnz * j.N:
+                raise RuntimeError(f"{name_}: its output sparsity has {j.sparsity.nnz()} nonzeros, not {out_nnz * j.N}")
+            ints += [j.fn.n_in(), j.lanes, j.N, nz, npar, j.nw]
+            longs += [j.z_off, j.w_off, out_nnz, sz[3].value, sz[2].value]
+        self._P = [np.ascontiguousarray(j.P, dtype=float).reshape(-1, order="F") for j in jobs]
+        order = np.argsort([-j.fn.nnz_out(0) for j in jobs], kind="stable").astype(np.int32)
+        arrays = [np.array(fns, dtype=np.uintp), np.array(ints, dtype=np.int32), np.array(longs, dtype=np.int64),
+                  np.array([p.ctypes.data for p in self._P], dtype=np.uintp), order]
+        self._handle = lib.unigait_batch_plan_new(len(jobs), *[a.ctypes.data for a in arrays])
+        if not self._handle:
+            raise MemoryError(f"{name}: its plan does not fit in memory")
+        self._outs = (ctypes.c_void_p * len(jobs))()
+        self.threads: int | None = None  # None: ``threads()`` at each call; 1 or 2 to fix it (tests)
+        self.construct(name, {})
+
+    def __del__(self):
+        if getattr(self, "_handle", None):
+            self._lib.unigait_batch_plan_free(self._handle)
+            self._handle = None
+
+    def get_n_in(self) -> int:
+        return 2 if self._nW else 1
+
+    def get_n_out(self) -> int:
+        return len(self._jobs)
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self._nZ if i == 0 else self._nW, 1)
+
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        return self._jobs[i].sparsity
+
+    def has_eval_buffer(self) -> bool:
+        return True
+
+    def eval_buffer(self, arg, res) -> int:
+        for i, r in enumerate(res):
+            self._outs[i] = np.frombuffer(r, dtype=float).ctypes.data
+        Z = np.frombuffer(arg[0], dtype=float).ctypes.data
+        W = np.frombuffer(arg[1], dtype=float).ctypes.data if self._nW else None
+        self._lib.unigait_batch_run(self._handle, Z, W, ctypes.addressof(self._outs), self.threads or threads())
+        return 0

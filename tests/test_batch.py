@@ -1,0 +1,76 @@
+"""The core derivatives on two threads (``unigait.assembly.batch``) against CasADi's maps of the
+same compiled functions: the same bits, on one thread or two, and one thread beside a
+side-by-side solve."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from unigait.assembly import batch
+from unigait.codegen import compiler
+from unigait.gait.params import make_params
+from unigait.oracle import Oracle
+from unigait.parallel import can_fork, sharing, start_job
+from unigait.problem.cyclic import CyclicProblem
+
+pytestmark = pytest.mark.skipif(compiler() is None or batch.library() is None, reason="no C compiler")
+
+
+@pytest.fixture(scope="module")
+def oracles(kid13):
+    """(CasADi's maps, the batches) oracles of the reduced static step, and a point."""
+    problem = CyclicProblem(kid13, make_params("static", overrides={"sections": 2}))
+    maps, batches = Oracle(problem.nlp, batch=False), Oracle(problem.nlp)
+    rng = np.random.default_rng(3)
+    x0 = problem.initial_guess()
+    return maps, batches, (x0 + 0.02 * rng.standard_normal(x0.size), rng.standard_normal(maps.ng), 0.7)
+
+
+def _values(o: Oracle, point) -> list[np.ndarray]:
+    """f, g, grad f, the Jacobian's and the Hessian's nonzeros at the point."""
+    x, lam, s = point
+    f, grad = o.grad_f(x, [])
+    g, jac = o.jac_g(x, [])
+    return [np.array(v.nonzeros()) for v in (f, grad, g, jac, o.hess_lag(x, [], s, lam))]
+
+
+def test_the_batches_give_the_maps_bits_on_one_thread_or_two(oracles):
+    maps, batches, point = oracles
+    assert not maps._batches
+    names = [b.name() for b in batches._batches]
+    assert names == ["core_values", "core_jacobians", "core_vjps", "core_hessians"]
+    lay = batches.layout
+    assert any(lay.n[k] % batches.cores[k].lanes for k in lay.keys), "a last call padded"
+    want = _values(maps, point)
+    for threads in (1, 2):
+        for b in batches._batches:
+            b.threads = threads
+        got = _values(batches, point)
+        for a, b in zip(want, got):
+            assert a.shape == b.shape and np.array_equal(a, b)
+    for b in batches._batches:
+        b.threads = None
+
+
+@pytest.mark.skipif(not can_fork(), reason="no fork or a single core")
+def test_one_thread_beside_a_side_by_side_job(oracles):
+    """While a child job runs, the parent and the child each use one thread (``sharing``), and
+    the child's batches (which have no worker: fork copies one thread) give the same bits."""
+    maps, batches, point = oracles
+    want = _values(maps, point)
+    assert not sharing() and batch.threads() == 2
+
+    def child(inbox):
+        inbox.get()
+        return sharing(), batch.threads(), _values(batches, point)
+
+    job = start_job(child)
+    assert sharing() and batch.threads() == 1
+    here = _values(batches, point)
+    job.send("go")
+    in_child, threads, there = job.result()
+    assert not sharing() and batch.threads() == 2
+    assert in_child and threads == 1
+    for a, b, c in zip(want, here, there):
+        assert np.array_equal(a, b) and np.array_equal(a, c)
