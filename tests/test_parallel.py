@@ -5,10 +5,24 @@ import os
 
 import pytest
 
-from unigait.parallel import can_fork, solve_side_by_side, start_job
+from unigait.parallel import can_fork, sharing, solve_side_by_side, start_job
 from unigait.solve import SolveError
 
 needs_fork = pytest.mark.skipif(not can_fork(), reason="no fork or a single core")
+
+
+@needs_fork
+def test_the_parent_shares_the_cores_while_a_child_runs():
+    """``sharing``: True while a started child runs (even before its result is collected), False
+    once it has ended; True inside the child."""
+    assert not sharing()
+    job = start_job(lambda inbox: (inbox.get(), sharing())[1])
+    assert sharing()
+    job.send("go")
+    proc = job._proc
+    proc.join(30)
+    assert not proc.is_alive() and not sharing()  # ended, not yet collected
+    assert job.result() is True
 
 
 def _pid_and(value):

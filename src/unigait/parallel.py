@@ -27,17 +27,19 @@ def available_cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
-#: pids of the children this process started that may still run (their Job not yet collected)
-_running: set[int] = set()
+#: the child processes this process started (``Job``), while they may still run
+_running: list = []
 #: True in a child process of ``Job``
 _in_child = False
 
 
 def sharing() -> bool:
     """True while this process shares the cores with side-by-side jobs: it is one of them, or
-    has started some that are not yet collected.  A solve then gets one core
-    (``unigait.assembly.batch``)."""
-    return _in_child or bool(_running)
+    some it started still run.  A solve then gets one core (``unigait.assembly.batch``)."""
+    if _in_child:
+        return True
+    _running[:] = [p for p in _running if p.is_alive()]
+    return bool(_running)
 
 
 def can_fork() -> bool:
@@ -120,7 +122,7 @@ class Job:
         self._recv, back = ctx.Pipe(duplex=False)
         self._proc = ctx.Process(target=lambda: _child(lambda: job(Inbox(to_child)), back), daemon=True)
         self._proc.start()
-        _running.add(self._proc.pid)
+        _running.append(self._proc)
         to_child.close()
         back.close()
 
@@ -139,7 +141,6 @@ class Job:
         except EOFError:
             msg = ("raise", RuntimeError(f"the child process (pid {self._proc.pid}) ended without a result"))
         self._proc.join()
-        _running.discard(self._proc.pid)
         return msg
 
     def result(self) -> Any:
@@ -163,7 +164,6 @@ class Job:
             self._send.send(_Cancel())
             self._send.close()
         self._proc.join()
-        _running.discard(self._proc.pid)
 
 
 def start_job(job: Callable[[Inbox], Any], *, parallel: bool | None = None) -> Job:
