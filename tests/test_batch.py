@@ -74,3 +74,23 @@ def test_one_thread_beside_a_side_by_side_job(oracles):
     assert in_child and threads == 1
     for a, b, c in zip(want, here, there):
         assert np.array_equal(a, b) and np.array_equal(a, c)
+
+
+def test_without_the_runner_the_oracle_keeps_casadis_maps(oracles, monkeypatch):
+    """A runner that does not compile (say, a compiler without pthreads): a warning, and the
+    oracle evaluates the cores through CasADi's maps."""
+    import subprocess
+
+    def fails(*args, **kwargs):
+        raise subprocess.CalledProcessError(1, ["cc"], b"pthread.h: no such file")
+
+    monkeypatch.setattr(batch, "_lib", None)
+    monkeypatch.setattr(batch, "_tried", False)
+    monkeypatch.setattr("unigait.codegen.compiled_library", fails)
+    with pytest.warns(UserWarning, match="batch runner did not compile"):
+        assert batch.library() is None
+    maps, _, point = oracles
+    fresh = Oracle(maps.nlp)
+    assert not fresh._batches
+    for a, b in zip(_values(maps, point), _values(fresh, point)):
+        assert np.array_equal(a, b)

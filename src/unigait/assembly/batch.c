@@ -169,6 +169,15 @@ static pid_t owner;            /* the process whose worker it is (0: none starte
 #define SPIN_S 0.01
 #endif
 
+/* a hint to the core that this is a spin-wait loop */
+static inline void cpu_relax(void) {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#elif defined(__aarch64__)
+    __asm__ __volatile__("yield");
+#endif
+}
+
 static double now(void) {
     struct timespec t;
     clock_gettime(CLOCK_MONOTONIC, &t);
@@ -183,7 +192,7 @@ static void *worker(void *unused) {
             pthread_mutex_unlock(&mtx);
             double until = now() + SPIN_S;
             while (!__atomic_load_n(&current, __ATOMIC_ACQUIRE)) {
-                for (int i = 0; i < 256; i++) __builtin_ia32_pause();
+                for (int i = 0; i < 256; i++) cpu_relax();
                 if (now() > until) break;
             }
             pthread_mutex_lock(&mtx);

@@ -13,6 +13,8 @@ side-by-side solves of its own (``unigait.parallel.sharing``).
 from __future__ import annotations
 
 import ctypes
+import subprocess
+import warnings
 from dataclasses import dataclass
 
 import casadi as ca
@@ -35,7 +37,11 @@ def library() -> ctypes.CDLL | None:
         _tried = True
         from unigait.codegen import compiled_library
 
-        path = compiled_library("unigait_batch", SOURCE.read_bytes(), FLAGS)
+        try:
+            path = compiled_library("unigait_batch", SOURCE.read_bytes(), FLAGS)
+        except (OSError, subprocess.CalledProcessError) as exc:  # a compiler without pthreads, say
+            warnings.warn(f"unigait: the batch runner did not compile ({exc}); the cores run in CasADi's maps")
+            path = None
         if path is not None:
             lib = ctypes.CDLL(str(path))
             lib.unigait_batch_plan_new.restype = ctypes.c_void_p
