@@ -94,3 +94,18 @@ def test_without_the_runner_the_oracle_keeps_casadis_maps(oracles, monkeypatch):
     assert not fresh._batches
     for a, b in zip(_values(maps, point), _values(fresh, point)):
         assert np.array_equal(a, b)
+
+
+def test_a_batch_whose_other_outputs_are_not_needed(oracles):
+    """CasADi passes no buffer for the outputs a graph does not use; the batch still fills the
+    ones it does (the others go to spare arrays)."""
+    import casadi as ca
+
+    _, batches, _ = oracles
+    b = next(f for f in batches._batches if f.name() == "core_hessians")
+    Z, W = ca.MX.sym("Z", b.size1_in(0)), ca.MX.sym("W", b.size1_in(1))
+    last = ca.Function("last", [Z, W], [b(Z, W)[-1]])
+    rng = np.random.default_rng(5)
+    z, w = rng.standard_normal(Z.shape[0]), rng.standard_normal(W.shape[0])
+    want = np.array(b(z, w)[-1].nonzeros())
+    assert np.array_equal(np.array(last(z, w).nonzeros()), want)

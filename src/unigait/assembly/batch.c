@@ -76,7 +76,7 @@ void unigait_batch_plan_free(Plan *pl) {
    = z_off, w_off, out_nnz, sz_w, sz_iw (the function's work sizes, from its _work), P[j] its
    (np, N) parameters; order: the jobs' indices, largest first (their calls are listed in that
    order).  NULL where memory runs out. */
-Plan *unigait_batch_plan_new(int njob, void **fn, const int *ints, const long *longs, const double **P,
+Plan *unigait_batch_plan_new(int njob, void **fn, const int *ints, const long long *longs, const double **P,
                              const int *order) {
     Plan *pl = calloc(1, sizeof(Plan));
     if (!pl) return NULL;

@@ -114,6 +114,7 @@ class CoreBatch(ca.Callback):
             raise MemoryError(f"{name}: its plan does not fit in memory")
         self._outs = (ctypes.c_void_p * len(jobs))()
         self.threads: int | None = None  # None: ``threads()`` at each call; 1 or 2 to fix it (tests)
+        self._spare: dict[int, np.ndarray] = {}
         self.construct(name, {})
 
     def __del__(self):
@@ -138,7 +139,10 @@ class CoreBatch(ca.Callback):
 
     def eval_buffer(self, arg, res) -> int:
         for i, r in enumerate(res):
-            self._outs[i] = np.frombuffer(r, dtype=float).ctypes.data
+            out = np.frombuffer(r, dtype=float) if r is not None else np.zeros(0)
+            if out.size < self._jobs[i].sparsity.nnz():  # an output CasADi does not need: no buffer
+                out = self._spare.setdefault(i, np.empty(self._jobs[i].sparsity.nnz()))
+            self._outs[i] = out.ctypes.data
         Z = np.frombuffer(arg[0], dtype=float).ctypes.data
         W = np.frombuffer(arg[1], dtype=float).ctypes.data if self._nW else None
         self._lib.unigait_batch_run(self._handle, Z, W, ctypes.addressof(self._outs), self.threads or threads())
