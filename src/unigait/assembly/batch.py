@@ -114,7 +114,7 @@ class CoreBatch(ca.Callback):
             raise MemoryError(f"{name}: its plan does not fit in memory")
         self._outs = (ctypes.c_void_p * len(jobs))()
         self.threads: int | None = None  # None: ``threads()`` at each call; 1 or 2 to fix it (tests)
-        self._spare: dict[int, np.ndarray] = {}
+        self._spare: dict[int, np.ndarray] = {}  # outputs CasADi does not need, by index
         self.construct(name, {})
 
     def __del__(self):
