@@ -109,4 +109,3 @@ def test_a_batch_whose_other_outputs_are_not_needed(oracles):
     z, w = rng.standard_normal(Z.shape[0]), rng.standard_normal(W.shape[0])
     want = np.array(b(z, w)[-1].nonzeros())
     assert np.array_equal(np.array(last(z, w).nonzeros()), want)
-
