@@ -275,18 +275,21 @@ def breakdown(presets: list[str], repeats: int) -> None:
             print(breakdown_row(f"paper-walk {piece.name}", [r[i].result for r in runs]), flush=True)
 
 
-#: The oracle's variants that ``assemblies`` runs side by side: name -> what is patched for it.
-#: The default: the compiled kernels and the core derivatives on two threads; then one thread;
-#: then CasADi's maps of the cores; then CasADi's sparse products too.
-VARIANTS = {"2 threads": {}, "1 thread": {"unigait.assembly.batch.threads": 1},
-            "maps": {"unigait.assembly.batch.runnable": False},
-            "CasADi": {"unigait.assembly.available": False}}
+#: The variants that ``assemblies`` runs side by side: name -> {what is patched: its stand-in}.
+#: The default: the compiled kernels, the core derivatives and the KKT factorisation on two
+#: threads; then the factorisation on one thread; then everything on one thread; then CasADi's
+#: maps of the cores (one thread); then CasADi's sparse products too.
+VARIANTS = {"2 threads": {}, "factor 1": {"unigait.linsol.PARALLEL_ROWS": 1 << 30},
+            "1 thread": {"unigait.assembly.batch.threads": lambda: 1},
+            "maps": {"unigait.assembly.batch.runnable": lambda fn: False},
+            "CasADi": {"unigait.assembly.available": lambda: False}}
 
 
 def assemblies(presets: list[str], repeats: int) -> None:
-    """IPOPT wall time with the oracle's variants (``VARIANTS``: the compiled kernels with the
-    core derivatives on two threads, the default; on one thread; CasADi's maps of the cores; and
-    CasADi's sparse products too), the solves alternating ``repeats`` times from the same guess
+    """IPOPT wall time with the variants of ``VARIANTS`` (the compiled kernels with the core
+    derivatives and the factorisation on two threads, the default; the factorisation on one
+    thread; everything on one thread; CasADi's maps of the cores; and CasADi's sparse products
+    too), the solves alternating ``repeats`` times from the same guess
     (so that all see the machine alike), medians: each preset and the paper walk's start gait.
     Also ms per Hessian and Jacobian evaluation (CasADi's timings of IPOPT's callbacks), and the
     ratio of each variant's wall time to the default's."""
@@ -320,7 +323,7 @@ def assemblies(presets: list[str], repeats: int) -> None:
             for v, patches in VARIANTS.items():
                 with contextlib.ExitStack() as stack:
                     for target, value in patches.items():
-                        stack.enter_context(mock.patch(target, return_value=value))
+                        stack.enter_context(mock.patch(target, value))
                     runs[v].append(problem.solve(x0, verbose=False))
         row, first = f"{name:<18s} {runs['2 threads'][0].iterations:6d}", None
         for v, rs in runs.items():

@@ -162,13 +162,11 @@ def test_dependent_equality_rows():
     assert flag == -5
 
 
-def test_a_direction_of_no_curvature_takes_a_2x2_pivot():
-    """A variable the Hessian and the inequality rows leave alone, fixed by an equality row of
-    its own: its pivot cancels in this order, and a 2x2 block with the row takes it."""
-    rng = np.random.default_rng(11)
+def _two_by_two_case(rng):
+    """(irn, icn, vals) of a KKT matrix with a variable the Hessian and the inequality rows
+    leave alone, fixed by an equality row of its own (``kkt``'s sizes)."""
     K, irn, icn, vals, rows = kkt(rng)
-    nx, nd, nc = 40, 90, 6
-    d0 = nx + nd + nc  # the first inequality row
+    nx, nd = 40, 90
     free = 0
     touching = (np.minimum(irn, icn) == free + 1) & (np.maximum(irn, icn) != free + 1)
     assert touching.any()
@@ -179,11 +177,18 @@ def test_a_direction_of_no_curvature_takes_a_2x2_pivot():
     keep &= ~(((irn == eq0 + 1) | (icn == eq0 + 1)) & (irn != icn))
     irn, icn, vals = irn[keep], icn[keep], vals[keep]
     irn, icn = np.append(irn, [eq0 + 1, free + 1]), np.append(icn, [free + 1, free + 1])
-    vals = np.append(vals, [1.0, 0.0])
-    K = np.zeros_like(K)
+    return irn, icn, np.append(vals, [1.0, 0.0])
+
+
+def test_a_direction_of_no_curvature_takes_a_2x2_pivot():
+    """A variable the Hessian and the inequality rows leave alone, fixed by an equality row of
+    its own: its pivot cancels in this order, and a 2x2 block with the row takes it."""
+    rng = np.random.default_rng(11)
+    irn, icn, vals = _two_by_two_case(rng)
+    n, rows = 40 + 2 * 90 + 6, 6 + 90  # kkt's sizes, and its rows' negative pivots
+    K = np.zeros((n, n))
     np.add.at(K, (irn - 1, icn - 1), vals)
     K = K + K.T - np.diag(np.diag(K))
-    assert d0 > eq0
     solver = MA27(len(K), irn, icn)
     flag, negs, blocks = solver.factor(vals)
     assert flag == 0 and blocks >= 1
@@ -293,3 +298,39 @@ def test_a_refused_matrix_is_solved_again_with_mumps(tmp_path, monkeypatch):
     assert res.stats["linear_solver"] == "mumps"
     assert res.stats["linear_solver_fallback"]["status"] != "Solve_Succeeded"
     assert linsol.refusals(str(lib)) >= 1
+
+
+@pytest.mark.parametrize("case", ["convex", "nonconvex", "dependent", "2x2", "large"])
+def test_two_threads_factor_to_the_same_bits(case):
+    """The factorisation's rows pipelined on two threads (``set_threads``): the same flag,
+    inertia, 2x2 pivots and solution, to the bit, as on one thread; a matrix with a 2x2 pivot
+    and one large enough for the threads to overlap."""
+    from unigait.assembly import batch
+
+    if batch.library() is None:
+        pytest.skip("no batch runner")
+    rng = np.random.default_rng(23)
+    if case == "2x2":
+        matrix = _two_by_two_case(rng)
+    else:
+        kw = {"convex": {}, "nonconvex": {"convex": False}, "dependent": {"dependent": True},
+              "large": {"nx": 400, "nc": 30, "nd": 900, "band": 12}}[case]
+        matrix = kkt(rng, **kw)[1:4]
+    irn, icn, vals = matrix
+    rhs = rng.normal(size=int(max(irn.max(), icn.max())))
+    lib = str(linsol.library())
+    got = []
+    try:
+        for threads in (1, 2, 2):
+            linsol.set_threads(lib, threads, min_rows=0)
+            solver = MA27(len(rhs), irn, icn)
+            flag, negs, blocks = solver.factor(vals)
+            got.append((flag, negs, blocks, solver.solve(rhs) if flag == 0 else None))
+    finally:
+        linsol.set_threads(lib, 1)
+    assert (got[0][0] == 0) == (case != "dependent")
+    if case == "2x2":
+        assert got[0][2] >= 1
+    for other in got[1:]:
+        assert other[:3] == got[0][:3]
+        assert (other[3] is None and got[0][3] is None) or np.array_equal(other[3], got[0][3])

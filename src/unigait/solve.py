@@ -243,6 +243,10 @@ def _solve_once(nlp: NLP, x0: np.ndarray, *, verbose: bool, opts: dict, oracle: 
     t_setup = time.perf_counter() - t_setup
     condensed = opts.get("hsllib") if given.get("linear_solver") == linsol.NAME else None  # its library
     refused = linsol.refusals(condensed) if condensed else 0
+    if condensed:  # its factorisation on both cores unless side-by-side solves have them
+        from unigait.assembly.batch import threads
+
+        linsol.set_threads(condensed, threads())
     if condensed and verbose:
         print("unigait: IPOPT's linear solver 'ma27' below is unigait's condensed KKT solver (unigait.linsol), "
               "loaded through IPOPT's HSL interface", flush=True)

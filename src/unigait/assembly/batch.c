@@ -151,7 +151,9 @@ static void run_task(Plan *pl, Scratch *s, int t) {
     if (cnt != b->lanes) memcpy(out, s->pout, sizeof(double) * cnt * b->out_nnz);
 }
 
-static void drain(Plan *pl, Scratch *s) {
+static void drain(void *arg, int thread) {
+    Plan *pl = arg;
+    Scratch *s = &pl->scratch[thread];
     for (;;) {
         int t = __atomic_fetch_add(&pl->next, 1, __ATOMIC_RELAXED);
         if (t >= pl->ntask) return;
@@ -162,7 +164,9 @@ static void drain(Plan *pl, Scratch *s) {
 /* ---- the worker ---- */
 static pthread_mutex_t mtx = PTHREAD_MUTEX_INITIALIZER;
 static pthread_cond_t go = PTHREAD_COND_INITIALIZER, done = PTHREAD_COND_INITIALIZER;
-static Plan *current;          /* the plan the worker is to help with, NULL when none */
+typedef void (*pool_fn)(void *arg, int thread);
+typedef struct { pool_fn fn; void *arg; } Work;
+static Work *current;          /* what the worker is to help with, NULL when none */
 static int busy;               /* the worker is in drain() */
 static pid_t owner;            /* the process whose worker it is (0: none started) */
 #ifndef SPIN_S
@@ -198,11 +202,11 @@ static void *worker(void *unused) {
             pthread_mutex_lock(&mtx);
         }
         while (!current) pthread_cond_wait(&go, &mtx);
-        Plan *pl = current;
+        Work w = *current;
         current = NULL;
         busy = 1;
         pthread_mutex_unlock(&mtx);
-        drain(pl, &pl->scratch[1]);
+        w.fn(w.arg, 1);
         pthread_mutex_lock(&mtx);
         busy = 0;
         pthread_cond_signal(&done);
@@ -223,23 +227,32 @@ static int have_worker(void) {
     return ok;
 }
 
-/* Evaluate every job on `threads` threads (1 or 2): Z (all the cores' inputs), W (the third
-   inputs, or NULL), out[j] job j's output (N_j out_nnz_j values).  Not re-entrant: one run at a
-   time per process. */
-void unigait_batch_run(Plan *pl, const double *Z, const double *W, double **out, int threads) {
-    pl->Z = Z; pl->W = W; pl->out = out; pl->next = 0;
-    int two = threads > 1 && pl->ntask > 1 && have_worker();
+/* fn(arg, 0) on the calling thread and, where threads > 1, fn(arg, 1) on the worker at the same
+   time; returns when both have.  fn must do all the work when it runs alone: the worker may take
+   it late or not at all (then it is not called; fn(arg, 0) has left it nothing).  Not
+   re-entrant: one run at a time per process.  (unigait.linsol's condensed factorisation runs its
+   rows through this too.) */
+void unigait_pool_run(pool_fn fn, void *arg, int threads) {
+    Work w = {fn, arg};
+    int two = threads > 1 && have_worker();
     if (two) {
         pthread_mutex_lock(&mtx);
-        __atomic_store_n(&current, pl, __ATOMIC_RELEASE);
+        __atomic_store_n(&current, &w, __ATOMIC_RELEASE);
         pthread_cond_signal(&go);
         pthread_mutex_unlock(&mtx);
     }
-    drain(pl, &pl->scratch[0]);
+    fn(arg, 0);
     if (two) {
         pthread_mutex_lock(&mtx);
-        current = NULL; /* not taken yet: no call is left for the worker anyway */
+        current = NULL; /* not taken yet: nothing is left for the worker anyway */
         while (busy) pthread_cond_wait(&done, &mtx);
         pthread_mutex_unlock(&mtx);
     }
+}
+
+/* Evaluate every job on `threads` threads (1 or 2): Z (all the cores' inputs), W (the third
+   inputs, or NULL), out[j] job j's output (N_j out_nnz_j values). */
+void unigait_batch_run(Plan *pl, const double *Z, const double *W, double **out, int threads) {
+    pl->Z = Z; pl->W = W; pl->out = out; pl->next = 0;
+    unigait_pool_run(drain, pl, pl->ntask > 1 ? threads : 1);
 }

@@ -7,7 +7,8 @@ its core's inputs in Z (and, for a Hessian or a vector-Jacobian product, its mul
 Its calls are shared by the calling thread and one worker, which CasADi's threaded map also
 does, but that starts its threads on every call (about 90 us; README).  A batch runs on the
 calling thread alone where the process has one core, or while it shares the cores with
-side-by-side solves of its own (``unigait.parallel.sharing``).
+side-by-side solves of its own (``unigait.parallel.sharing``).  The same worker runs the second
+thread of ``unigait.linsol``'s factorisation (``pool_address``: the runner's entry point).
 """
 
 from __future__ import annotations
@@ -50,6 +51,13 @@ def library() -> ctypes.CDLL | None:
             lib.unigait_batch_run.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
             _lib = lib
     return _lib
+
+
+def pool_address() -> int | None:
+    """The address of the runner's ``unigait_pool_run`` (for ``unigait.linsol``'s factorisation),
+    None where the runner is not compiled."""
+    lib = library()
+    return None if lib is None else ctypes.cast(lib.unigait_pool_run, ctypes.c_void_p).value
 
 
 def threads() -> int:

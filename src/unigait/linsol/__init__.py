@@ -54,13 +54,41 @@ def library() -> Path | None:
     return _library
 
 
+def _handle(lib: str) -> ctypes.CDLL:
+    """The solver at ``lib`` (an ``hsllib`` path): the object IPOPT loads, since dlopen of the
+    same file shares its state."""
+    if lib not in _handles:
+        h = ctypes.CDLL(lib)
+        h.unigait_condensed_refusals.restype = ctypes.c_int
+        _handles[lib] = h
+    return _handles[lib]
+
+
 def refusals(lib: str) -> int:
     """How many matrices the solver at ``lib`` (an ``hsllib`` path) has refused in this process
     (IPOPT then stops; ``unigait.solve`` solves again with MUMPS where a solve's count grew)."""
-    if lib not in _handles:  # the object IPOPT loaded: dlopen of the same file shares its state
-        _handles[lib] = ctypes.CDLL(lib)
-        _handles[lib].unigait_condensed_refusals.restype = ctypes.c_int
-    return int(_handles[lib].unigait_condensed_refusals())
+    return int(_handle(lib).unigait_condensed_refusals())
+
+
+#: Condensed rows from which the factorisation runs on two threads (the cyclic steps have about
+#: 640, the start gait about 2000): below, waking the worker costs more than it saves.
+PARALLEL_ROWS = 200
+
+
+def set_threads(lib: str, threads: int, *, min_rows: int | None = None) -> None:
+    """Let the solver at ``lib`` factor matrices of ``min_rows`` (default ``PARALLEL_ROWS``) condensed rows or more on
+    ``threads`` threads (1 or 2), the second being the batch worker (``unigait.assembly.batch``);
+    one where that runner is not compiled.  The factor is the same to the bit either way (the
+    rows are pipelined, each computed as on one thread): on the dynamic preset's warm re-plan
+    its 15 factorisations took 23 ms instead of 30 ms, and the kick solved in 1.74-1.78 s
+    instead of 1.93 s."""
+    from unigait.assembly import batch
+
+    set_pool = getattr(_handle(lib), "unigait_condensed_set_pool", None)  # None: another library
+    if set_pool is not None:
+        run = batch.pool_address()
+        set_pool.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int]
+        set_pool(run, int(threads) if run else 1, PARALLEL_ROWS if min_rows is None else int(min_rows))
 
 
 def ipopt_options(opts: dict, *, n_inequalities: int) -> dict:

@@ -71,7 +71,7 @@ typedef struct {
     int *first;           /* first column of row i of the envelope (new order) */
     long *rowstart;       /* row i's strict lower part: env[rowstart[i] .. + i - first[i]) */
     long envsize;
-    double *work, *buf;
+    double *work, *work2, *buf; /* work2: the second thread's row (factor) */
     unsigned char *blk;   /* D's blocks: 0 a 1x1 pivot, 1 and 2 the rows of a 2x2 one */
     double *offd;         /* a 2x2 block's off-diagonal, at its first row */
     int blocks;           /* 2x2 pivots in the last factorisation */
@@ -90,7 +90,7 @@ int unigait_condensed_refusals(void) { return refusals; }
 static void release(State *st) {
     free(st->kind); free(st->tgt); free(st->jd_ptr); free(st->jd_col); free(st->val); free(st->pd);
     free(st->gsrc); free(st->xoff); free(st->xsrc); free(st->g_ptr); free(st->g_rows);
-    free(st->iperm); free(st->first); free(st->rowstart); free(st->work); free(st->buf); free(st->blk); free(st->offd);
+    free(st->iperm); free(st->first); free(st->rowstart); free(st->work); free(st->work2); free(st->buf); free(st->blk); free(st->offd);
     memset(st, 0, sizeof(*st));
 }
 
@@ -451,6 +451,7 @@ static int analyse(State *st, int n, int nz, const int *irn, const int *icn, int
     free(st->kind); free(st->tgt); st->kind = NULL; st->tgt = NULL;
     st->pd = malloc(sizeof(double) * (nd + 1));
     st->work = malloc(sizeof(double) * (m + 1));
+    st->work2 = malloc(sizeof(double) * (m + 1));
     st->blk = calloc(m + 1, 1); st->offd = malloc(sizeof(double) * (m + 1));
     st->buf = malloc(sizeof(double) * ((long)maxk * maxk + 1));
     return 0;
@@ -498,6 +499,117 @@ static inline int to_l(const State *st, int r, int upto, const double *ld, doubl
     }
     *sum = s; *mag += g;
     return 0;
+}
+
+/* ---- L D L^T, row by row, on one thread or two ----
+
+   Row i needs the rows before it final, and its own row of L D is a run of sums over them in
+   ascending column order, so a second thread can work on row i + 1 up to column i - 1 while the
+   first finishes row i.  Each thread takes the next row from a counter and waits, column by
+   column, for the rows it reads (`done`: the rows [0, done) are final, published in order); a
+   2x2 pivot finishes two rows at once, and a thread that had taken the second drops it.  Each
+   row is computed as on one thread, so the factor is the same to the bit.  The second thread is
+   unigait's batch worker (unigait.assembly.batch), through the pool runner Python hands over
+   (unigait_condensed_set_pool); without one, or on one thread, the rows go one after another. */
+typedef void (*pool_fn)(void *arg, int thread);
+typedef void (*pool_run_fn)(pool_fn fn, void *arg, int threads);
+static pool_run_fn pool_run = NULL;
+static int pool_threads = 1, pool_rows = 1 << 30;
+
+/* run: the pool runner (NULL: none); threads: 1 or 2; min_rows: the smallest condensed matrix
+   factored on two threads */
+void unigait_condensed_set_pool(void *run, int threads, int min_rows) {
+    pool_run = (pool_run_fn)run; pool_threads = threads; pool_rows = min_rows;
+}
+
+typedef struct {
+    State *st;
+    int next, done, failed;
+    int neg[2], blocks[2];
+} Ldl;
+
+static inline void cpu_relax(void) {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#elif defined(__aarch64__)
+    __asm__ __volatile__("yield");
+#endif
+}
+
+/* until the rows [0, j] are final (nonzero where the factorisation failed meanwhile) */
+static inline int wait_done(Ldl *L, int j, int *d) {
+    while (*d <= j) {
+        if (__atomic_load_n(&L->failed, __ATOMIC_RELAXED)) return 1;
+        cpu_relax();
+        *d = __atomic_load_n(&L->done, __ATOMIC_ACQUIRE);
+    }
+    return 0;
+}
+
+/* row_ld of row r, waiting for each row it reads */
+static inline int row_ld_wait(const State *st, Ldl *L, int r, double *ld) {
+    int fr = st->first[r], d = __atomic_load_n(&L->done, __ATOMIC_ACQUIRE);
+    const double *Lr = st->env + st->rowstart[r] - fr;
+    for (int j = fr; j < r; j++) {
+        if (wait_done(L, j, &d)) return 1;
+        int fj = st->first[j], f = fr > fj ? fr : fj;
+        const double *Lj = st->env + st->rowstart[j] - fj;
+        double s = 0.0;
+#pragma omp simd reduction(+ : s)
+        for (int k = f; k < j; k++) s += ld[k] * Lj[k];
+        ld[j] = Lr[j] - s;
+    }
+    return wait_done(L, r - 1, &d);
+}
+
+/* row i of the factor (and row i + 1 with it, for a 2x2 pivot); nonzero where the matrix is
+   singular here */
+static int ldl_row(State *st, Ldl *L, int i, double *ld, int t) {
+    int m = st->m;
+    if (row_ld_wait(st, L, i, ld)) return 1;
+    if (__atomic_load_n(&L->done, __ATOMIC_ACQUIRE) > i) return 0; /* the second row of a 2x2 pivot */
+    double mag = fabs(st->diag[i]), sum;
+    if (to_l(st, i, i, ld, &sum, &mag) != 0) return 1;
+    double d = st->diag[i] - sum;
+    if (d != d) return 1; /* NaN */
+    if (fabs(d) > SINGULAR_TOL * mag) {
+        st->diag[i] = d; st->blk[i] = 0;
+        if (d < 0) L->neg[t]++;
+        __atomic_store_n(&L->done, i + 1, __ATOMIC_RELEASE);
+        return 0;
+    }
+    /* the pivot cancels: this order's leading block is singular here (a direction of no
+       curvature that an equality row after it fixes); a 2x2 pivot with the next row, as
+       Bunch-Kaufman takes, where the two are coupled.  Else the matrix is singular:
+       IPOPT regularises it and factorises again */
+    if (i + 1 >= m || st->first[i + 1] > i) return 1;
+    double mag2 = fabs(st->diag[i + 1]);
+    row_ld(st, i + 1, i + 1, ld);
+    double e = ld[i];
+    if (to_l(st, i + 1, i, ld, &sum, &mag2) != 0) return 1;
+    double f = st->diag[i + 1] - sum, det = d * f - e * e;
+    if (!(fabs(det) > SINGULAR_TOL * (mag * mag2 + e * e))) return 1;
+    st->env[st->rowstart[i + 1] + (i - st->first[i + 1])] = 0.0; /* L is the identity on the block */
+    st->diag[i] = d; st->diag[i + 1] = f; st->offd[i] = e;
+    st->blk[i] = 1; st->blk[i + 1] = 2;
+    L->neg[t] += det < 0 ? 1 : d + f < 0 ? 2 : 0;
+    L->blocks[t]++;
+    __atomic_store_n(&L->done, i + 2, __ATOMIC_RELEASE);
+    return 0;
+}
+
+static void ldl_rows(void *arg, int t) {
+    Ldl *L = arg;
+    State *st = L->st;
+    double *ld = t ? st->work2 : st->work;
+    for (;;) {
+        int i = __atomic_fetch_add(&L->next, 1, __ATOMIC_RELAXED);
+        if (i >= st->m || __atomic_load_n(&L->failed, __ATOMIC_RELAXED)) return;
+        if (ldl_row(st, L, i, ld, t)) {
+            __atomic_store_n(&L->failed, 1, __ATOMIC_RELEASE);
+            return;
+        }
+    }
 }
 
 static int factor(State *st, const double *a, int *negs) {
@@ -550,38 +662,12 @@ static int factor(State *st, const double *a, int *negs) {
         }
     }
     /* L D L^T inside the envelope, row by row, with D of 1x1 and 2x2 blocks */
-    double *ld = st->work;
-    st->blocks = 0;
-    for (int i = 0; i < m;) {
-        double mag = fabs(st->diag[i]), sum;
-        row_ld(st, i, i, ld);
-        if (to_l(st, i, i, ld, &sum, &mag) != 0) return 1;
-        double d = st->diag[i] - sum;
-        if (d != d) return 1; /* NaN */
-        if (fabs(d) > SINGULAR_TOL * mag) {
-            st->diag[i] = d; st->blk[i] = 0;
-            if (d < 0) neg++;
-            i++;
-            continue;
-        }
-        /* the pivot cancels: this order's leading block is singular here (a direction of no
-           curvature that an equality row after it fixes); a 2x2 pivot with the next row, as
-           Bunch-Kaufman takes, where the two are coupled.  Else the matrix is singular:
-           IPOPT regularises it and factorises again */
-        if (i + 1 >= m || st->first[i + 1] > i) return 1;
-        double mag2 = fabs(st->diag[i + 1]);
-        row_ld(st, i + 1, i + 1, ld);
-        double e = ld[i];
-        if (to_l(st, i + 1, i, ld, &sum, &mag2) != 0) return 1;
-        double f = st->diag[i + 1] - sum, det = d * f - e * e;
-        if (!(fabs(det) > SINGULAR_TOL * (mag * mag2 + e * e))) return 1;
-        st->env[st->rowstart[i + 1] + (i - st->first[i + 1])] = 0.0; /* L is the identity on the block */
-        st->diag[i] = d; st->diag[i + 1] = f; st->offd[i] = e;
-        st->blk[i] = 1; st->blk[i + 1] = 2;
-        neg += det < 0 ? 1 : d + f < 0 ? 2 : 0;
-        st->blocks++;
-        i += 2;
-    }
+    Ldl L = {st, 0, 0, 0, {0, 0}, {0, 0}};
+    if (pool_run && pool_threads > 1 && st->m >= pool_rows) pool_run(ldl_rows, &L, pool_threads);
+    else ldl_rows(&L, 0);
+    if (L.failed) return 1;
+    neg += L.neg[0] + L.neg[1];
+    st->blocks = L.blocks[0] + L.blocks[1];
     *negs = neg;
     return 0;
 }
