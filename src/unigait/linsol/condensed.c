@@ -458,17 +458,21 @@ static int analyse(State *st, int n, int nz, const int *irn, const int *icn, int
 }
 
 /* row r of L D, columns first[r] .. upto - 1, into ld (env holds the row of M on entry) */
+/* entry j of row r's L D, from its row of M (Lr, indexed by column) and the rows of L before
+   j; fr = first[r] */
+static inline void ld_entry(const State *st, int fr, int j, const double *Lr, double *ld) {
+    int fj = st->first[j], f = fr > fj ? fr : fj;
+    const double *Lj = st->env + st->rowstart[j] - fj;
+    double s = 0.0;
+#pragma omp simd reduction(+ : s)
+    for (int k = f; k < j; k++) s += ld[k] * Lj[k];
+    ld[j] = Lr[j] - s;
+}
+
 static inline void row_ld(const State *st, int r, int upto, double *ld) {
     int fr = st->first[r];
     const double *Lr = st->env + st->rowstart[r] - fr;
-    for (int j = fr; j < upto; j++) {
-        int fj = st->first[j], f = fr > fj ? fr : fj;
-        const double *Lj = st->env + st->rowstart[j] - fj;
-        double s = 0.0;
-#pragma omp simd reduction(+ : s)
-        for (int k = f; k < j; k++) s += ld[k] * Lj[k];
-        ld[j] = Lr[j] - s;
-    }
+    for (int j = fr; j < upto; j++) ld_entry(st, fr, j, Lr, ld);
 }
 
 /* row r of L from its row of L D (columns first[r] .. upto - 1), through D's 1x1 and 2x2
@@ -552,12 +556,7 @@ static inline int row_ld_wait(const State *st, Ldl *L, int r, double *ld) {
     const double *Lr = st->env + st->rowstart[r] - fr;
     for (int j = fr; j < r; j++) {
         if (wait_done(L, j, &d)) return 1;
-        int fj = st->first[j], f = fr > fj ? fr : fj;
-        const double *Lj = st->env + st->rowstart[j] - fj;
-        double s = 0.0;
-#pragma omp simd reduction(+ : s)
-        for (int k = f; k < j; k++) s += ld[k] * Lj[k];
-        ld[j] = Lr[j] - s;
+        ld_entry(st, fr, j, Lr, ld);
     }
     return wait_done(L, r - 1, &d);
 }
