@@ -171,8 +171,8 @@ def test_without_a_compiler_the_oracle_keeps_casadis_products(monkeypatch):
     from unigait.oracle import Oracle
 
     monkeypatch.setattr(codegen, "compiler", lambda: None)
-    monkeypatch.setattr(assembly, "_lib", None)
-    monkeypatch.setattr(assembly, "_tried", False)
+    monkeypatch.setattr(assembly.library, "_lib", None)
+    monkeypatch.setattr(assembly.library, "_tried", False)
     assert not assembly.available()
     orc = Oracle(_toy_nlp(), compiled=False)
     assert not orc.assembly and not hasattr(orc, "_hess_kernel") and not hasattr(orc, "_jac_kernel")

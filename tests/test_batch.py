@@ -84,10 +84,10 @@ def test_without_the_runner_the_oracle_keeps_casadis_maps(oracles, monkeypatch):
     def fails(*args, **kwargs):
         raise subprocess.CalledProcessError(1, ["cc"], b"pthread.h: no such file")
 
-    monkeypatch.setattr(batch, "_lib", None)
-    monkeypatch.setattr(batch, "_tried", False)
+    monkeypatch.setattr(batch.library, "_lib", None)
+    monkeypatch.setattr(batch.library, "_tried", False)
     monkeypatch.setattr("unigait.codegen.compiled_library", fails)
-    with pytest.warns(UserWarning, match="batch runner did not compile"):
+    with pytest.warns(UserWarning, match="unigait_batch did not compile"):
         assert batch.library() is None
     maps, _, point = oracles
     fresh = Oracle(maps.nlp)

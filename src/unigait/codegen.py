@@ -11,6 +11,7 @@ found, the function runs in CasADi's virtual machine and a warning says so.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import functools
 import hashlib
 import os
@@ -144,6 +145,35 @@ def compiled_library(name: str, source: bytes, flags: tuple[str, ...]) -> Path |
                 src.write_bytes(source)
                 _compile_all([(src, flags, lib)], cc, 1)
     return lib
+
+
+class CompiledLibrary:
+    """A hand-written C library opened with ctypes: ``compiled_library`` of ``source`` on the first
+    call, its entry points' signatures set by ``declare(lib)``; each call returns the same
+    ``ctypes.CDLL``, or None where no C compiler is found.  With ``fallback`` (what runs instead),
+    a library that does not compile gives a warning and None rather than the compiler's error."""
+
+    def __init__(self, name: str, source: Path, flags: tuple[str, ...], declare: Callable[[ctypes.CDLL], None],
+                 *, fallback: str | None = None):
+        self.name, self.source, self.flags, self.declare, self.fallback = name, source, flags, declare, fallback
+        self._lib: ctypes.CDLL | None = None
+        self._tried = False
+
+    def __call__(self) -> ctypes.CDLL | None:
+        if not self._tried:
+            self._tried = True
+            try:
+                path = compiled_library(self.name, self.source.read_bytes(), self.flags)
+            except (OSError, subprocess.CalledProcessError) as exc:
+                if self.fallback is None:
+                    raise
+                warnings.warn(f"unigait: {self.name} did not compile ({exc}); {self.fallback}")
+                path = None
+            if path is not None:
+                lib = ctypes.CDLL(str(path))
+                self.declare(lib)
+                self._lib = lib
+        return self._lib
 
 
 @contextlib.contextmanager

@@ -27,31 +27,22 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
+from unigait.codegen import CompiledLibrary
+
 SOURCE = Path(__file__).with_name("kernels.c")
 FLAGS = ("-O3", "-march=native", "-fPIC", "-shared")
 
-_lib: ctypes.CDLL | None = None
-_tried = False
+def _declare(lib: ctypes.CDLL) -> None:
+    for name, n in (("unigait_hess_plan_new", 15), ("unigait_jac_plan_new", 13)):
+        getattr(lib, name).restype = ctypes.c_void_p
+        getattr(lib, name).argtypes = [ctypes.c_void_p] * n
+    lib.unigait_hess_plan_free.argtypes = lib.unigait_jac_plan_free.argtypes = [ctypes.c_void_p]
+    lib.unigait_hess_assemble.argtypes = [ctypes.c_void_p] * 5 + [ctypes.c_int]
+    lib.unigait_jac_assemble.argtypes = [ctypes.c_void_p] * 5 + [ctypes.c_int]
 
 
-def library() -> ctypes.CDLL | None:
-    """The compiled kernels (cached like the derivative libraries), None without a C compiler."""
-    global _lib, _tried
-    if not _tried:
-        _tried = True
-        from unigait.codegen import compiled_library
-
-        path = compiled_library("unigait_assembly", SOURCE.read_bytes(), FLAGS)
-        if path is not None:
-            lib = ctypes.CDLL(str(path))
-            for name, n in (("unigait_hess_plan_new", 15), ("unigait_jac_plan_new", 13)):
-                getattr(lib, name).restype = ctypes.c_void_p
-                getattr(lib, name).argtypes = [ctypes.c_void_p] * n
-            lib.unigait_hess_plan_free.argtypes = lib.unigait_jac_plan_free.argtypes = [ctypes.c_void_p]
-            lib.unigait_hess_assemble.argtypes = [ctypes.c_void_p] * 5 + [ctypes.c_int]
-            lib.unigait_jac_assemble.argtypes = [ctypes.c_void_p] * 5 + [ctypes.c_int]
-            _lib = lib
-    return _lib
+#: () -> the compiled kernels (cached like the derivative libraries), None without a C compiler
+library = CompiledLibrary("unigait_assembly", SOURCE, FLAGS, _declare)
 
 
 def available() -> bool:

@@ -14,8 +14,6 @@ thread of ``unigait.linsol``'s factorisation (``pool_address``: the runner's ent
 from __future__ import annotations
 
 import ctypes
-import subprocess
-import warnings
 from dataclasses import dataclass
 
 import casadi as ca
@@ -23,34 +21,21 @@ import numpy as np
 
 from unigait import parallel
 from unigait.assembly import SOURCE as KERNELS
+from unigait.codegen import CompiledLibrary
 
 SOURCE = KERNELS.with_name("batch.c")
 FLAGS = ("-O2", "-fPIC", "-shared", "-pthread")
 
-_lib: ctypes.CDLL | None = None
-_tried = False
+def _declare(lib: ctypes.CDLL) -> None:
+    lib.unigait_batch_plan_new.restype = ctypes.c_void_p
+    lib.unigait_batch_plan_new.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 5
+    lib.unigait_batch_plan_free.argtypes = [ctypes.c_void_p]
+    lib.unigait_batch_run.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
 
 
-def library() -> ctypes.CDLL | None:
-    """The compiled runner (cached like the derivative libraries), None without a C compiler."""
-    global _lib, _tried
-    if not _tried:
-        _tried = True
-        from unigait.codegen import compiled_library
-
-        try:
-            path = compiled_library("unigait_batch", SOURCE.read_bytes(), FLAGS)
-        except (OSError, subprocess.CalledProcessError) as exc:  # a compiler without pthreads, say
-            warnings.warn(f"unigait: the batch runner did not compile ({exc}); the cores run in CasADi's maps")
-            path = None
-        if path is not None:
-            lib = ctypes.CDLL(str(path))
-            lib.unigait_batch_plan_new.restype = ctypes.c_void_p
-            lib.unigait_batch_plan_new.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 5
-            lib.unigait_batch_plan_free.argtypes = [ctypes.c_void_p]
-            lib.unigait_batch_run.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
-            _lib = lib
-    return _lib
+#: () -> the compiled runner (cached like the derivative libraries), None without a C compiler or
+#: where it does not compile (a compiler without pthreads, say: a warning, and CasADi's maps)
+library = CompiledLibrary("unigait_batch", SOURCE, FLAGS, _declare, fallback="the cores run in CasADi's maps")
 
 
 def pool_address() -> int | None:

@@ -60,6 +60,8 @@ def _handle(lib: str) -> ctypes.CDLL:
     if lib not in _handles:
         h = ctypes.CDLL(lib)
         h.unigait_condensed_refusals.restype = ctypes.c_int
+        if hasattr(h, "unigait_condensed_set_pool"):  # not in a stand-in library (tests)
+            h.unigait_condensed_set_pool.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int]
         _handles[lib] = h
     return _handles[lib]
 
@@ -84,11 +86,10 @@ def set_threads(lib: str, threads: int, *, min_rows: int | None = None) -> None:
     instead of 1.93 s."""
     from unigait.assembly import batch
 
-    set_pool = getattr(_handle(lib), "unigait_condensed_set_pool", None)  # None: another library
-    if set_pool is not None:
+    h = _handle(lib)
+    if hasattr(h, "unigait_condensed_set_pool"):
         run = batch.pool_address()
-        set_pool.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int]
-        set_pool(run, int(threads) if run else 1, PARALLEL_ROWS if min_rows is None else int(min_rows))
+        h.unigait_condensed_set_pool(run, int(threads) if run else 1, PARALLEL_ROWS if min_rows is None else int(min_rows))
 
 
 def ipopt_options(opts: dict, *, n_inequalities: int) -> dict:
