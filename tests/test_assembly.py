@@ -176,3 +176,11 @@ def test_without_a_compiler_the_oracle_keeps_casadis_products(monkeypatch):
     assert not assembly.available()
     orc = Oracle(_toy_nlp(), compiled=False)
     assert not orc.assembly and not hasattr(orc, "_hess_kernel") and not hasattr(orc, "_jac_kernel")
+
+
+def test_buffer_address_is_the_first_byte_of_read_only_and_writable_buffers():
+    a = np.arange(5.0)
+    for buf in (memoryview(a), memoryview(a).toreadonly(), memoryview(a)[2:]):
+        assert assembly.buffer_address(buf) == np.frombuffer(buf, dtype=np.uint8).ctypes.data
+    with pytest.raises(TypeError):
+        assembly.buffer_address(3.0)

@@ -185,11 +185,15 @@ class Oracle:
                 for sl, g in zip(lay.group_slices, nlp.lifting.groups)]
         inner = ca.Function("lifted_rows", [nlp.x, *nlp.lifting.symbols()], [nlp.g_lifted, nlp.f_lifted])
         light = ca.Function("light", [nlp.x, Yall], inner.call([nlp.x, *args])).expand()
-        self.light = light  # (x, Y) -> (g, f): the values alone
         x, Y = ca.SX.sym("x", nx), ca.SX.sym("Y", nY)
         g, f = light(x, Y)
         ng = g.shape[0]
         self.ng = ng
+        # the values alone, the rows and the cost apart: IPOPT asks for them in two calls, and
+        # each call evaluates only its own (the cost alone is a tenth of the dynamic preset's
+        # light instructions); the same SX nodes, so the same bits as one Function of both
+        self.light_g = ca.Function("light_g", [x, Y], [g])
+        self.light_f = ca.Function("light_f", [x, Y], [f])
         w = ca.vertcat(x, Y)
         J = self._light_jacobian(g, w, nx, nY)
         self.light_first = ca.Function("light_first", [x, Y], [g, J[:, :nx], J[:, nx:]])
@@ -266,7 +270,7 @@ class Oracle:
         # dY/dx = JC S is never formed: every product goes through the (block-diagonal) JC first
         # and the spline map S last, which is fewer flops than through JC S (about 5x denser)
         g, Gx, GY = self.light_first(x, Y)
-        self.g, self.f = self.light(x, Y)
+        self.g, self.f = self.light_g(x, Y), self.light_f(x, Y)
         self.x, self.p = x, p
         # grad f = F_x + S^T (J_C^T F_Y), the J_C^T F_Y of each core by its vector-Jacobian
         # product: the dynamic preset's gradient 2.2 -> 0.6 ms against forming J_C

@@ -49,6 +49,36 @@ def available() -> bool:
     return library() is not None
 
 
+class _PyBuffer(ctypes.Structure):  # CPython's Py_buffer
+    _fields_ = [("buf", ctypes.c_void_p), ("obj", ctypes.c_void_p), ("len", ctypes.c_ssize_t),
+                ("itemsize", ctypes.c_ssize_t), ("readonly", ctypes.c_int), ("ndim", ctypes.c_int),
+                ("format", ctypes.c_char_p), ("shape", ctypes.c_void_p), ("strides", ctypes.c_void_p),
+                ("suboffsets", ctypes.c_void_p), ("internal", ctypes.c_void_p)]
+
+
+_VIEW = _PyBuffer()
+try:
+    _get_buffer, _release_buffer = ctypes.pythonapi.PyObject_GetBuffer, ctypes.pythonapi.PyBuffer_Release
+    _get_buffer.argtypes, _get_buffer.restype = [ctypes.py_object, ctypes.POINTER(_PyBuffer), ctypes.c_int], ctypes.c_int
+    _release_buffer.argtypes, _release_buffer.restype = [ctypes.POINTER(_PyBuffer)], None
+except AttributeError:  # not CPython
+    _get_buffer = None
+
+
+def buffer_address(buf) -> int:
+    """The address of the first byte of ``buf`` (a CasADi callback's memoryview of its work vector,
+    read-only for the inputs), valid while CasADi holds the buffer: about 1 us against 4 us through
+    ``np.frombuffer(buf).ctypes.data`` (a Hessian evaluation passes some 30 buffers to callbacks).
+    Called with the GIL held (callbacks are), so one Py_buffer serves every call."""
+    if _get_buffer is None:
+        return np.frombuffer(buf, dtype=np.uint8).ctypes.data
+    if _get_buffer(buf, _VIEW, 0) != 0:
+        raise TypeError(f"{type(buf).__name__} is not a buffer")
+    address = _VIEW.buf
+    _release_buffer(_VIEW)
+    return address
+
+
 @dataclass
 class Block:
     """A core key's evaluations: N of them, nz inputs and ny outputs each; the sparsities of its
@@ -323,10 +353,9 @@ class _Kernel(ca.Callback):
         return True
 
     def _addresses(self, arg, res) -> tuple[list[int], int]:
-        addr = [np.frombuffer(a, dtype=float).ctypes.data for a in arg]
-        for i in range(len(self._ptrs)):
-            self._ptrs[i] = addr[i]
-        return addr, np.frombuffer(res[0], dtype=float).ctypes.data
+        addr = [buffer_address(a) for a in arg]
+        self._ptrs[:] = addr[: len(self._ptrs)]
+        return addr, buffer_address(res[0])
 
 
 class HessianAssembly(_Kernel):

@@ -21,6 +21,7 @@ import numpy as np
 
 from unigait import parallel
 from unigait.assembly import SOURCE as KERNELS
+from unigait.assembly import buffer_address
 from unigait.codegen import CompiledLibrary
 
 SOURCE = KERNELS.with_name("batch.c")
@@ -108,6 +109,7 @@ class CoreBatch(ca.Callback):
         self._outs = (ctypes.c_void_p * len(jobs))()
         self.threads: int | None = None  # None: ``threads()`` at each call; 1 or 2 to fix it (tests)
         self._spare: dict[int, np.ndarray] = {}  # outputs CasADi does not need, by index
+        self._bytes = [8 * j.sparsity.nnz() for j in jobs]  # each output's size [bytes]
         self.construct(name, {})
 
     def __del__(self):
@@ -132,11 +134,13 @@ class CoreBatch(ca.Callback):
 
     def eval_buffer(self, arg, res) -> int:
         for i, r in enumerate(res):
-            out = np.frombuffer(r, dtype=float) if r is not None else np.zeros(0)
-            if out.size < self._jobs[i].sparsity.nnz():  # an output CasADi does not need: no buffer
-                out = self._spare.setdefault(i, np.empty(self._jobs[i].sparsity.nnz()))
-            self._outs[i] = out.ctypes.data
-        Z = np.frombuffer(arg[0], dtype=float).ctypes.data
-        W = np.frombuffer(arg[1], dtype=float).ctypes.data if self._nW else None
+            if r is None or r.nbytes < self._bytes[i]:  # an output CasADi does not need: no buffer
+                if i not in self._spare:
+                    self._spare[i] = np.empty(self._bytes[i] // 8)
+                self._outs[i] = self._spare[i].ctypes.data
+            else:
+                self._outs[i] = buffer_address(r)
+        Z = buffer_address(arg[0])
+        W = buffer_address(arg[1]) if self._nW else None
         self._lib.unigait_batch_run(self._handle, Z, W, ctypes.addressof(self._outs), self.threads or threads())
         return 0
