@@ -255,10 +255,16 @@ def breakdown(presets: list[str], repeats: int) -> None:
     """Where an IPOPT iteration's time goes: per iteration [ms], the Lagrangian Hessian, the
     Jacobian, the gradient, the rows and the cost (CasADi's timings of IPOPT's callbacks into
     unigait's oracle), and the rest (IPOPT itself and its linear solver, unigait.linsol by default),
-    medians over ``repeats`` solves: each preset (screened, as planned), and the paper walk's pieces (one
-    after the other, so the two cores do not share the work)."""
+    medians over ``repeats`` solves: each preset (screened, as planned) cold, then re-planned warm
+    after +10 % speed (as ``warm``), and the paper walk's pieces (one after the other, so the two
+    cores do not share the work)."""
+    import tempfile
+    from pathlib import Path
+
     from unigait.gait.params import WalkParams
+    from unigait.plan import plan
     from unigait.walk import walk_pieces
+    from unigait.warm import WarmStart
 
     robot = load_robot("kid13")
     print(f"kid13, {platform.machine()}, {repeats} repeats (medians); ms per IPOPT iteration")
@@ -268,6 +274,16 @@ def breakdown(presets: list[str], repeats: int) -> None:
         problem = CyclicProblem(robot, make_params(name))
         x0 = problem.initial_guess()
         print(breakdown_row(name, [problem.solve(x0, verbose=False) for _ in range(repeats)]), flush=True)
+    for name in presets:
+        p0 = make_params(name)
+        with tempfile.TemporaryDirectory() as tmp:
+            plan(robot, CyclicProblem(robot, p0), Path(tmp) / "p0", verbose=False,
+                 gait={"kind": "cyclic", "preset": name, "parameters": p0.model_dump()})
+            ws = WarmStart.from_dir(Path(tmp) / "p0")
+        problem = CyclicProblem(robot, make_params(name, overrides={"speed": 1.1 * p0.speed}))
+        xw, lam = ws.guess(problem)
+        print(breakdown_row(f"{name} warm +10 %", [problem.solve(xw, verbose=False, lam_g0=lam) for _ in range(repeats)]),
+              flush=True)
     p = make_params("paper-walk", model=WalkParams, overrides={"steps": 1})
     runs = [walk_pieces(robot, p, verbose=False, parallel=False) for _ in range(repeats)]
     for i, piece in enumerate(runs[0]):
