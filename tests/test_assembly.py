@@ -96,6 +96,26 @@ def test_hessian_kernel_equals_dense_numpy(case):
     assert np.array_equal(np.array(ca.DM(H.sparsity(), 1).full()) > 0, structural)
 
 
+def test_hessian_kernel_gives_the_same_bits_on_one_thread_and_two(case):
+    """The kernel's tasks shared with the batch worker (unigait.assembly.batch) sum every entry in
+    the same order as on the calling thread alone: the same bits, call after call."""
+    from unigait.assembly import batch
+
+    if batch.pool_address() is None:
+        pytest.skip("the batch runner did not compile")
+    c = case
+    nY = c["nY"]
+    Hmask = _random_sparsity(c["rng"], nY, nY, 0.04, symmetric=True)
+    Hyy = np.where(Hmask, c["rng"].standard_normal((nY, nY)), 0.0)
+    Hyy = _dm(Hmask, np.where(Hmask, (Hyy + Hyy.T) / 2, 0.0))
+    asm = HessianAssembly(c["blocks"], Hyy.sparsity(), _dm(c["Smask"], c["S"]), c["nx"])
+    out = {}
+    for threads in (1, 2, 1, 2):
+        asm.threads = threads
+        out.setdefault(threads, []).append(np.array(_call(asm, *c["Jins"], *c["Hins"], Hyy).nonzeros()))
+    assert all(np.array_equal(out[1][0], v) for v in out[1] + out[2])
+
+
 def test_jacobian_kernel_equals_dense_numpy(case):
     """Rows with entries in two evaluations' outputs and rows in x alone: G_x + G_Y J_C S
     against the dense formula, and its pattern against the structural one."""

@@ -8,7 +8,8 @@ Its calls are shared by the calling thread and one worker, which CasADi's thread
 does, but that starts its threads on every call (about 90 us; README).  A batch runs on the
 calling thread alone where the process has one core, or while it shares the cores with
 side-by-side solves of its own (``unigait.parallel.sharing``).  The same worker runs the second
-thread of ``unigait.linsol``'s factorisation (``pool_address``: the runner's entry point).
+thread of ``unigait.linsol``'s factorisation and of the Hessian assembly kernel
+(``pool_address``: the runner's entry point).
 """
 
 from __future__ import annotations
@@ -40,8 +41,8 @@ library = CompiledLibrary("unigait_batch", SOURCE, FLAGS, _declare, fallback="th
 
 
 def pool_address() -> int | None:
-    """The address of the runner's ``unigait_pool_run`` (for ``unigait.linsol``'s factorisation),
-    None where the runner is not compiled."""
+    """The address of the runner's ``unigait_pool_run`` (for ``unigait.linsol``'s factorisation and
+    ``unigait.assembly.HessianAssembly``), None where the runner is not compiled."""
     lib = library()
     return None if lib is None else ctypes.cast(lib.unigait_pool_run, ctypes.c_void_p).value
 

@@ -108,12 +108,23 @@ static void evals_scatter(Evals *V, const double *const *J) {
     }
 }
 
-/* ------------------------------------------------------------------ the Hessian */
+/* ------------------------------------------------------------------ the Hessian
+
+   One call runs as tasks, on the calling thread alone or shared with unigait's batch worker
+   (the pool runner Python hands over, unigait.assembly.batch), each task taken from a counter:
+     0, 1    the Jacobians' scatter into Jd, in two halves;
+     2 ..    one per block b (after both halves): its block of K (H_C's entries, then H_YY's,
+             in ascending order), W, X, and X's entries in the scatter's order (contrib);
+     last 2  H's entries in two halves of its pattern (after every block), each adding the
+             contributions to its entries in ascending order.
+   Every sum is taken in the same order however the tasks are shared, so one thread or two give
+   the same bits (tests/test_assembly.py).  A thread that takes a task waits only for tasks
+   already taken, so the calling thread finishes alone where the worker never comes. */
 
 typedef struct {
     Arena mem;
     Evals ev;
-    int nblk, nhyy, nKb;
+    int nblk, nhyy, nKb, nsc;
     /* per key: scatter of its Hessian input's nonzeros into Kb */
     int *hptr, *hpos;
     /* H_YY entries used (e <= f): nonzero index, row offsets in Jd, block offset in Kb, sizes */
@@ -124,7 +135,14 @@ typedef struct {
        a column): column pointers at cptr[ev_cptr[e]], entries (row, value) crow / cval */
     int *ev_cptr, *cptr, *crow;
     double *cval;
-    double *Kb, *W, *X;
+    /* per block: its H_YY entries (ascending) hb_t[hb_ptr[b] ..], its H_C nonzeros (key, index
+       into Hc[key]) hc_k / hc_i[hc_ptr[b] ..] */
+    int *hb_ptr, *hb_t, *hc_ptr, *hc_k, *hc_i;
+    /* H's entries [0, out_split) are the first half's: the scatter entries p of each half,
+       ascending, in sc_list (the first sc_split of them the first half's); the Jacobians'
+       scatter splits at jd_split */
+    int *sc_list, sc_split, out_split, jd_split;
+    double *Kb, *contrib, *W[2], *X[2];
 } Plan;
 
 /* The column form of each evaluation's rows of S (Plan.cptr, crow, cval).  0 if memory ran out. */
@@ -166,8 +184,79 @@ static int columns_take(Arena *A, Plan *P, int E) {
     return 1;
 }
 
-/* sum_q W[crow[q]] cval[q] over the entries q0 .. q1 - 1 of a column of S_e, in their order, each
-   a fused multiply-add (one entry of X^T = S_e^T W, see unigait_hess_assemble) */
+/* counts (n + 1, counts[i + 1] on entry) into pointers, in place */
+static void counts_to_ptr(int *ptr, int n) {
+    for (int i = 0; i < n; i++) ptr[i + 1] += ptr[i];
+}
+
+/* The tasks' lists (Plan.hb_*, hc_*, sc_list and the splits).  0 if memory ran out or an entry
+   lies outside every block. */
+static int tasks_take(Arena *A, Plan *P, int nkeys) {
+    int B = P->nblk, *of = (int *)malloc(sizeof(int) * (size_t)(P->nKb > 0 ? P->nKb : 1)), ok = 1;
+    long nh = P->hptr[nkeys];
+    P->hb_ptr = (int *)keep(A, calloc((size_t)B + 1, sizeof(int)));
+    P->hb_t = (int *)keep(A, malloc(sizeof(int) * (size_t)(P->nhyy > 0 ? P->nhyy : 1)));
+    P->hc_ptr = (int *)keep(A, calloc((size_t)B + 1, sizeof(int)));
+    P->hc_k = (int *)keep(A, malloc(sizeof(int) * (size_t)(nh > 0 ? nh : 1)));
+    P->hc_i = (int *)keep(A, malloc(sizeof(int) * (size_t)(nh > 0 ? nh : 1)));
+    P->sc_list = (int *)keep(A, malloc(sizeof(int) * (size_t)(P->nsc > 0 ? P->nsc : 1)));
+    if (!of || A->failed) { free(of); return 0; }
+    for (long i = 0; i < P->nKb; i++) of[i] = -1;
+    for (int b = 0; b < B; b++) {  /* each block's region of Kb: M (nz_f, nz_e) */
+        long size = (long)P->ev.ev_nz[P->bk_e[b]] * P->ev.ev_nz[P->bk_f[b]];
+        for (long i = P->bk_k[b]; i < P->bk_k[b] + size; i++) of[i] = b;
+    }
+    for (int t = 0; t < P->nhyy && ok; t++) {
+        if (of[P->hy_k[t]] < 0) ok = 0; else P->hb_ptr[of[P->hy_k[t]] + 1]++;
+    }
+    for (int k = 0; k < nkeys && ok; k++)
+        for (int p = P->hptr[k]; p < P->hptr[k + 1]; p++) {
+            if (of[P->hpos[p]] < 0) { ok = 0; break; }
+            P->hc_ptr[of[P->hpos[p]] + 1]++;
+        }
+    if (ok) {
+        counts_to_ptr(P->hb_ptr, B);
+        counts_to_ptr(P->hc_ptr, B);
+        int *fill = (int *)malloc(sizeof(int) * (size_t)B);
+        if (!fill) ok = 0;
+        else {
+            for (int b = 0; b < B; b++) fill[b] = P->hb_ptr[b];
+            for (int t = 0; t < P->nhyy; t++) P->hb_t[fill[of[P->hy_k[t]]]++] = t;
+            for (int b = 0; b < B; b++) fill[b] = P->hc_ptr[b];
+            for (int k = 0; k < nkeys; k++)
+                for (int p = P->hptr[k]; p < P->hptr[k + 1]; p++) {
+                    int q = fill[of[P->hpos[p]]]++;
+                    P->hc_k[q] = k;
+                    P->hc_i[q] = p;
+                }
+            free(fill);
+        }
+    }
+    free(of);
+    if (!ok) return 0;
+    /* H's entries split where about half the scatter entries lie on each side */
+    int maxo = 0;
+    for (int p = 0; p < P->nsc; p++) if (P->sc_out[p] + 1 > maxo) maxo = P->sc_out[p] + 1;
+    int *cnt = (int *)calloc((size_t)maxo + 1, sizeof(int));
+    if (!cnt) return 0;
+    for (int p = 0; p < P->nsc; p++) cnt[P->sc_out[p]]++;
+    long acc = 0;
+    P->out_split = maxo;
+    for (int o = 0; o < maxo; o++) {
+        acc += cnt[o];
+        if (2 * acc >= P->nsc) { P->out_split = o + 1; break; }
+    }
+    free(cnt);
+    int n0 = 0;
+    for (int p = 0; p < P->nsc; p++) if (P->sc_out[p] < P->out_split) P->sc_list[n0++] = p;
+    P->sc_split = n0;
+    for (int p = 0; p < P->nsc; p++) if (P->sc_out[p] >= P->out_split) P->sc_list[n0++] = p;
+    P->jd_split = P->ev.jptr[nkeys] / 2;
+    return 1;
+}
+
+/* a fused multiply-add dot product of W with the entries q0 .. q1 - 1 of a column of S_e, in
+   order (one entry of X^T = S_e^T W, see hess_block) */
 static inline double column_dot(const double *W, const int *crow, const double *cval, int q0, int q1) {
     double acc = 0.0;
     for (int q = q0; q < q1; q++) acc = __builtin_fma(W[crow[q]], cval[q], acc);
@@ -186,7 +275,7 @@ void *unigait_hess_plan_new(const int *sizes, const int *jptr, const int *jsrc, 
     if (!P) return NULL;
     Arena *A = &P->mem;
     int nkeys = sizes[0], E = sizes[1], B = sizes[2], h = sizes[3], nsc = sizes[10];
-    P->nblk = B; P->nhyy = h; P->nKb = sizes[5];
+    P->nblk = B; P->nhyy = h; P->nKb = sizes[5]; P->nsc = nsc;
     evals_take(A, &P->ev, nkeys, E, sizes[4], sizes[8], sizes[9], jptr, jsrc, jpos, ev, srow, scol, sval);
     P->hptr = take_int(A, hptr, nkeys + 1);
     P->hpos = take_int(A, hpos, hptr[nkeys]);
@@ -198,96 +287,165 @@ void *unigait_hess_plan_new(const int *sizes, const int *jptr, const int *jsrc, 
     P->sc_local = take_int(A, sc_local, nsc);
     P->sc_out = take_int(A, sc_out, nsc);
     P->Kb = take_double(A, NULL, P->nKb);
-    P->W = take_double(A, NULL, sizes[6]);
-    P->X = take_double(A, NULL, sizes[7]);
-    if (A->failed || !columns_take(A, P, E)) {
+    P->contrib = take_double(A, NULL, nsc);
+    for (int t = 0; t < 2; t++) {
+        P->W[t] = take_double(A, NULL, sizes[6]);
+        P->X[t] = take_double(A, NULL, sizes[7]);
+    }
+    if (A->failed || !columns_take(A, P, E) || !tasks_take(A, P, nkeys)) {
         unigait_hess_plan_free(P);
         return NULL;
     }
     return P;
 }
 
-/* J[k], Hc[k]: the nonzeros of key k's Jacobian and Hessian inputs; hyy: H_YY's nonzeros;
-   out: H's upper triangle's nonzeros (the plan's pattern). */
-void unigait_hess_assemble(void *handle, const double *const *J, const double *const *Hc,
-                           const double *hyy, double *out, int nout) {
-    Plan *P = (Plan *)handle;
-    double *Jd = P->ev.Jd, *Kb = P->Kb, *W = P->W, *X = P->X;
-    evals_scatter(&P->ev, J);
-    memset(Kb, 0, sizeof(double) * (size_t)P->nKb);
-    for (int k = 0; k < P->ev.nkeys; k++) {
-        const double *src = Hc[k];
-        for (int p = P->hptr[k]; p < P->hptr[k + 1]; p++) Kb[P->hpos[p]] = src[p - P->hptr[k]];
+/* Block b's task on thread t: its block M of K (H_C's entries, then K_ef += h J_e[r]^T J_f[s]
+   over its H_YY entries, stored as M[b][a] += h J_f[s][b] J_e[r][a]), W = M S_f, X = S_e^T W,
+   and X's entries in the scatter's order into contrib. */
+static void hess_block(const Plan *P, int b, int t, const double *const *Hc, const double *hyy) {
+    const double *Jd = P->ev.Jd;
+    double *W = P->W[t], *X = P->X[t];
+    int e = P->bk_e[b], f = P->bk_f[b];
+    int ne = P->ev.ev_nz[e], nf = P->ev.ev_nz[f], ce = P->ev.ev_ncol[e], cf = P->ev.ev_ncol[f];
+    double *M = P->Kb + P->bk_k[b];
+    memset(M, 0, sizeof(double) * (size_t)ne * nf);
+    for (int q = P->hc_ptr[b]; q < P->hc_ptr[b + 1]; q++) {
+        int k = P->hc_k[q], p = P->hc_i[q];
+        P->Kb[P->hpos[p]] = Hc[k][p - P->hptr[k]];
     }
-    /* K_ef += h J_e[r]^T J_f[s], stored as M[b][a] += h J_f[s][b] J_e[r][a] */
-    for (int t = 0; t < P->nhyy; t++) {
-        double h = hyy[P->hy_nz[t]];
-        if (h == 0.0) continue;
-        const double *Ja = Jd + P->hy_a[t], *Jb = Jd + P->hy_b[t];
-        double *M = Kb + P->hy_k[t];
-        int na = P->hy_na[t], nb = P->hy_nb[t];
-        for (int b = 0; b < nb; b++) {
-            double c = h * Jb[b];
+    for (int q = P->hb_ptr[b]; q < P->hb_ptr[b + 1]; q++) {
+        int s = P->hb_t[q];
+        double hv = hyy[P->hy_nz[s]];
+        if (hv == 0.0) continue;
+        const double *Ja = Jd + P->hy_a[s], *Jb = Jd + P->hy_b[s];
+        double *Ms = P->Kb + P->hy_k[s];
+        int na = P->hy_na[s], nb = P->hy_nb[s];
+        for (int j = 0; j < nb; j++) {
+            double c = hv * Jb[j];
             if (c == 0.0) continue;
-            double *Mb = M + (long)b * na;
-            for (int a = 0; a < na; a++) Mb[a] += c * Ja[a];
+            double *Mj = Ms + (long)j * na;
+            for (int a = 0; a < na; a++) Mj[a] += c * Ja[a];
         }
     }
-    memset(out, 0, sizeof(double) * (size_t)nout);
-    for (int b = 0; b < P->nblk; b++) {
-        int e = P->bk_e[b], f = P->bk_f[b];
-        int ne = P->ev.ev_nz[e], nf = P->ev.ev_nz[f], ce = P->ev.ev_ncol[e], cf = P->ev.ev_ncol[f];
-        const double *M = Kb + P->bk_k[b];
-        const int *rf = P->ev.srow + P->ev.ev_row[f];
-        /* W^T (cf, ne): W^T[cl] += s M[j] over the entries (cl, s) of S_f's row j */
-        memset(W, 0, sizeof(double) * (size_t)cf * ne);
-        for (int j = 0; j < nf; j++) {
-            const double *Mj = M + (long)j * ne;
-            for (int p = rf[j]; p < rf[j + 1]; p++) {
-                double s = P->ev.sval[p];
-                double *Wc = W + (long)P->ev.scol[p] * ne;
-                for (int i = 0; i < ne; i++) Wc[i] += s * Mj[i];
-            }
+    const int *rf = P->ev.srow + P->ev.ev_row[f];
+    /* W^T (cf, ne): W^T[cl] += s M[j] over the entries (cl, s) of S_f's row j */
+    memset(W, 0, sizeof(double) * (size_t)cf * ne);
+    for (int j = 0; j < nf; j++) {
+        const double *Mj = M + (long)j * ne;
+        for (int p = rf[j]; p < rf[j + 1]; p++) {
+            double s = P->ev.sval[p];
+            double *Wc = W + (long)P->ev.scol[p] * ne;
+            for (int i = 0; i < ne; i++) Wc[i] += s * Mj[i];
         }
-        /* X^T (cf, ce): X^T[cl][al] = sum_i W^T[cl][i] s over the entries (i, s) of S_e's column
-           al, rows ascending (the terms of each sum in the order of S_e's rows, each a fused
-           multiply-add; a term of w = 0 adds +-0 to a sum that starts at +0, the same bits as
-           leaving it out, for finite S); of a diagonal block (X symmetric) only al <= cl, the
-           upper triangle.  Every entry the scatter list reads is written, so X needs no clearing.
-           (By rows, X^T[cl][al] += w s entry by entry, each sum waited on its last store.) */
-        int diag = e == f;
-        const int *cp = P->cptr + P->ev_cptr[e];
-        int cl = 0;
-        /* four columns of X^T's rows at a time: four independent sums per entry of S_e */
-        for (; cl + 4 <= cf; cl += 4) {
-            const double *W0 = W + (long)cl * ne, *W1 = W0 + ne, *W2 = W1 + ne, *W3 = W2 + ne;
-            double *X0 = X + (long)cl * ce, *X1 = X0 + ce, *X2 = X1 + ce, *X3 = X2 + ce;
-            int na = diag ? cl + 1 : ce;
-            for (int al = 0; al < na; al++) {
-                double a0 = 0.0, a1 = 0.0, a2 = 0.0, a3 = 0.0;
-                for (int q = cp[al]; q < cp[al + 1]; q++) {
-                    int i = P->crow[q];
-                    double v = P->cval[q];
-                    a0 = __builtin_fma(W0[i], v, a0);
-                    a1 = __builtin_fma(W1[i], v, a1);
-                    a2 = __builtin_fma(W2[i], v, a2);
-                    a3 = __builtin_fma(W3[i], v, a3);
-                }
-                X0[al] = a0; X1[al] = a1; X2[al] = a2; X3[al] = a3;
-            }
-            if (diag)  /* the rest of the upper triangle of rows cl + 1 .. cl + 3 */
-                for (int r = 1; r < 4; r++)
-                    for (int al = cl + 1; al <= cl + r; al++)
-                        X0[(long)r * ce + al] = column_dot(W0 + (long)r * ne, P->crow, P->cval, cp[al], cp[al + 1]);
-        }
-        for (; cl < cf; cl++) {
-            const double *Wc = W + (long)cl * ne;
-            double *Xc = X + (long)cl * ce;
-            int na = diag ? cl + 1 : ce;
-            for (int al = 0; al < na; al++) Xc[al] = column_dot(Wc, P->crow, P->cval, cp[al], cp[al + 1]);
-        }
-        for (int p = P->bk_ptr[b]; p < P->bk_ptr[b + 1]; p++) out[P->sc_out[p]] += X[P->sc_local[p]];
     }
+    /* X^T (cf, ce): X^T[cl][al] = sum_i W^T[cl][i] s over the entries (i, s) of S_e's column
+       al, rows ascending (the terms of each sum in the order of S_e's rows, each a fused
+       multiply-add; a term of w = 0 adds +-0 to a sum that starts at +0, the same bits as
+       leaving it out, for finite S); of a diagonal block (X symmetric) only al <= cl, the
+       upper triangle.  Every entry the scatter list reads is written, so X needs no clearing.
+       (By rows, X^T[cl][al] += w s entry by entry, each sum waited on its last store.) */
+    int diag = e == f;
+    const int *cp = P->cptr + P->ev_cptr[e];
+    int cl = 0;
+    /* four columns of X^T's rows at a time: four independent sums per entry of S_e */
+    for (; cl + 4 <= cf; cl += 4) {
+        const double *W0 = W + (long)cl * ne, *W1 = W0 + ne, *W2 = W1 + ne, *W3 = W2 + ne;
+        double *X0 = X + (long)cl * ce, *X1 = X0 + ce, *X2 = X1 + ce, *X3 = X2 + ce;
+        int na = diag ? cl + 1 : ce;
+        for (int al = 0; al < na; al++) {
+            double a0 = 0.0, a1 = 0.0, a2 = 0.0, a3 = 0.0;
+            for (int q = cp[al]; q < cp[al + 1]; q++) {
+                int i = P->crow[q];
+                double v = P->cval[q];
+                a0 = __builtin_fma(W0[i], v, a0);
+                a1 = __builtin_fma(W1[i], v, a1);
+                a2 = __builtin_fma(W2[i], v, a2);
+                a3 = __builtin_fma(W3[i], v, a3);
+            }
+            X0[al] = a0; X1[al] = a1; X2[al] = a2; X3[al] = a3;
+        }
+        if (diag)  /* the rest of the upper triangle of rows cl + 1 .. cl + 3 */
+            for (int r = 1; r < 4; r++)
+                for (int al = cl + 1; al <= cl + r; al++)
+                    X0[(long)r * ce + al] = column_dot(W0 + (long)r * ne, P->crow, P->cval, cp[al], cp[al + 1]);
+    }
+    for (; cl < cf; cl++) {
+        const double *Wc = W + (long)cl * ne;
+        double *Xc = X + (long)cl * ce;
+        int na = diag ? cl + 1 : ce;
+        for (int al = 0; al < na; al++) Xc[al] = column_dot(Wc, P->crow, P->cval, cp[al], cp[al + 1]);
+    }
+    for (int p = P->bk_ptr[b]; p < P->bk_ptr[b + 1]; p++) P->contrib[p] = X[P->sc_local[p]];
+}
+
+/* a hint to the core that this is a spin-wait loop */
+static inline void cpu_relax(void) {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#elif defined(__aarch64__)
+    __asm__ __volatile__("yield");
+#endif
+}
+
+typedef void (*pool_fn)(void *arg, int thread);
+typedef void (*pool_run_fn)(pool_fn fn, void *arg, int threads);
+
+/* one call's state: its inputs, the next task and the tasks done (see the section's comment) */
+typedef struct {
+    Plan *P;
+    const double *const *J, *const *Hc;
+    const double *hyy;
+    double *out;
+    int nout, ntask, next, jd_done, blocks_done;
+} HessRun;
+
+static void wait_for(const int *count, int n) {
+    while (__atomic_load_n(count, __ATOMIC_ACQUIRE) < n) cpu_relax();
+}
+
+static void hess_tasks(void *arg, int t) {
+    HessRun *R = (HessRun *)arg;
+    Plan *P = R->P;
+    int B = P->nblk;
+    for (;;) {
+        int task = __atomic_fetch_add(&R->next, 1, __ATOMIC_ACQ_REL);
+        if (task >= R->ntask) return;
+        if (task < 2) {  /* the Jacobians into Jd, half of the scatter */
+            Evals *V = &P->ev;
+            int lo = task ? P->jd_split : 0, hi = task ? V->jptr[V->nkeys] : P->jd_split;
+            for (int k = 0; k < V->nkeys; k++) {
+                const double *src = R->J[k];
+                int p0 = V->jptr[k] > lo ? V->jptr[k] : lo, p1 = V->jptr[k + 1] < hi ? V->jptr[k + 1] : hi;
+                for (int p = p0; p < p1; p++) V->Jd[V->jpos[p]] = src[V->jsrc[p]];
+            }
+            __atomic_add_fetch(&R->jd_done, 1, __ATOMIC_RELEASE);
+        } else if (task < 2 + B) {
+            wait_for(&R->jd_done, 2);
+            hess_block(P, task - 2, t, R->Hc, R->hyy);
+            __atomic_add_fetch(&R->blocks_done, 1, __ATOMIC_RELEASE);
+        } else {  /* half of H's entries, each one's contributions in ascending order */
+            wait_for(&R->blocks_done, B);
+            int half = task - 2 - B;
+            int o0 = half ? P->out_split : 0, o1 = half ? R->nout : P->out_split;
+            if (o1 > o0) memset(R->out + o0, 0, sizeof(double) * (size_t)(o1 - o0));
+            int q0 = half ? P->sc_split : 0, q1 = half ? P->nsc : P->sc_split;
+            for (int q = q0; q < q1; q++) {
+                int p = P->sc_list[q];
+                R->out[P->sc_out[p]] += P->contrib[p];
+            }
+        }
+    }
+}
+
+/* J[k], Hc[k]: the nonzeros of key k's Jacobian and Hessian inputs; hyy: H_YY's nonzeros;
+   out: H's upper triangle's nonzeros (the plan's pattern); run: the pool runner (NULL: none),
+   threads: 1 or 2. */
+void unigait_hess_assemble(void *handle, const double *const *J, const double *const *Hc,
+                           const double *hyy, double *out, int nout, void *run, int threads) {
+    Plan *P = (Plan *)handle;
+    HessRun R = {P, J, Hc, hyy, out, nout, P->nblk + 4, 0, 0, 0};
+    if (run && threads > 1) ((pool_run_fn)run)(hess_tasks, &R, 2);
+    else hess_tasks(&R, 0);
 }
 
 /* ------------------------------------------------------------------ the Jacobian
