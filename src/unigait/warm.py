@@ -26,8 +26,14 @@ from unigait.spline import QuarticSpline, section_grid
 #: IPOPT options of a primal-dual warm start (measured on the dynamic preset after a 10 % speed
 #: change: 16-17 iterations against 43-48 cold; a primal-only start with the default barrier
 #: parameter needs 18-26, and the monotone barrier strategy 30-34).
+#: ``min_refinement_steps`` 0: IPOPT refines a search direction only where its residual ratio is
+#: over ``residual_ratio_max`` (unigait.linsol's 1e-12) instead of at least once: on the ten
+#: re-plans of ``benchmarks/solve.py --warm-grid`` 359 -> 353 iterations, none more, every plan
+#: verified, the optima within 1e-7 relative (the static preset after +10 % speed 21 -> 19); not
+#: for cold solves, where the cyclic grid (``--options``) took 471 iterations instead of 422.
 WARM_IPOPT = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-5,
-              "warm_start_mult_bound_push": 1e-5, "warm_start_slack_bound_push": 1e-5}
+              "warm_start_mult_bound_push": 1e-5, "warm_start_slack_bound_push": 1e-5,
+              "min_refinement_steps": 0}
 #: What changes in ``WARM_IPOPT`` where the guess breaks a row (by more than
 #: ``WARM_INFEASIBLE_TOL``, its own unit): a previous plan played 10 % faster breaks the joint
 #: velocity limit it was at by up to 0.64 rad/s, one of another step height the apex-height row.
