@@ -117,6 +117,26 @@ def test_oracle_values_and_derivatives_equal_casadis(problems, oracle, point, re
     assert rel(H @ v, Hv) < 1e-8
 
 
+def test_jacobian_without_the_rows_skips_them_to_the_same_bits(oracle, point):
+    """A caller that keeps jac_g's Jacobian alone (IPOPT does) gets the same bits without the rows
+    being evaluated; one that keeps the rows alone gets them."""
+    x = point[0]
+    g, J = oracle.jac_g(x, [])
+    xs, ps = ca.MX.sym("x", x.size), ca.MX.sym("p", 0)
+    runs = []
+    inner = oracle.jac_g._run_both[1]
+    oracle.jac_g._run_both = (oracle.jac_g._run_both[0], lambda: (runs.append(1), inner()))
+    try:
+        J_only = ca.Function("j", [xs, ps], [oracle.jac_g(xs, ps)[1]])(x, [])
+        assert not runs  # the rows' Function was not run
+        g_only = ca.Function("g", [xs, ps], [oracle.jac_g(xs, ps)[0]])(x, [])
+        assert runs
+    finally:
+        oracle.jac_g._run_both = (oracle.jac_g._run_both[0], inner)
+    assert np.array_equal(np.array(J_only.nonzeros()), np.array(J.nonzeros()))
+    assert np.array_equal(dense(g_only), dense(g))
+
+
 def test_oracle_jacobian_against_finite_differences(oracle, point):
     x = point[0]
     J = dense(oracle.jac_g(x, [])[1])

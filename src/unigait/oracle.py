@@ -140,6 +140,63 @@ class OracleTimes:
     assembly: float = 0.0
 
 
+class JacobianOnDemand(ca.Callback):
+    """jac_g: (x (nx,), p (0,)) -> (g (ng,), dg/dx (ng, nx)), evaluating the rows g only where the
+    caller asks for them.  IPOPT asks for the Jacobian alone (CasADi hands jac_g no buffer for g),
+    and CasADi's virtual machine runs every node of a Function whatever its caller keeps: the
+    dynamic preset's rows are 27 054 of the 41 900 light instructions a Jacobian ran before.
+    ``both``: (x, p) -> (g, jac); ``jac_only``: (x, p) -> jac, both through the same nodes (the
+    same bits); evaluated in place through CasADi's FunctionBuffer."""
+
+    def __init__(self, both: ca.Function, jac_only: ca.Function):
+        ca.Callback.__init__(self)
+        self._both, self._jac = both, jac_only
+        self._run_both, self._run_jac = both.buffer(), jac_only.buffer()
+        self._spare: np.ndarray | None = None  # the Jacobian where a caller asks for g alone
+        self.construct("jac_g", {})
+
+    def get_n_in(self) -> int:
+        return 2
+
+    def get_n_out(self) -> int:
+        return 2
+
+    def get_name_in(self, i: int) -> str:
+        return ("x", "p")[i]
+
+    def get_name_out(self, i: int) -> str:
+        return ("g", "jac")[i]
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return self._both.sparsity_in(i)
+
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        return self._both.sparsity_out(i)
+
+    def has_eval_buffer(self) -> bool:
+        return True
+
+    def eval_buffer(self, arg, res) -> int:
+        if res[0] is None:
+            buf, run = self._run_jac
+            if res[1] is None:
+                return 0
+            buf.set_res(0, res[1])
+        else:
+            buf, run = self._run_both
+            if res[1] is None:
+                if self._spare is None:
+                    self._spare = np.empty(self._both.nnz_out(1))
+                res = [res[0], memoryview(self._spare)]
+            buf.set_res(0, res[0])
+            buf.set_res(1, res[1])
+        buf.set_arg(0, arg[0])
+        if arg[1] is not None:  # p is empty: CasADi passes no buffer
+            buf.set_arg(1, arg[1])
+        run()
+        return 0
+
+
 class Oracle:
     """Functions for ``ca.nlpsol(..., "ipopt", ...)`` of a lifted NLP (see the module docstring).
 
@@ -196,7 +253,9 @@ class Oracle:
         self.light_f = ca.Function("light_f", [x, Y], [f])
         w = ca.vertcat(x, Y)
         J = self._light_jacobian(g, w, nx, nY)
-        self.light_first = ca.Function("light_first", [x, Y], [g, J[:, :nx], J[:, nx:]])
+        # the rows' Jacobian without the rows (``light_g``), which IPOPT does not ask jac_g for
+        # (``JacobianOnDemand``)
+        self.light_first = ca.Function("light_first", [x, Y], [J[:, :nx], J[:, nx:]])
         # the cost and its gradient alone, for grad_f (through the cores' vector-Jacobian products)
         self.light_cost = ca.Function("light_cost", [x, Y], [f, ca.gradient(f, x), ca.gradient(f, Y)])
         sigma, lam = ca.SX.sym("sigma"), ca.SX.sym("lam", ng)
@@ -269,8 +328,9 @@ class Oracle:
 
         # dY/dx = JC S is never formed: every product goes through the (block-diagonal) JC first
         # and the spline map S last, which is fewer flops than through JC S (about 5x denser)
-        g, Gx, GY = self.light_first(x, Y)
+        Gx, GY = self.light_first(x, Y)
         self.g, self.f = self.light_g(x, Y), self.light_f(x, Y)
+        g = self.g
         self.x, self.p = x, p
         # grad f = F_x + S^T (J_C^T F_Y), the J_C^T F_Y of each core by its vector-Jacobian
         # product: the dynamic preset's gradient 2.2 -> 0.6 ms against forming J_C
@@ -299,7 +359,8 @@ class Oracle:
             jac = self._jac_kernel(*Jk, Gx, GY)
         else:
             jac = Gx + ca.mtimes(ca.mtimes(GY, JC()), S)
-        self.jac_g = ca.Function("jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac"])
+        self.jac_g = JacobianOnDemand(ca.Function("jac_g_both", [x, p], [g, jac]),
+                                      ca.Function("jac_g_jac", [x, p], [jac]))
         # a Python callback lives only as long as a Python reference to it: the Function's own
         # (``Oracle(nlp).jac_g(x, p)``), the oracle's, and the solver's (``unigait.solve``)
         self.jac_g.kernel = (getattr(self, "_jac_kernel", None), *self._batches)
