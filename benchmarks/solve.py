@@ -405,7 +405,7 @@ def warm(presets: list[str], repeats: int) -> None:
 
     robot = load_robot("kid13")
     print(f"kid13 re-plan after +10 % speed, {platform.machine()}, {repeats} repeats (medians)")
-    print(f"{'preset':<8s} {'cold':>8s} {'iters':>6s} {'warm':>8s} {'iters':>6s} {'guess':>7s} {'ratio':>6s}")
+    print(f"{'preset':<8s} {'cold':>9s} {'iters':>6s} {'warm':>9s} {'iters':>6s} {'guess':>7s} {'ratio':>6s}")
     for name in presets:
         p0 = make_params(name)
         with tempfile.TemporaryDirectory() as tmp:
@@ -426,7 +426,7 @@ def warm(presets: list[str], repeats: int) -> None:
             hot.append((r.wall_time, r.iterations, g))
         c = [statistics.median(v) for v in zip(*cold)]
         h = [statistics.median(v) for v in zip(*hot)]
-        print(f"{name:<8s} {c[0]:6.2f} s {c[1]:6.0f} {h[0]:6.2f} s {h[1]:6.0f} {h[2]:5.2f} s {c[0] / h[0]:6.1f}")
+        print(f"{name:<8s} {c[0]:7.3f} s {c[1]:6.0f} {h[0]:7.3f} s {h[1]:6.0f} {h[2]:5.2f} s {c[0] / h[0]:6.1f}")
 
 
 def warm_walks(steps: list[int], repeats: int) -> None:
