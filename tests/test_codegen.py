@@ -4,6 +4,7 @@ nothing left on disk when a compile fails."""
 from __future__ import annotations
 
 import subprocess
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -121,3 +122,18 @@ def test_the_compile_lock_excludes_other_processes(tmp_path, monkeypatch):
         got = time.time()
     proc.join()
     assert released.value > 0 and got >= released.value
+
+
+def test_c_source_inlines_local_includes_once(tmp_path):
+    """A hand-written library's local headers become part of its text, so the cache key covers
+    them: the shared spin-wait hint of unigait's three C libraries."""
+    from unigait import codegen
+
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "h.h").write_text("int h(void);\n")
+    (tmp_path / "sub" / "a.c").write_text('#include <stdlib.h>\n#include "../h.h"\n#include "../h.h"\nint a;\n')
+    text = codegen.c_source(tmp_path / "sub" / "a.c").decode()
+    assert text == "#include <stdlib.h>\nint h(void);\n\n\nint a;\n"
+    for lib in ("assembly/batch.c", "assembly/kernels.c", "linsol/condensed.c"):
+        src = codegen.c_source(Path(codegen.__file__).parent / lib).decode()
+        assert "cpu_relax(void)" in src and '#include "' not in src

@@ -15,6 +15,7 @@ import ctypes
 import functools
 import hashlib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -129,6 +130,25 @@ def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = FLAGS) -> ca.F
     return ca.external(fn.name(), str(lib))
 
 
+_INCLUDE = re.compile(rb'^#include "([^"]+)"[ \t]*$', re.MULTILINE)
+
+
+def c_source(path: Path) -> bytes:
+    """A hand-written C file's text with its local ``#include "file"`` lines (paths relative to
+    it) replaced by the files themselves, once each, so that the cache key of
+    ``compiled_library`` covers them and the compiler needs no include path."""
+    seen: set[Path] = set()
+
+    def inline(p: Path) -> bytes:
+        p = p.resolve()
+        if p in seen:
+            return b""
+        seen.add(p)
+        return _INCLUDE.sub(lambda m: inline(p.parent / m.group(1).decode()), p.read_bytes())
+
+    return inline(path)
+
+
 def compiled_library(name: str, source: bytes, flags: tuple[str, ...]) -> Path | None:
     """A shared library of the C ``source`` (hand-written, not generated), compiled with ``flags``
     on first use and cached as ``name_<key>.so`` (key: the source, the unigait version and the
@@ -163,7 +183,7 @@ class CompiledLibrary:
         if not self._tried:
             self._tried = True
             try:
-                path = compiled_library(self.name, self.source.read_bytes(), self.flags)
+                path = compiled_library(self.name, c_source(self.source), self.flags)
             except (OSError, subprocess.CalledProcessError) as exc:
                 if self.fallback is None:
                     raise

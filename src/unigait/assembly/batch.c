@@ -30,6 +30,8 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "../spin.h"
+
 typedef long long cint; /* casadi_int */
 typedef int (*casadi_fn)(const double **arg, double **res, cint *iw, double *w, int mem);
 
@@ -172,15 +174,6 @@ static pid_t owner;            /* the process whose worker it is (0: none starte
 #ifndef SPIN_S
 #define SPIN_S 0.01
 #endif
-
-/* a hint to the core that this is a spin-wait loop */
-static inline void cpu_relax(void) {
-#if defined(__x86_64__) || defined(__i386__)
-    __builtin_ia32_pause();
-#elif defined(__aarch64__)
-    __asm__ __volatile__("yield");
-#endif
-}
 
 static double now(void) {
     struct timespec t;

@@ -29,6 +29,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "../spin.h"
+
 /* ------------------------------------------------------------------ memory and the shared layout */
 
 #define ARENA_SLOTS 48
@@ -376,15 +378,6 @@ static void hess_block(const Plan *P, int b, int t, const double *const *Hc, con
         for (int al = 0; al < na; al++) Xc[al] = column_dot(Wc, P->crow, P->cval, cp[al], cp[al + 1]);
     }
     for (int p = P->bk_ptr[b]; p < P->bk_ptr[b + 1]; p++) P->contrib[p] = X[P->sc_local[p]];
-}
-
-/* a hint to the core that this is a spin-wait loop */
-static inline void cpu_relax(void) {
-#if defined(__x86_64__) || defined(__i386__)
-    __builtin_ia32_pause();
-#elif defined(__aarch64__)
-    __asm__ __volatile__("yield");
-#endif
 }
 
 typedef void (*pool_fn)(void *arg, int thread);

@@ -48,9 +48,9 @@ def library() -> Path | None:
     """The compiled solver (``$UNIGAIT_CACHE``), compiled on first use; None without a C compiler."""
     global _library
     if _library is None or not _library.exists():
-        from unigait.codegen import compiled_library
+        from unigait.codegen import c_source, compiled_library
 
-        _library = compiled_library("unigait_condensed", SOURCE.read_bytes(), FLAGS)
+        _library = compiled_library("unigait_condensed", c_source(SOURCE), FLAGS)
     return _library
 
 

@@ -44,6 +44,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "../spin.h"
+
 #define MAGIC 0x756e6967
 /* analyses kept at once, the oldest given up first: IPOPT analyses once per solve (its
    restoration phase uses the same analysis), and a process runs one solve at a time (the
@@ -531,14 +533,6 @@ typedef struct {
     int next, done, failed;
     int neg[2], blocks[2];
 } Ldl;
-
-static inline void cpu_relax(void) {
-#if defined(__x86_64__) || defined(__i386__)
-    __builtin_ia32_pause();
-#elif defined(__aarch64__)
-    __asm__ __volatile__("yield");
-#endif
-}
 
 /* until the rows [0, j] are final (nonzero where the factorisation failed meanwhile) */
 static inline int wait_done(Ldl *L, int j, int *d) {
