@@ -359,8 +359,10 @@ class Oracle:
             jac = self._jac_kernel(*Jk, Gx, GY)
         else:
             jac = Gx + ca.mtimes(ca.mtimes(GY, JC()), S)
-        self.jac_g = JacobianOnDemand(ca.Function("jac_g_both", [x, p], [g, jac]),
-                                      ca.Function("jac_g_jac", [x, p], [jac]))
+        both = ca.Function("jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac"])
+        # (CasADi's FunctionBuffer: in the casadi wheels unigait is tested with; without it, both)
+        self.jac_g = (JacobianOnDemand(both, ca.Function("jac_g_jac", [x, p], [jac]))
+                      if hasattr(both, "buffer") else both)
         # a Python callback lives only as long as a Python reference to it: the Function's own
         # (``Oracle(nlp).jac_g(x, p)``), the oracle's, and the solver's (``unigait.solve``)
         self.jac_g.kernel = (getattr(self, "_jac_kernel", None), *self._batches)
