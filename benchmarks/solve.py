@@ -236,6 +236,23 @@ def hessians(presets: list[str], repeats: int) -> None:
             print(f"{name:<8s} {label:<15s} {wall:6.2f} s {its:6.0f} {runs[0][2]:10.4f}  {runs[0][3]}", flush=True)
 
 
+def previous_plan(robot, name: str):
+    """(WarmStart of a cold plan of preset ``name``, the parameters of that preset at 1.1 x its
+    speed): the re-plan that ``warm`` and ``breakdown`` time."""
+    import tempfile
+    from pathlib import Path
+
+    from unigait.plan import plan
+    from unigait.warm import WarmStart
+
+    p0 = make_params(name)
+    with tempfile.TemporaryDirectory() as tmp:
+        plan(robot, CyclicProblem(robot, p0), Path(tmp) / "p0", verbose=False,
+             gait={"kind": "cyclic", "preset": name, "parameters": p0.model_dump()})
+        ws = WarmStart.from_dir(Path(tmp) / "p0")
+    return ws, make_params(name, overrides={"speed": 1.1 * p0.speed})
+
+
 #: CasADi's wall-time statistics of IPOPT's callbacks: (key, label).
 CALLBACKS = (("nlp_hess_l", "Hessian"), ("nlp_jac_g", "Jacobian"), ("nlp_grad_f", "gradient"),
              ("nlp_g", "rows"), ("nlp_f", "cost"))
@@ -258,13 +275,8 @@ def breakdown(presets: list[str], repeats: int) -> None:
     medians over ``repeats`` solves: each preset (screened, as planned) cold, then re-planned warm
     after +10 % speed (as ``warm``), and the paper walk's pieces (one after the other, so the two
     cores do not share the work)."""
-    import tempfile
-    from pathlib import Path
-
     from unigait.gait.params import WalkParams
-    from unigait.plan import plan
     from unigait.walk import walk_pieces
-    from unigait.warm import WarmStart
 
     robot = load_robot("kid13")
     print(f"kid13, {platform.machine()}, {repeats} repeats (medians); ms per IPOPT iteration")
@@ -275,12 +287,8 @@ def breakdown(presets: list[str], repeats: int) -> None:
         x0 = problem.initial_guess()
         print(breakdown_row(name, [problem.solve(x0, verbose=False) for _ in range(repeats)]), flush=True)
     for name in presets:
-        p0 = make_params(name)
-        with tempfile.TemporaryDirectory() as tmp:
-            plan(robot, CyclicProblem(robot, p0), Path(tmp) / "p0", verbose=False,
-                 gait={"kind": "cyclic", "preset": name, "parameters": p0.model_dump()})
-            ws = WarmStart.from_dir(Path(tmp) / "p0")
-        problem = CyclicProblem(robot, make_params(name, overrides={"speed": 1.1 * p0.speed}))
+        ws, p1 = previous_plan(robot, name)
+        problem = CyclicProblem(robot, p1)
         xw, lam = ws.guess(problem)
         print(breakdown_row(f"{name} warm +10 %", [problem.solve(xw, verbose=False, lam_g0=lam) for _ in range(repeats)]),
               flush=True)
@@ -397,22 +405,11 @@ def warm(presets: list[str], repeats: int) -> None:
     """Plan each preset (cold), then re-plan it at 1.1 x its speed: warm-started from the first
     plan (``unigait.warm``: primal and, for the same rows, dual) against cold, side by side,
     medians of ``repeats``.  Times are IPOPT wall times; 'guess' is the warm start's mapping."""
-    import tempfile
-    from pathlib import Path
-
-    from unigait.plan import plan
-    from unigait.warm import WarmStart
-
     robot = load_robot("kid13")
     print(f"kid13 re-plan after +10 % speed, {platform.machine()}, {repeats} repeats (medians)")
     print(f"{'preset':<8s} {'cold':>9s} {'iters':>6s} {'warm':>9s} {'iters':>6s} {'guess':>7s} {'ratio':>6s}")
     for name in presets:
-        p0 = make_params(name)
-        with tempfile.TemporaryDirectory() as tmp:
-            plan(robot, CyclicProblem(robot, p0), Path(tmp) / "p0", verbose=False,
-                 gait={"kind": "cyclic", "preset": name, "parameters": p0.model_dump()})
-            ws = WarmStart.from_dir(Path(tmp) / "p0")
-        p1 = make_params(name, overrides={"speed": 1.1 * p0.speed})
+        ws, p1 = previous_plan(robot, name)
         cold, hot = [], []
         for _ in range(repeats):
             problem = CyclicProblem(robot, p1)

@@ -150,7 +150,7 @@ class JacobianOnDemand(ca.Callback):
 
     def __init__(self, both: ca.Function, jac_only: ca.Function):
         ca.Callback.__init__(self)
-        self._both, self._jac = both, jac_only
+        self._both = both  # its sparsities (each FunctionBuffer keeps its own Function)
         self._run_both, self._run_jac = both.buffer(), jac_only.buffer()
         self._spare: np.ndarray | None = None  # the Jacobian where a caller asks for g alone
         self.construct("jac_g", {})

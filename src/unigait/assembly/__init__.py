@@ -368,6 +368,7 @@ class HessianAssembly(_Kernel):
     def __init__(self, blocks: list[Block], hyy: ca.Sparsity, S: ca.DM, nx: int, ev: Evaluations | None = None):
         self._K = len(blocks)
         self.threads: int | None = None  # None: ``batch.threads()`` at each call; 1 or 2 to fix it (tests)
+        self._pool: int | None = None  # the batch runner's unigait_pool_run (0: not compiled), on first use
         super().__init__("hessian_assembly", HessianPlan(blocks, hyy, S, nx, ev),
                          [b.jac for b in blocks] + [b.hess for b in blocks] + [hyy], 2 * len(blocks))
 
@@ -377,7 +378,9 @@ class HessianAssembly(_Kernel):
         addr, out = self._addresses(arg, res)
         base = ctypes.addressof(self._ptrs)
         threads = self.threads or batch.threads()
-        pool = batch.pool_address() if threads > 1 else None
+        if threads > 1 and self._pool is None:  # the runner's entry point, looked up once
+            self._pool = batch.pool_address() or 0
+        pool = self._pool if threads > 1 else None
         self._run(self._handle, base, base + self._K * ctypes.sizeof(ctypes.c_void_p), addr[-1], out, self.plan.nnz,
                   pool, threads if pool else 1)
         return 0
