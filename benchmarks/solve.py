@@ -6,7 +6,7 @@ side by side in one run.
     .venv/bin/python benchmarks/solve.py --warm [--repeats 5]         # re-plan after +10 % speed
     .venv/bin/python benchmarks/solve.py --walk 2 4 8 16 [--repeats 5]  # whole walks, and the kick
     .venv/bin/python benchmarks/solve.py --warm --walk 2 [--repeats 5]  # a walk re-planned warm
-    .venv/bin/python benchmarks/solve.py --warm-grid                  # warm options on ten re-plans
+    .venv/bin/python benchmarks/solve.py --warm-grid [--options JSON ...]  # warm options on ten re-plans
     .venv/bin/python benchmarks/solve.py --hessian [--repeats 5]      # exact Hessian against L-BFGS
     .venv/bin/python benchmarks/solve.py --options '{"alpha_for_y": "max"}' [--repeats 5]  # IPOPT options on a grid
     .venv/bin/python benchmarks/solve.py --breakdown [--repeats 5]    # where an iteration's time goes
@@ -140,13 +140,15 @@ def main() -> None:
                          "speed change, warm-started against cold")
     ap.add_argument("--warm-grid", action="store_true",
                     help="instead: ten re-plans (WARM_GRID), warm-started with unigait's options and without "
-                         "unigait.warm.WARM_INFEASIBLE_IPOPT, side by side: iterations per piece")
+                         "unigait.warm.WARM_INFEASIBLE_IPOPT (with --options: with each option set over "
+                         "unigait.warm.WARM_IPOPT instead), side by side: iterations per piece")
     ap.add_argument("--hessian", action="store_true",
                     help="instead: each preset with IPOPT's exact Hessian (the oracle's) against its limited-memory "
                          "quasi-Newton approximation (L-BFGS), side by side")
     ap.add_argument("--options", nargs="+", type=json.loads, default=[], metavar="JSON",
                     help="instead: IPOPT option sets (JSON objects over each problem's own options) against the "
-                         "defaults, on a grid of cyclic steps around the presets (GRID)")
+                         "defaults, on a grid of cyclic steps around the presets (GRID); with --warm-grid, "
+                         "option sets over the warm starts' options")
     ap.add_argument("--breakdown", action="store_true",
                     help="instead: per iteration, the time in each derivative and in IPOPT with its linear "
                          "solver, for each preset and the paper walk's pieces")
@@ -157,9 +159,9 @@ def main() -> None:
     # the other modes, first match wins; else the cold solves below
     modes = [(args.breakdown, lambda: breakdown(args.presets, args.repeats)),
              (args.assembly, lambda: assemblies(args.presets, args.repeats)),
+             (args.warm_grid, lambda: warm_grid(args.options)),
              (bool(args.options), lambda: option_grid(args.options, args.repeats)),
              (args.hessian, lambda: hessians(args.presets, args.repeats)),
-             (args.warm_grid, warm_grid),
              (args.warm and bool(args.walk), lambda: warm_walks(args.walk, args.repeats)),
              (args.warm, lambda: warm(args.presets, args.repeats)),
              (bool(args.walk), lambda: walks(args.walk, args.repeats))]
@@ -479,11 +481,12 @@ WARM_GRID = [("cyclic", "dynamic", {"speed": 1.1}), ("cyclic", "static", {"speed
              ("walk", "dynamic", {"step_height": 0.035}), ("walk", "dynamic", {"step_length": 0.18})]
 
 
-def warm_grid() -> None:
+def warm_grid(option_sets: list[dict] | None = None) -> None:
     """Each WARM_GRID re-plan from a cold plan of the preset, warm-started with unigait's options
     and, side by side, without ``WARM_INFEASIBLE_IPOPT`` (the slack push kept at
-    ``WARM_IPOPT``'s): iterations per piece (start / cyclic / stop for walks), their sum, and
-    whether every plan passed the verifier."""
+    ``WARM_IPOPT``'s) or, given ``option_sets``, with each set over ``WARM_IPOPT``: iterations
+    per piece (start / cyclic / stop for walks), their sum, and whether every plan passed the
+    verifier."""
     import tempfile
     from pathlib import Path
 
@@ -494,8 +497,18 @@ def warm_grid() -> None:
     from unigait.walk import plan_walk
 
     robot = load_robot("kid13")
+    # each column: (label, WARM_IPOPT, WARM_INFEASIBLE_IPOPT) while its re-plan runs
+    base_warm, base_push = dict(W.WARM_IPOPT), dict(W.WARM_INFEASIBLE_IPOPT)
+    columns = [("unigait", base_warm, base_push)]
+    if option_sets:
+        columns += [(f"[{i}]", {**base_warm, **o}, base_push) for i, o in enumerate(option_sets, 1)]
+    else:
+        columns.append(("without", base_warm, {}))
     print(f"kid13 warm re-plans, {platform.machine()}; iterations (walks: start/cyclic/stop)")
-    print(f"{'problem':<10s} {'preset':<11s} {'change':<22s} {'unigait':>12s} {'without':>12s} {'verify':>7s}")
+    for label, o in zip((c[0] for c in columns[1:]), option_sets or []):
+        print(f"  {label} {json.dumps(o)} over unigait.warm.WARM_IPOPT")
+    print(f"{'problem':<10s} {'preset':<11s} {'change':<22s}" + "".join(f" {c[0]:>12s}" for c in columns)
+          + f" {'verify':>7s}")
 
     def replan(kind, p, out, base):
         if kind == "cyclic":
@@ -506,8 +519,12 @@ def warm_grid() -> None:
         its = json.loads((out / "plan.json").read_text())["solver"]["pieces"]
         return [its[k]["iterations"] for k in ("start", "c1", "stop")], res.verification["pass"]
 
-    keep = dict(W.WARM_INFEASIBLE_IPOPT)
-    totals = [0, 0]
+    def use(warm: dict, push: dict) -> None:
+        for target, value in ((W.WARM_IPOPT, warm), (W.WARM_INFEASIBLE_IPOPT, push)):
+            target.clear()
+            target.update(value)
+
+    totals = [0] * len(columns)
     for kind, preset, change in WARM_GRID:
         model = {} if kind == "cyclic" else {"model": WalkParams}
         steps = {} if kind == "cyclic" else {"steps": 2}
@@ -522,21 +539,19 @@ def warm_grid() -> None:
             else:
                 plan_walk(robot, p0, base, verbose=False)
             rows = []
-            for k, opts in enumerate((keep, {})):
-                W.WARM_INFEASIBLE_IPOPT.clear()
-                W.WARM_INFEASIBLE_IPOPT.update(opts)
+            for k, (_, warm, push) in enumerate(columns):
+                use(warm, push)
                 try:
                     rows.append(replan(kind, p1, Path(tmp) / f"w{k}", base))
                 finally:
-                    W.WARM_INFEASIBLE_IPOPT.clear()
-                    W.WARM_INFEASIBLE_IPOPT.update(keep)
+                    use(base_warm, base_push)
         for t, (its, _) in enumerate(rows):
             totals[t] += sum(its)
         fmt = ["/".join(str(i) for i in its) + (f" ={sum(its)}" if len(its) > 1 else "") for its, _ in rows]
         ok = all(v for _, v in rows)
-        print(f"{kind:<10s} {preset:<11s} {json.dumps(change):<22s} {fmt[0]:>12s} {fmt[1]:>12s} "
-              f"{'passed' if ok else 'FAILED':>7s}", flush=True)
-    print(f"{'all':<45s} {totals[0]:>12d} {totals[1]:>12d}")
+        print(f"{kind:<10s} {preset:<11s} {json.dumps(change):<22s}" + "".join(f" {f:>12s}" for f in fmt)
+              + f" {'passed' if ok else 'FAILED':>7s}", flush=True)
+    print(f"{'all':<45s}" + "".join(f" {n:>12d}" for n in totals))
 
 
 def walks(steps: list[int], repeats: int) -> None:

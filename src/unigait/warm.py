@@ -31,9 +31,15 @@ from unigait.spline import QuarticSpline, section_grid
 #: re-plans of ``benchmarks/solve.py --warm-grid`` 359 -> 353 iterations, none more, every plan
 #: verified, the optima within 1e-7 relative (the static preset after +10 % speed 21 -> 19); not
 #: for cold solves, where the cyclic grid (``--options``) took 471 iterations instead of 422.
+#: ``watchdog_shortened_iter_trigger`` 2 (IPOPT's 10): near the optimum a warm start can be held
+#: by the filter to steps of alpha ~ 1e-2 after 7 backtracks each, until the watchdog lets a full
+#: step through (the static preset after +10 % speed on an AVX-512 machine: iterations 18-30 so,
+#: 33 in all, 24 with this); on ``--warm-grid --options`` 383 -> 370 iterations (none more, every
+#: plan verified; 3: 373, 1: 371; ``max_soc`` 8: 374).  On cold solves the cyclic grid took 427
+#: iterations with it or without it.
 WARM_IPOPT = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-5,
               "warm_start_mult_bound_push": 1e-5, "warm_start_slack_bound_push": 1e-5,
-              "min_refinement_steps": 0}
+              "min_refinement_steps": 0, "watchdog_shortened_iter_trigger": 2}
 #: What changes in ``WARM_IPOPT`` where the guess breaks a row (by more than
 #: ``WARM_INFEASIBLE_TOL``, its own unit): a previous plan played 10 % faster breaks the joint
 #: velocity limit it was at by up to 0.64 rad/s, one of another step height the apex-height row.
