@@ -46,6 +46,8 @@ def test_the_batches_give_the_maps_bits_on_one_thread_or_two(oracles):
     for threads in (1, 2):
         for b in batches._batches:
             b.threads = threads
+            if b.memo:
+                b.forget()  # evaluated on these threads, not found in the memo
         got = _values(batches, point)
         for a, b in zip(want, got):
             assert a.shape == b.shape and np.array_equal(a, b)
@@ -109,3 +111,37 @@ def test_a_batch_whose_other_outputs_are_not_needed(oracles):
     z, w = rng.standard_normal(Z.shape[0]), rng.standard_normal(W.shape[0])
     want = np.array(b(z, w)[-1].nonzeros())
     assert np.array_equal(np.array(last(z, w).nonzeros()), want)
+
+
+def test_the_memo_answers_the_same_point_and_only_it(oracles):
+    """The cores' values and Jacobians are kept by x (``CoreBatch``'s memo): the gradient, the
+    Jacobian and the Hessian at one x evaluate them once, and a call at another x (or with
+    other multipliers) evaluates again, to the maps' bits."""
+    import casadi as ca
+
+    maps, batches, (x, lam, s) = oracles
+    memo = {b.name(): b for b in batches._batches if b.memo}
+    assert sorted(memo) == ["core_jacobians", "core_values"]
+    rng = np.random.default_rng(11)
+    other = (x + 0.01 * rng.standard_normal(x.size), lam, s)
+    for b in memo.values():
+        b.forget()
+    hits = {k: b.hits for k, b in memo.items()}
+    for point in ((x, lam, s), other, (x, lam, s)):
+        for a, b in zip(_values(maps, point), _values(batches, point)):
+            assert np.array_equal(a, b)
+    # per point: values in grad_f, jac_g and hess_lag (two found), the Jacobians in hess_lag
+    assert memo["core_values"].hits - hits["core_values"] == 6
+    assert memo["core_jacobians"].hits - hits["core_jacobians"] == 3
+
+    # with multipliers: a memo of the Hessians' jobs against the batch without one
+    from unigait.assembly.batch import CoreBatch
+
+    plain = next(f for f in batches._batches if f.name() == "core_hessians")
+    kept = CoreBatch("kept_hessians", plain._jobs, plain.size1_in(0), plain.size1_in(1), memo=True)
+    z = rng.standard_normal(plain.size1_in(0))
+    w1, w2 = rng.standard_normal(plain.size1_in(1)), rng.standard_normal(plain.size1_in(1))
+    for w in (w1, w2, w1, w1):
+        for a, b in zip(plain(z, w), kept(z, w)):
+            assert np.array_equal(np.array(ca.DM(a).nonzeros()), np.array(ca.DM(b).nonzeros()))
+    assert kept.hits == 1

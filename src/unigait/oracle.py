@@ -69,6 +69,10 @@ class CoreDerivatives:
 #: Derivatives evaluated ``vectorize.LANES`` columns per call (the value is small enough that
 #: its instructions stay in the cache: 4 lanes gained nothing on it)
 LANE_KINDS = ("jac", "hess", "vjp")
+#: The batched cores' values and Jacobians kept by x (``unigait.assembly.batch.CoreBatch``'s
+#: memo), so that the Hessian evaluates the cores' Hessians alone; False: the Hessian's batch
+#: evaluates the Jacobians again with them (the same bits either way).
+MEMO = True
 
 
 def _derivative_builders(core: ca.Function) -> dict:
@@ -318,8 +322,9 @@ class Oracle:
         threaded = self.assembly and self.batch is not False and self._batchable()
         self._batches = []
         if threaded:  # the same blocks, the maps' calls shared by two threads (unigait.assembly.batch)
-            Yk = self._batch("core_values", Z, [("y", M) for M in Yk])
-            Jk = self._batch("core_jacobians", Z, [("jac", J) for J in Jk])
+            # kept by x: asked for again at the same x in one iteration (``CoreBatch``'s memo)
+            Yk = self._batch("core_values", Z, [("y", M) for M in Yk], memo=MEMO)
+            Jk = self._batch("core_jacobians", Z, [("jac", J) for J in Jk], memo=MEMO)
         Y = ca.vertcat(*[ca.vec(M) for M in Yk])
 
         @functools.cache
@@ -373,8 +378,9 @@ class Oracle:
             return self.cores[k].over("hess", N, Zk, Pk, mk)  # (nz_k, nz_k N_k)
 
         HCk = self._cores_at(Z, hess_over)
-        if threaded:  # the Jacobians again with the Hessians, so that one run shares all the calls
-            # (the Jacobians' own batch, then the Hessians alone: the same warm re-plan times)
+        if threaded and MEMO:  # the Hessians alone: the Jacobians at this x are jac_g's, kept
+            HCk = self._batch("core_hessians", Z, [("hess", H) for H in HCk], mu)
+        elif threaded:  # the Jacobians again with the Hessians, so that one run shares all the calls
             both = self._batch("core_hessians", Z, [("jac", J) for J in Jk] + [("hess", H) for H in HCk], mu)
             Jk, HCk = both[: len(Jk)], both[len(Jk):]
         # the light part's own curvature in x (none in the gaits so far: their rows reach x
@@ -404,7 +410,8 @@ class Oracle:
         return all(runnable(getattr(self.cores[k], kind)) for k in self.layout.keys
                    for kind in ("y", "jac", "hess", "vjp"))
 
-    def _batch(self, name: str, Z: ca.MX, outs: list[tuple[str, ca.MX]], W: ca.MX | None = None) -> list[ca.MX]:
+    def _batch(self, name: str, Z: ca.MX, outs: list[tuple[str, ca.MX]], W: ca.MX | None = None, *,
+               memo: bool = False) -> list[ca.MX]:
         """The core derivatives ``outs`` ((kind, the map's MX) in the order of the layout's keys,
         per kind) as the outputs of one ``CoreBatch`` of (Z, W): the same sparsities and values."""
         from unigait.assembly.batch import CoreBatch, Job
@@ -419,7 +426,7 @@ class Oracle:
             jobs.append(Job(getattr(cd, kind), cd.lanes if kind in LANE_KINDS else 1, lay.n[k], int(lay.z_offset[k]),
                             np.asarray(lift.parameters(k), dtype=float).reshape(-1, lay.n[k]), M.sparsity(),
                             ny if w else 0, int(lay.y_offset[k]) if w else 0))
-        fn = CoreBatch(name, jobs, Z.shape[0], 0 if W is None else W.shape[0])
+        fn = CoreBatch(name, jobs, Z.shape[0], 0 if W is None else W.shape[0], memo=memo)
         self._batches.append(fn)  # kept alive here (a Python callback)
         out = fn(Z) if W is None else fn(Z, W)
         return list(out) if isinstance(out, (list, tuple)) else [out]

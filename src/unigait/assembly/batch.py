@@ -69,15 +69,25 @@ class Job:
     w_off: int = 0
 
 
+_memcmp = ctypes.CDLL(None).memcmp
+_memcmp.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t]
+_memcmp.restype = ctypes.c_int
+
+
 def runnable(fn: ca.Function) -> bool:
     """True where ``fn``'s C entry point can be called here (compiled, and the runner too)."""
     return getattr(fn, "library", None) is not None and library() is not None
 
 
 class CoreBatch(ca.Callback):
-    """(Z (nZ,), W (nW,) where a job has multipliers) -> one output per job (see the module)."""
+    """(Z (nZ,), W (nW,) where a job has multipliers) -> one output per job (see the module).
 
-    def __init__(self, name: str, jobs: list[Job], nZ: int, nW: int = 0):
+    ``memo``: the batch keeps its last inputs and outputs, and a call with the same inputs, to
+    the bit, copies its outputs instead of evaluating again.  An IPOPT iteration asks for the
+    cores' values at one x in up to five oracle calls (the rows, the cost, the gradient, the
+    Jacobian, the Hessian) and for their Jacobians in two (the Jacobian, then the Hessian)."""
+
+    def __init__(self, name: str, jobs: list[Job], nZ: int, nW: int = 0, *, memo: bool = False):
         ca.Callback.__init__(self)
         lib = library()
         if lib is None or not all(runnable(j.fn) for j in jobs):
@@ -111,6 +121,14 @@ class CoreBatch(ca.Callback):
         self.threads: int | None = None  # None: ``threads()`` at each call; 1 or 2 to fix it (tests)
         self._spare: dict[int, np.ndarray] = {}  # outputs CasADi does not need, by index
         self._bytes = [8 * j.sparsity.nnz() for j in jobs]  # each output's size [bytes]
+        self.memo = memo
+        self.hits = 0  # calls answered from the memo (tests, benchmarks)
+        if memo:  # the last inputs (Z, then W) and every output, with their addresses
+            self._last_in = np.empty(nZ + nW)
+            self._last_out = [np.empty(b // 8) for b in self._bytes]
+            self._last_in_at = self._last_in.ctypes.data
+            self._last_out_at = [a.ctypes.data for a in self._last_out]
+            self._known = False
         self.construct(name, {})
 
     def __del__(self):
@@ -134,6 +152,8 @@ class CoreBatch(ca.Callback):
         return True
 
     def eval_buffer(self, arg, res) -> int:
+        if self.memo:
+            return self._eval_memo(arg, res)
         for i, r in enumerate(res):
             if r is None or r.nbytes < self._bytes[i]:  # an output CasADi does not need: no buffer
                 if i not in self._spare:
@@ -144,4 +164,32 @@ class CoreBatch(ca.Callback):
         Z = buffer_address(arg[0])
         W = buffer_address(arg[1]) if self._nW else None
         self._lib.unigait_batch_run(self._handle, Z, W, ctypes.addressof(self._outs), self.threads or threads())
+        return 0
+
+    def forget(self) -> None:
+        """Drop the memo: the next call evaluates (tests)."""
+        self._known = False
+
+    def _eval_memo(self, arg, res) -> int:
+        """eval_buffer with the memo: the outputs are evaluated into the memo's own buffers (or
+        found there) and copied into CasADi's."""
+        Z = buffer_address(arg[0])
+        W = buffer_address(arg[1]) if self._nW else None
+        nz, nw = 8 * self._nZ, 8 * self._nW
+        last = self._last_in_at
+        if (self._known and _memcmp(Z, last, nz) == 0
+                and (W is None or _memcmp(W, last + nz, nw) == 0)):
+            self.hits += 1
+        else:
+            self._known = False  # until the outputs are in
+            for i, a in enumerate(self._last_out_at):
+                self._outs[i] = a
+            self._lib.unigait_batch_run(self._handle, Z, W, ctypes.addressof(self._outs), self.threads or threads())
+            ctypes.memmove(last, Z, nz)
+            if W is not None:
+                ctypes.memmove(last + nz, W, nw)
+            self._known = True
+        for i, r in enumerate(res):
+            if r is not None and r.nbytes >= self._bytes[i]:
+                ctypes.memmove(buffer_address(r), self._last_out_at[i], self._bytes[i])
         return 0
