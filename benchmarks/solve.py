@@ -406,15 +406,20 @@ def option_grid(option_sets: list[dict], repeats: int) -> None:
 def warm(presets: list[str], repeats: int) -> None:
     """Plan each preset (cold), then re-plan it at 1.1 x its speed: warm-started from the first
     plan (``unigait.warm``: primal and, for the same rows, dual) against cold, side by side,
-    medians of ``repeats``.  Times are IPOPT wall times; 'guess' is the warm start's mapping."""
+    medians of ``repeats``.  Times are IPOPT wall times; 'guess' is the warm start's mapping, and
+    'build' and 'set-up' what a warm re-plan costs besides IPOPT in a process that has planned
+    before (``CyclicProblem``, and the solver's set-up: ``stats["t_setup"]``)."""
     robot = load_robot("kid13")
     print(f"kid13 re-plan after +10 % speed, {platform.machine()}, {repeats} repeats (medians)")
-    print(f"{'preset':<8s} {'cold':>9s} {'iters':>6s} {'warm':>9s} {'iters':>6s} {'guess':>7s} {'ratio':>6s}")
+    print(f"{'preset':<8s} {'cold':>9s} {'iters':>6s} {'warm':>9s} {'iters':>6s} {'ratio':>6s} {'guess':>8s} "
+          f"{'build':>8s} {'set-up':>8s} {'in all':>8s}")
     for name in presets:
         ws, p1 = previous_plan(robot, name)
         cold, hot = [], []
         for _ in range(repeats):
+            t0 = time.perf_counter()
             problem = CyclicProblem(robot, p1)
+            build = time.perf_counter() - t0
             x0 = problem.initial_guess()
             r = problem.solve(x0, verbose=False)
             cold.append((r.wall_time, r.iterations))
@@ -422,10 +427,12 @@ def warm(presets: list[str], repeats: int) -> None:
             xw, lam = ws.guess(problem)
             g = time.perf_counter() - t0
             r = problem.solve(xw, verbose=False, lam_g0=lam)
-            hot.append((r.wall_time, r.iterations, g))
+            setup = r.stats["t_setup"]
+            hot.append((r.wall_time, r.iterations, g, build, setup, build + g + setup + r.wall_time))
         c = [statistics.median(v) for v in zip(*cold)]
         h = [statistics.median(v) for v in zip(*hot)]
-        print(f"{name:<8s} {c[0]:7.3f} s {c[1]:6.0f} {h[0]:7.3f} s {h[1]:6.0f} {h[2]:5.2f} s {c[0] / h[0]:6.1f}")
+        print(f"{name:<8s} {1e3 * c[0]:6.1f} ms {c[1]:6.0f} {1e3 * h[0]:6.1f} ms {h[1]:6.0f} {c[0] / h[0]:6.1f}"
+              + "".join(f" {1e3 * v:5.1f} ms" for v in h[2:]))
 
 
 def warm_walks(steps: list[int], repeats: int) -> None:
