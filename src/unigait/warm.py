@@ -37,9 +37,16 @@ from unigait.spline import QuarticSpline, section_grid
 #: 33 in all, 24 with this); on ``--warm-grid --options`` 383 -> 370 iterations (none more, every
 #: plan verified; 3: 373, 1: 371; ``max_soc`` 8: 374).  On cold solves the cyclic grid took 427
 #: iterations with it or without it.
+#: ``quality_function_centrality`` "log": the mu oracle's quality function also weighs how far
+#: the iterate is from the central path, which a warm start's slacks (pushed 1e-5 or 1e-2 off
+#: their bounds) are not on: the static preset after +10 % speed 24 -> 16 iterations, the
+#: dynamic one 14 either way; ``--warm-grid`` 370 -> 355 (five re-plans fewer, three more: the
+#: paper walk's start gait after a step-height change 24 -> 35, the static preset re-planned
+#: unchanged 2 -> 4); every plan verified.  Not for cold solves: the cyclic grid 427 -> 476.
 WARM_IPOPT = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-5,
               "warm_start_mult_bound_push": 1e-5, "warm_start_slack_bound_push": 1e-5,
-              "min_refinement_steps": 0, "watchdog_shortened_iter_trigger": 2}
+              "min_refinement_steps": 0, "watchdog_shortened_iter_trigger": 2,
+              "quality_function_centrality": "log"}
 #: What changes in ``WARM_IPOPT`` where the guess breaks a row (by more than
 #: ``WARM_INFEASIBLE_TOL``, its own unit): a previous plan played 10 % faster breaks the joint
 #: velocity limit it was at by up to 0.64 rad/s, one of another step height the apex-height row.
