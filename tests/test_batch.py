@@ -113,12 +113,16 @@ def test_a_batch_whose_other_outputs_are_not_needed(oracles):
     assert np.array_equal(np.array(last(z, w).nonzeros()), want)
 
 
-def test_the_memo_answers_the_same_point_and_only_it(oracles):
+@pytest.mark.parametrize("memcmp", [True, False], ids=["memcmp", "without-memcmp"])
+def test_the_memo_answers_the_same_point_and_only_it(oracles, monkeypatch, memcmp):
     """The cores' values and Jacobians are kept by x (``CoreBatch``'s memo): the gradient, the
     Jacobian and the Hessian at one x evaluate them once, and a call at another x (or with
-    other multipliers) evaluates again, to the maps' bits."""
+    other multipliers) evaluates again, to the maps' bits; also where the C library's memcmp
+    cannot be looked up (the bytes compared in Python)."""
     import casadi as ca
 
+    if not memcmp:
+        monkeypatch.setattr(batch, "_memcmp", None)
     maps, batches, (x, lam, s) = oracles
     memo = {b.name(): b for b in batches._batches if b.memo}
     assert sorted(memo) == ["core_jacobians", "core_values"]

@@ -69,9 +69,25 @@ class Job:
     w_off: int = 0
 
 
-_memcmp = ctypes.CDLL(None).memcmp
-_memcmp.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t]
-_memcmp.restype = ctypes.c_int
+def _c_memcmp():
+    """The C library's memcmp, or None where the process's symbols cannot be looked up."""
+    try:
+        fn = ctypes.CDLL(None).memcmp
+    except (OSError, AttributeError, TypeError):
+        return None
+    fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+_memcmp = _c_memcmp()
+
+
+def _same_bytes(a: int, b: int, n: int) -> bool:
+    """True where the n bytes at addresses a and b are equal."""
+    if _memcmp is None:
+        return ctypes.string_at(a, n) == ctypes.string_at(b, n)
+    return _memcmp(a, b, n) == 0
 
 
 def runnable(fn: ca.Function) -> bool:
@@ -177,8 +193,7 @@ class CoreBatch(ca.Callback):
         W = buffer_address(arg[1]) if self._nW else None
         nz, nw = 8 * self._nZ, 8 * self._nW
         last = self._last_in_at
-        if (self._known and _memcmp(Z, last, nz) == 0
-                and (W is None or _memcmp(W, last + nz, nw) == 0)):
+        if self._known and _same_bytes(Z, last, nz) and (W is None or _same_bytes(W, last + nz, nw)):
             self.hits += 1
         else:
             self._known = False  # until the outputs are in
