@@ -25,8 +25,10 @@ def toy(cap: float) -> NLP:
 def test_a_violated_left_out_row_is_taken_in():
     res = solve(toy(1.0), np.zeros(2), verbose=False, screen=("cap",))
     # the second round starts where the first broke the cap (its slack 1e-2 inside the bound,
-    # unigait.warm.WARM_INFEASIBLE_IPOPT); at IPOPT's tol 1e-4 it may stop a few 1e-6 inside the cap
-    assert res.x == pytest.approx([1.0, 2.0], abs=1e-5)
+    # unigait.warm.WARM_INFEASIBLE_IPOPT); at IPOPT's complementarity tolerance 1e-4 (the slack
+    # times the cap's multiplier, 2) it may stop up to 5e-5 inside the cap (with the warm start's
+    # centrality term, 1.1e-5)
+    assert res.x == pytest.approx([1.0, 2.0], abs=5e-5)
     assert res.stats["screen"] == {"rows_left_out": 0, "rounds": 2, "failed_round_iterations": 0}
     assert res.lam_g.shape == (3,) and res.lam_g[0] > 0.1  # the cap binds: its multiplier is 2 (x0 - 2)
     assert res.max_violation <= 1e-8

@@ -42,7 +42,9 @@ from unigait.spline import QuarticSpline, section_grid
 #: their bounds) are not on: the static preset after +10 % speed 24 -> 16 iterations, the
 #: dynamic one 14 either way; ``--warm-grid`` 370 -> 355 (five re-plans fewer, three more: the
 #: paper walk's start gait after a step-height change 24 -> 35, the static preset re-planned
-#: unchanged 2 -> 4); every plan verified.  Not for cold solves: the cyclic grid 427 -> 476.
+#: unchanged 2 -> 4); every plan verified.  Not for cold solves: the cyclic grid 427 -> 476 with
+#: it in every solve; in warm starts only (a screened solve's later rounds are warm starts),
+#: 427 -> 425.
 WARM_IPOPT = {"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-5,
               "warm_start_mult_bound_push": 1e-5, "warm_start_slack_bound_push": 1e-5,
               "min_refinement_steps": 0, "watchdog_shortened_iter_trigger": 2,
