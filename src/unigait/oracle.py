@@ -69,10 +69,6 @@ class CoreDerivatives:
 #: Derivatives evaluated ``vectorize.LANES`` columns per call (the value is small enough that
 #: its instructions stay in the cache: 4 lanes gained nothing on it)
 LANE_KINDS = ("jac", "hess", "vjp")
-#: The batched cores' values and Jacobians kept by x (``unigait.assembly.batch.CoreBatch``'s
-#: memo), so that the Hessian evaluates the cores' Hessians alone; False: the Hessian's batch
-#: evaluates the Jacobians again with them (the same bits either way).
-MEMO = True
 
 
 def _derivative_builders(core: ca.Function) -> dict:
@@ -322,9 +318,10 @@ class Oracle:
         threaded = self.assembly and self.batch is not False and self._batchable()
         self._batches = []
         if threaded:  # the same blocks, the maps' calls shared by two threads (unigait.assembly.batch)
-            # kept by x: asked for again at the same x in one iteration (``CoreBatch``'s memo)
-            Yk = self._batch("core_values", Z, [("y", M) for M in Yk], memo=MEMO)
-            Jk = self._batch("core_jacobians", Z, [("jac", J) for J in Jk], memo=MEMO)
+            # kept by x: asked for again at the same x in one iteration (``CoreBatch``'s memo), so
+            # that the Hessian's batch evaluates the cores' Hessians alone
+            Yk = self._batch("core_values", Z, [("y", M) for M in Yk], memo=True)
+            Jk = self._batch("core_jacobians", Z, [("jac", J) for J in Jk], memo=True)
         Y = ca.vertcat(*[ca.vec(M) for M in Yk])
 
         @functools.cache
@@ -378,11 +375,8 @@ class Oracle:
             return self.cores[k].over("hess", N, Zk, Pk, mk)  # (nz_k, nz_k N_k)
 
         HCk = self._cores_at(Z, hess_over)
-        if threaded and MEMO:  # the Hessians alone: the Jacobians at this x are jac_g's, kept
+        if threaded:  # the Hessians alone: the Jacobians at this x are jac_g's, kept by the memo
             HCk = self._batch("core_hessians", Z, [("hess", H) for H in HCk], mu)
-        elif threaded:  # the Jacobians again with the Hessians, so that one run shares all the calls
-            both = self._batch("core_hessians", Z, [("jac", J) for J in Jk] + [("hess", H) for H in HCk], mu)
-            Jk, HCk = both[: len(Jk)], both[len(Jk):]
         # the light part's own curvature in x (none in the gaits so far: their rows reach x
         # through the cores only)
         Hx = Hxx

@@ -179,8 +179,12 @@ class CoreBatch(ca.Callback):
                 self._outs[i] = buffer_address(r)
         Z = buffer_address(arg[0])
         W = buffer_address(arg[1]) if self._nW else None
-        self._lib.unigait_batch_run(self._handle, Z, W, ctypes.addressof(self._outs), self.threads or threads())
+        self._run(Z, W)
         return 0
+
+    def _run(self, Z: int, W: int | None) -> None:
+        """Every job at the inputs at addresses Z and W into the outputs ``self._outs`` points to."""
+        self._lib.unigait_batch_run(self._handle, Z, W, ctypes.addressof(self._outs), self.threads or threads())
 
     def forget(self) -> None:
         """Drop the memo: the next call evaluates (tests)."""
@@ -197,9 +201,8 @@ class CoreBatch(ca.Callback):
             self.hits += 1
         else:
             self._known = False  # until the outputs are in
-            for i, a in enumerate(self._last_out_at):
-                self._outs[i] = a
-            self._lib.unigait_batch_run(self._handle, Z, W, ctypes.addressof(self._outs), self.threads or threads())
+            self._outs[:] = self._last_out_at
+            self._run(Z, W)
             ctypes.memmove(last, Z, nz)
             if W is not None:
                 ctypes.memmove(last + nz, W, nw)
