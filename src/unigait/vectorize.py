@@ -34,8 +34,14 @@ LANES = 4
 #: 1000 -> 19 s, 3000 -> 25 s, one function 52 s; the code runs as fast at 100 to 1000, 25 %
 #: slower at 3000)
 CHUNK = 300
-#: Compiler flags of a lane library (-O1: -O0 is 3x slower to run and barely faster to compile).
-LANE_FLAGS = ("-O1", "-fPIC", "-shared", "-march=native")
+#: Compiler flags of a lane library.  -O2, not -O1: GCC's -O2 also fuses a multiply and an add
+#: into one instruction (FMA) and allocates the work vector's slots better; the node Hessian is
+#: 1.41 MB of code instead of 1.60 MB and ran 7-13 % faster (48 columns, 1.58 -> 1.37 ms,
+#: medians of 300 calls alternating; its Jacobian 6 %), compiling in 20-28 s instead of 18 s
+#: (kid13's 20 libraries 57 -> 68 s on 2 cores; -O3 and -Os ran as fast as -O2).  The FMAs
+#: round differently from -O1's code: the same values to about 1e-15 relative.  -O0 is 3x
+#: slower to run and barely faster to compile.
+LANE_FLAGS = ("-O2", "-fPIC", "-shared", "-march=native")
 
 _OPERAND = r"(?:a\d+|[0-9][0-9.e+-]*)"
 _MATH = ("sin", "cos", "tan", "asin", "acos", "atan", "sinh", "cosh", "tanh", "exp", "log", "sqrt", "fabs")
