@@ -11,6 +11,7 @@ side by side in one run.
     .venv/bin/python benchmarks/solve.py --options '{"alpha_for_y": "max"}' [--repeats 5]  # IPOPT options on a grid
     .venv/bin/python benchmarks/solve.py --breakdown [--repeats 5]    # where an iteration's time goes
     .venv/bin/python benchmarks/solve.py --assembly [--repeats 5]     # the oracle's variants: threads, maps, CasADi's products
+    .venv/bin/python benchmarks/solve.py --code-warming [--repeats 5] # the batch worker's code warming off / on
 
 For each preset: problem build + solver set-up time (the compiled oracle, cached on disk after
 the first run), IPOPT wall time, iterations and time per iteration (medians over the repeats), and IPOPT's own split between
@@ -152,6 +153,9 @@ def main() -> None:
     ap.add_argument("--breakdown", action="store_true",
                     help="instead: per iteration, the time in each derivative and in IPOPT with its linear "
                          "solver, for each preset and the paper walk's pieces")
+    ap.add_argument("--code-warming", action="store_true",
+                    help="instead: each preset's warm re-plan after +10 %% speed and its cold solve with the batch "
+                         "worker's code warming (unigait.assembly.batch.warm_code) off and on, interleaved")
     ap.add_argument("--assembly", action="store_true",
                     help="instead: the oracle's products by unigait.assembly's compiled kernels against "
                          "CasADi's, solves interleaved, for each preset and the paper walk's start gait")
@@ -159,6 +163,7 @@ def main() -> None:
     # the other modes, first match wins; else the cold solves below
     modes = [(args.breakdown, lambda: breakdown(args.presets, args.repeats)),
              (args.assembly, lambda: assemblies(args.presets, args.repeats)),
+             (args.code_warming, lambda: code_warming(args.presets, args.repeats)),
              (args.warm_grid, lambda: warm_grid(args.options)),
              (bool(args.options), lambda: option_grid(args.options, args.repeats)),
              (args.hessian, lambda: hessians(args.presets, args.repeats)),
@@ -433,6 +438,37 @@ def warm(presets: list[str], repeats: int) -> None:
         h = [statistics.median(v) for v in zip(*hot)]
         print(f"{name:<8s} {1e3 * c[0]:6.1f} ms {c[1]:6.0f} {1e3 * h[0]:6.1f} ms {h[1]:6.0f} {c[0] / h[0]:6.1f}"
               + "".join(f" {1e3 * v:5.1f} ms" for v in h[2:]))
+
+
+def code_warming(presets: list[str], repeats: int) -> None:
+    """Each preset's re-plan at 1.1 x its speed, warm-started from its plan (as ``warm``), and its
+    cold solve, with the batch worker's code warming (``unigait.assembly.batch.warm_code``) off
+    and on, interleaved in one process: IPOPT wall times, medians of ``repeats``, and the ratio."""
+    from unigait.assembly.batch import warm_code
+
+    robot = load_robot("kid13")
+    print(f"kid13, {platform.machine()}, {os.cpu_count()} cores, {repeats} repeats (medians), IPOPT wall time; "
+          "'off' / 'on': the worker thread idles / reads the cores' machine code while it waits")
+    print(f"{'preset':<8s} {'warm off':>9s} {'warm on':>9s} {'iters':>9s} {'ratio':>6s} {'cold off':>9s} "
+          f"{'cold on':>9s} {'iters':>9s} {'ratio':>6s}")
+    try:
+        for name in presets:
+            ws, p1 = previous_plan(robot, name)
+            runs = {False: [], True: []}
+            for _ in range(repeats):
+                for on in (False, True):
+                    warm_code(on)
+                    problem = CyclicProblem(robot, p1)
+                    xw, lam = ws.guess(problem)
+                    w = problem.solve(xw, verbose=False, lam_g0=lam)
+                    c = CyclicProblem(robot, p1).solve(verbose=False)
+                    runs[on].append((w.wall_time, w.iterations, c.wall_time, c.iterations))
+            off, on = ([statistics.median(v) for v in zip(*runs[k])] for k in (False, True))
+            print(f"{name:<8s} {1e3 * off[0]:6.1f} ms {1e3 * on[0]:6.1f} ms {off[1]:4.0f}/{on[1]:<4.0f} "
+                  f"{off[0] / on[0]:6.2f} {1e3 * off[2]:6.1f} ms {1e3 * on[2]:6.1f} ms {off[3]:4.0f}/{on[3]:<4.0f} "
+                  f"{off[2] / on[2]:6.2f}", flush=True)
+    finally:
+        warm_code(True)
 
 
 def warm_walks(steps: list[int], repeats: int) -> None:

@@ -4,6 +4,9 @@ side-by-side solve."""
 
 from __future__ import annotations
 
+import sys
+import time
+
 import numpy as np
 import pytest
 
@@ -149,3 +152,45 @@ def test_the_memo_answers_the_same_point_and_only_it(oracles, monkeypatch, memcm
         for a, b in zip(plain(z, w), kept(z, w)):
             assert np.array_equal(np.array(ca.DM(a).nonzeros()), np.array(ca.DM(b).nonzeros()))
     assert kept.hits == 1
+
+
+def _code_segments(paths) -> int:
+    """Bytes of the executable mappings of the libraries at ``paths`` (``/proc/self/maps``)."""
+    total = 0
+    with open("/proc/self/maps") as maps:
+        for line in maps:
+            f = line.split()
+            if len(f) >= 6 and "x" in f[1] and f[5] in paths:
+                a, b = (int(v, 16) for v in f[0].split("-"))
+                total += b - a
+    return total
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the code's segments are found on Linux")
+def test_the_worker_keeps_the_batches_code_warm_and_the_bits_do_not_change(oracles):
+    """Every batch's lane functions are kept warm (at least their executable mappings' bytes);
+    the worker reads them while it waits between two-thread runs, not when switched off; the
+    outputs are the same bits either way."""
+    maps, batches, point = oracles
+    paths = {str(j.fn.library) for b in batches._batches for j in b._jobs}
+    mapped = _code_segments(paths)  # whole pages: each segment is within two pages of its mapping
+    assert mapped > 0 and batch.warm_code(True) >= mapped - 8192 * len(paths)
+    want = _values(maps, point)
+    try:
+        for on in (True, False):
+            batch.warm_code(on)
+            before = batch.warm_read()
+            for _ in range(5):
+                for b in batches._batches:
+                    b.threads = 2
+                    if b.memo:
+                        b.forget()
+                got = _values(batches, point)
+                assert all(np.array_equal(a, c) for a, c in zip(want, got))
+                time.sleep(0.002)  # the worker waits (and spins, 10 ms) between runs
+            read = batch.warm_read() - before
+            assert read > 0 if on else read == 0
+    finally:
+        batch.warm_code(True)
+        for b in batches._batches:
+            b.threads = None

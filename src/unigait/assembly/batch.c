@@ -22,9 +22,23 @@
    spinning one).  A forked child has no worker (fork copies only the calling thread): the pool
    notes the process that started it and runs single-threaded in any other.  The caller says how
    many threads a run may use (unigait.assembly.batch: one while side-by-side solves already
-   keep both cores busy). */
+   keep both cores busy).
 
+   While it spins, the worker also reads through the machine code of the lane functions the
+   plans call (`unigait_batch_warm_add`: each function's executable segment), a cache line at a
+   time, continuing where it stopped, at most one pass per wait.  Between two Hessian
+   evaluations of a solve the processor's caches lose that code (about 6 MB for kid13's cores,
+   fetched again from memory): the cores' Hessians took 2.3 ms at the first call of an
+   iteration against 0.9 ms when called again at once (dynamic preset, two threads); with the
+   code read as data beforehand, 1.6 ms.  It only reads (the outputs are the same bits); it
+   checks for work every WARM_CHUNK bytes, so a run starts as soon as without it. */
+
+#if defined(__linux__)
+#define _GNU_SOURCE /* dl_iterate_phdr */
+#include <link.h>
+#endif
 #include <pthread.h>
+#include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -181,6 +195,86 @@ static double now(void) {
     return t.tv_sec + 1e-9 * t.tv_nsec;
 }
 
+/* ---- the code the worker keeps warm ---- */
+#define WARM_MAX 256
+#define WARM_CHUNK 8192
+static struct { const volatile char *p; size_t n; } warm_seg[WARM_MAX];
+static int nwarm;        /* segments [0, nwarm) are set (appended under mtx, read by the worker) */
+static int warm_on = 1;  /* unigait_batch_warm_enable */
+static int warm_seg_at;  /* the worker's cursor: segment and offset */
+static size_t warm_off;
+
+#if defined(__linux__)
+typedef struct { const char *addr; const char *start; size_t len; } SegQuery;
+
+static int find_segment(struct dl_phdr_info *info, size_t size, void *data) {
+    (void)size;
+    SegQuery *q = data;
+    for (int i = 0; i < info->dlpi_phnum; i++) {
+        const ElfW(Phdr) *ph = &info->dlpi_phdr[i];
+        if (ph->p_type != PT_LOAD || !(ph->p_flags & PF_X)) continue;
+        const char *a = (const char *)(info->dlpi_addr + ph->p_vaddr);
+        if (q->addr >= a && q->addr < a + ph->p_memsz) { q->start = a; q->len = ph->p_memsz; return 1; }
+    }
+    return 0;
+}
+#endif
+
+/* Keep the executable segment of the loaded object that holds the function at `fn` warm (once
+   per segment).  1 where it is kept, 0 where it cannot be found (not Linux) or the table is
+   full.  A segment is never dropped: its library stays loaded, as ctypes never closes the
+   libraries it opened (unigait.assembly.batch opens each plan's). */
+int unigait_batch_warm_add(const void *fn) {
+#if defined(__linux__)
+    SegQuery q = {fn, NULL, 0};
+    if (!dl_iterate_phdr(find_segment, &q) || !q.start) return 0;
+    int ok = 0;
+    pthread_mutex_lock(&mtx);
+    for (int i = 0; i < nwarm; i++)
+        if (warm_seg[i].p == q.start) ok = 1;
+    if (!ok && nwarm < WARM_MAX) {
+        warm_seg[nwarm].p = q.start; warm_seg[nwarm].n = q.len;
+        __atomic_store_n(&nwarm, nwarm + 1, __ATOMIC_RELEASE);
+        ok = 1;
+    }
+    pthread_mutex_unlock(&mtx);
+    return ok;
+#else
+    (void)fn;
+    return 0;
+#endif
+}
+
+void unigait_batch_warm_enable(int on) { __atomic_store_n(&warm_on, on, __ATOMIC_RELAXED); }
+
+static long warm_read; /* bytes the worker has read so far (tests) */
+
+long unigait_batch_warm_read(void) { return __atomic_load_n(&warm_read, __ATOMIC_RELAXED); }
+
+/* the bytes of every segment kept warm */
+long unigait_batch_warm_bytes(void) {
+    long n = 0;
+    int k = __atomic_load_n(&nwarm, __ATOMIC_ACQUIRE);
+    for (int i = 0; i < k; i++) n += (long)warm_seg[i].n;
+    return n;
+}
+
+/* read the next WARM_CHUNK bytes of the segments (a line at a time) from the worker's cursor;
+   the bytes read */
+static size_t warm_chunk(void) {
+    int k = __atomic_load_n(&nwarm, __ATOMIC_ACQUIRE);
+    if (!k) return 0;
+    if (warm_seg_at >= k) { warm_seg_at = 0; warm_off = 0; }
+    const volatile char *p = warm_seg[warm_seg_at].p;
+    size_t n = warm_seg[warm_seg_at].n, end = warm_off + WARM_CHUNK < n ? warm_off + WARM_CHUNK : n;
+    for (size_t o = warm_off; o < end; o += 64) (void)p[o];
+    size_t done = end - warm_off;
+    __atomic_store_n(&warm_read, warm_read + (long)done, __ATOMIC_RELAXED);
+    warm_off = end;
+    if (warm_off >= n) { warm_seg_at++; warm_off = 0; }
+    return done;
+}
+
 static void *worker(void *unused) {
     (void)unused;
     pthread_mutex_lock(&mtx);
@@ -188,8 +282,14 @@ static void *worker(void *unused) {
         if (!current) { /* spin a while first: the next run is usually a few ms away */
             pthread_mutex_unlock(&mtx);
             double until = now() + SPIN_S;
+            long budget = __atomic_load_n(&warm_on, __ATOMIC_RELAXED) ? unigait_batch_warm_bytes() : 0;
             while (!__atomic_load_n(&current, __ATOMIC_ACQUIRE)) {
-                for (int i = 0; i < 256; i++) cpu_relax();
+                if (budget > 0) {
+                    size_t d = warm_chunk();
+                    budget = d ? budget - (long)d : 0;
+                } else {
+                    for (int i = 0; i < 256; i++) cpu_relax();
+                }
                 if (now() > until) break;
             }
             pthread_mutex_lock(&mtx);

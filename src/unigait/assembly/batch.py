@@ -9,7 +9,9 @@ does, but that starts its threads on every call (about 90 us; README).  A batch 
 calling thread alone where the process has one core, or while it shares the cores with
 side-by-side solves of its own (``unigait.parallel.sharing``).  The same worker runs the second
 thread of ``unigait.linsol``'s factorisation and of the Hessian assembly kernel
-(``pool_address``: the runner's entry point).
+(``pool_address``: the runner's entry point).  While it waits for the next run, the worker
+reads through the lane functions' machine code, so that it is still in the processor's caches
+when the next oracle call runs it (``warm_code``; ``batch.c`` has the measurements).
 """
 
 from __future__ import annotations
@@ -33,6 +35,9 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.unigait_batch_plan_new.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 5
     lib.unigait_batch_plan_free.argtypes = [ctypes.c_void_p]
     lib.unigait_batch_run.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
+    lib.unigait_batch_warm_add.argtypes = [ctypes.c_void_p]
+    lib.unigait_batch_warm_enable.argtypes = [ctypes.c_int]
+    lib.unigait_batch_warm_bytes.restype = lib.unigait_batch_warm_read.restype = ctypes.c_long
 
 
 #: () -> the compiled runner (cached like the derivative libraries), None without a C compiler or
@@ -45,6 +50,23 @@ def pool_address() -> int | None:
     ``unigait.assembly.HessianAssembly``), None where the runner is not compiled."""
     lib = library()
     return None if lib is None else ctypes.cast(lib.unigait_pool_run, ctypes.c_void_p).value
+
+
+def warm_code(on: bool = True) -> int:
+    """Whether the worker reads the batches' machine code while it waits (``batch.c``: kept
+    warm in the caches; on by default); returns the bytes of code it keeps warm (0 without the
+    runner, or where the code's segments cannot be found: not Linux)."""
+    lib = library()
+    if lib is None:
+        return 0
+    lib.unigait_batch_warm_enable(int(bool(on)))
+    return int(lib.unigait_batch_warm_bytes())
+
+
+def warm_read() -> int:
+    """Bytes of code the worker has read so far in this process (``warm_code``; tests)."""
+    lib = library()
+    return 0 if lib is None else int(lib.unigait_batch_warm_read())
 
 
 def threads() -> int:
@@ -126,6 +148,8 @@ class CoreBatch(ca.Callback):
                 raise RuntimeError(f"{name_}: its output sparsity has {j.sparsity.nnz()} nonzeros, not {out_nnz * j.N}")
             ints += [j.fn.n_in(), j.lanes, j.N, nz, npar, j.nw]
             longs += [j.z_off, j.w_off, out_nnz, sz[3].value, sz[2].value]
+        for address in fns:  # the worker keeps their code warm in the caches (batch.c)
+            lib.unigait_batch_warm_add(address)
         self._P = [np.ascontiguousarray(j.P, dtype=float).reshape(-1, order="F") for j in jobs]
         order = np.argsort([-j.fn.nnz_out(0) for j in jobs], kind="stable").astype(np.int32)
         arrays = [np.array(fns, dtype=np.uintp), np.array(ints, dtype=np.int32), np.array(longs, dtype=np.int64),
