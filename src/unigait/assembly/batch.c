@@ -284,7 +284,7 @@ static void *worker(void *unused) {
             double until = now() + SPIN_S;
             long budget = __atomic_load_n(&warm_on, __ATOMIC_RELAXED) ? unigait_batch_warm_bytes() : 0;
             while (!__atomic_load_n(&current, __ATOMIC_ACQUIRE)) {
-                if (budget > 0) {
+                if (budget > 0 && __atomic_load_n(&warm_on, __ATOMIC_RELAXED)) { /* off: at once */
                     size_t d = warm_chunk();
                     budget = d ? budget - (long)d : 0;
                 } else {
