@@ -243,9 +243,10 @@ def hessians(presets: list[str], repeats: int) -> None:
             print(f"{name:<8s} {label:<15s} {wall:6.2f} s {its:6.0f} {runs[0][2]:10.4f}  {runs[0][3]}", flush=True)
 
 
-def previous_plan(robot, name: str):
+def previous_plan(robot, name: str, *, problem: bool = False):
     """(WarmStart of a cold plan of preset ``name``, the parameters of that preset at 1.1 x its
-    speed): the re-plan that ``warm`` and ``breakdown`` time."""
+    speed): the re-plan that ``warm`` and ``breakdown`` time; with ``problem``, the planned
+    problem as well (its NLP is the one ``GaitProblem.with_params`` retimes)."""
     import tempfile
     from pathlib import Path
 
@@ -253,11 +254,13 @@ def previous_plan(robot, name: str):
     from unigait.warm import WarmStart
 
     p0 = make_params(name)
+    built = CyclicProblem(robot, p0)
     with tempfile.TemporaryDirectory() as tmp:
-        plan(robot, CyclicProblem(robot, p0), Path(tmp) / "p0", verbose=False,
+        plan(robot, built, Path(tmp) / "p0", verbose=False,
              gait={"kind": "cyclic", "preset": name, "parameters": p0.model_dump()})
         ws = WarmStart.from_dir(Path(tmp) / "p0")
-    return ws, make_params(name, overrides={"speed": 1.1 * p0.speed})
+    p1 = make_params(name, overrides={"speed": 1.1 * p0.speed})
+    return (ws, p1, built) if problem else (ws, p1)
 
 
 #: CasADi's wall-time statistics of IPOPT's callbacks: (key, label).
@@ -413,31 +416,37 @@ def warm(presets: list[str], repeats: int) -> None:
     plan (``unigait.warm``: primal and, for the same rows, dual) against cold, side by side,
     medians of ``repeats``.  Times are IPOPT wall times; 'guess' is the warm start's mapping, and
     'build' and 'set-up' what a warm re-plan costs besides IPOPT in a process that has planned
-    before (``CyclicProblem``, and the solver's set-up: ``stats["t_setup"]``)."""
+    before (``CyclicProblem``, and the solver's set-up: ``stats["t_setup"]``); 'in all' is the
+    re-plan's wall time from the new parameters to the solution (``problem.solve``, screening
+    and its row checks included).  Row 'retimed': the same warm re-plan on the first plan's NLP
+    at the new time scale (``GaitProblem.with_params``: 'build' is that call), interleaved."""
     robot = load_robot("kid13")
     print(f"kid13 re-plan after +10 % speed, {platform.machine()}, {repeats} repeats (medians)")
-    print(f"{'preset':<8s} {'cold':>9s} {'iters':>6s} {'warm':>9s} {'iters':>6s} {'ratio':>6s} {'guess':>8s} "
-          f"{'build':>8s} {'set-up':>8s} {'in all':>8s}")
+    print(f"{'preset':<8s} {'re-plan':<8s} {'cold':>9s} {'iters':>6s} {'warm':>9s} {'iters':>6s} {'ratio':>6s} "
+          f"{'guess':>8s} {'build':>8s} {'set-up':>8s} {'in all':>8s}")
     for name in presets:
-        ws, p1 = previous_plan(robot, name)
-        cold, hot = [], []
+        ws, p1, built = previous_plan(robot, name, problem=True)
+        cold, rows = [], {"built": [], "retimed": []}
         for _ in range(repeats):
-            t0 = time.perf_counter()
-            problem = CyclicProblem(robot, p1)
-            build = time.perf_counter() - t0
-            x0 = problem.initial_guess()
-            r = problem.solve(x0, verbose=False)
-            cold.append((r.wall_time, r.iterations))
-            t0 = time.perf_counter()
-            xw, lam = ws.guess(problem)
-            g = time.perf_counter() - t0
-            r = problem.solve(xw, verbose=False, lam_g0=lam)
-            setup = r.stats["t_setup"]
-            hot.append((r.wall_time, r.iterations, g, build, setup, build + g + setup + r.wall_time))
+            for how in rows:
+                t0 = time.perf_counter()
+                problem = CyclicProblem(robot, p1) if how == "built" else built.with_params(p1)
+                build = time.perf_counter() - t0
+                if how == "built":  # on a problem of its own: the warm re-plan below builds its oracle
+                    other = CyclicProblem(robot, p1)
+                    r = other.solve(other.initial_guess(), verbose=False)
+                    cold.append((r.wall_time, r.iterations))
+                t0 = time.perf_counter()
+                xw, lam = ws.guess(problem)
+                g = time.perf_counter() - t0
+                r = problem.solve(xw, verbose=False, lam_g0=lam)
+                total = time.perf_counter() - t0 + build
+                rows[how].append((r.wall_time, r.iterations, g, build, r.stats["t_setup"], total))
         c = [statistics.median(v) for v in zip(*cold)]
-        h = [statistics.median(v) for v in zip(*hot)]
-        print(f"{name:<8s} {1e3 * c[0]:6.1f} ms {c[1]:6.0f} {1e3 * h[0]:6.1f} ms {h[1]:6.0f} {c[0] / h[0]:6.1f}"
-              + "".join(f" {1e3 * v:5.1f} ms" for v in h[2:]))
+        for how, runs in rows.items():
+            h = [statistics.median(v) for v in zip(*runs)]
+            print(f"{name:<8s} {how:<8s} {1e3 * c[0]:6.1f} ms {c[1]:6.0f} {1e3 * h[0]:6.1f} ms {h[1]:6.0f} "
+                  f"{c[0] / h[0]:6.1f}" + "".join(f" {1e3 * v:5.1f} ms" for v in h[2:]), flush=True)
 
 
 def code_warming(presets: list[str], repeats: int) -> None:

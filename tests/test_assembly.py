@@ -179,8 +179,8 @@ def test_oracle_with_light_curvature_in_x_equals_casadis_derivatives():
         if assembly:
             e, f, _ = orc._hess_kernel.plan.arrays["bk"].reshape(3, -1)
             assert np.any(e != f), "the cross row links two evaluations"
-        J = np.array(ca.densify(orc.jac_g(xv, [])[1]))
-        H = np.array(ca.densify(orc.hess_lag(xv, [], s, lam)))
+        J = np.array(ca.densify(orc.jac_g(xv, orc.nlp.p_value)[1]))
+        H = np.array(ca.densify(orc.hess_lag(xv, orc.nlp.p_value, s, lam)))
         assert np.max(np.abs(J - J_ref)) <= 1e-12 * np.max(np.abs(J_ref))
         assert np.max(np.abs(H - H_ref)) <= 1e-12 * np.max(np.abs(H_ref))
 

@@ -30,12 +30,12 @@ def oracles(kid13):
     return maps, batches, (x0 + 0.02 * rng.standard_normal(x0.size), rng.standard_normal(maps.ng), 0.7)
 
 
-def _values(o: Oracle, point) -> list[np.ndarray]:
-    """f, g, grad f, the Jacobian's and the Hessian's nonzeros at the point."""
+def _values(o: Oracle, point, p: float = 1.0) -> list[np.ndarray]:
+    """f, g, grad f, the Jacobian's and the Hessian's nonzeros at the point, time scale p."""
     x, lam, s = point
-    f, grad = o.grad_f(x, [])
-    g, jac = o.jac_g(x, [])
-    return [np.array(v.nonzeros()) for v in (f, grad, g, jac, o.hess_lag(x, [], s, lam))]
+    f, grad = o.grad_f(x, p)
+    g, jac = o.jac_g(x, p)
+    return [np.array(v.nonzeros()) for v in (f, grad, g, jac, o.hess_lag(x, p, s, lam))]
 
 
 def test_the_batches_give_the_maps_bits_on_one_thread_or_two(oracles):
@@ -108,12 +108,12 @@ def test_a_batch_whose_other_outputs_are_not_needed(oracles):
 
     _, batches, _ = oracles
     b = next(f for f in batches._batches if f.name() == "core_hessians")
-    Z, W = ca.MX.sym("Z", b.size1_in(0)), ca.MX.sym("W", b.size1_in(1))
-    last = ca.Function("last", [Z, W], [b(Z, W)[-1]])
+    Z, W, P = ca.MX.sym("Z", b.size1_in(0)), ca.MX.sym("W", b.size1_in(1)), ca.MX.sym("P", b.size1_in(2))
+    last = ca.Function("last", [Z, W, P], [b(Z, W, P)[-1]])
     rng = np.random.default_rng(5)
     z, w = rng.standard_normal(Z.shape[0]), rng.standard_normal(W.shape[0])
-    want = np.array(b(z, w)[-1].nonzeros())
-    assert np.array_equal(np.array(last(z, w).nonzeros()), want)
+    want = np.array(b(z, w, 1.0)[-1].nonzeros())
+    assert np.array_equal(np.array(last(z, w, 1.0).nonzeros()), want)
 
 
 @pytest.mark.parametrize("memcmp", [True, False], ids=["memcmp", "without-memcmp"])
@@ -140,16 +140,24 @@ def test_the_memo_answers_the_same_point_and_only_it(oracles, monkeypatch, memcm
     # per point: values in grad_f, jac_g and hess_lag (two found), the Jacobians in hess_lag
     assert memo["core_values"].hits - hits["core_values"] == 6
     assert memo["core_jacobians"].hits - hits["core_jacobians"] == 3
+    # the same x at another time scale (the NLP's parameter): evaluated again, the maps' values
+    # there, and at the first scale again after it
+    hits = {k: b.hits for k, b in memo.items()}
+    for p in (0.8, 1.0):
+        for a, b in zip(_values(maps, (x, lam, s), p), _values(batches, (x, lam, s), p)):
+            assert np.array_equal(a, b)
+    assert memo["core_values"].hits - hits["core_values"] == 2 * 2  # as at a point above: a new scale forgets
+    assert not np.array_equal(_values(batches, (x, lam, s), 0.8)[2], _values(batches, (x, lam, s))[2])
 
     # with multipliers: a memo of the Hessians' jobs against the batch without one
     from unigait.assembly.batch import CoreBatch
 
     plain = next(f for f in batches._batches if f.name() == "core_hessians")
-    kept = CoreBatch("kept_hessians", plain._jobs, plain.size1_in(0), plain.size1_in(1), memo=True)
+    kept = CoreBatch("kept_hessians", plain._jobs, plain.size1_in(0), plain.size1_in(1), memo=True, nP=1)
     z = rng.standard_normal(plain.size1_in(0))
     w1, w2 = rng.standard_normal(plain.size1_in(1)), rng.standard_normal(plain.size1_in(1))
     for w in (w1, w2, w1, w1):
-        for a, b in zip(plain(z, w), kept(z, w)):
+        for a, b in zip(plain(z, w, 1.0), kept(z, w, 1.0)):
             assert np.array_equal(np.array(ca.DM(a).nonzeros()), np.array(ca.DM(b).nonzeros()))
     assert kept.hits == 1
 

@@ -21,7 +21,7 @@ from unigait.walk import state_at
 def equality_jacobian(problem) -> tuple[np.ndarray, list[str]]:
     """(rows of dg/dx at the initial guess for the equality rows, their names)."""
     nlp = problem.nlp
-    J = np.array(Oracle(nlp).jac_g(problem.initial_guess(), [])[1])
+    J = np.array(Oracle(nlp).jac_g(problem.initial_guess(), nlp.p_value)[1])
     eq = np.nonzero(nlp.lbg == nlp.ubg)[0]
     names = [n for b in nlp.blocks for n in b.name]
     return J[eq], [names[i] for i in eq]

@@ -100,9 +100,9 @@ def test_oracle_values_and_derivatives_equal_casadis(problems, oracle, point, re
     E = np.zeros((nx, 12))
     E[cols, np.arange(len(cols))] = 1.0
     g_ref, f_ref, JE, grad_ref, HE = (dense(v) for v in reference(x, E, lam, sigma))
-    f, grad = (dense(v) for v in oracle.grad_f(x, []))
-    g, J = oracle.jac_g(x, [])
-    Hu = oracle.hess_lag(x, [], sigma, lam)
+    f, grad = (dense(v) for v in oracle.grad_f(x, oracle.nlp.p_value))
+    g, J = oracle.jac_g(x, oracle.nlp.p_value)
+    Hu = oracle.hess_lag(x, oracle.nlp.p_value, sigma, lam)
     assert Hu.sparsity().is_triu()
     H = dense(Hu + Hu.T - ca.diag(ca.diag(Hu)))
     assert rel(dense(g), g_ref) < 1e-12 and rel(f, f_ref) < 1e-12
@@ -121,15 +121,15 @@ def test_jacobian_without_the_rows_skips_them_to_the_same_bits(oracle, point):
     """A caller that keeps jac_g's Jacobian alone (IPOPT does) gets the same bits without the rows
     being evaluated; one that keeps the rows alone gets them."""
     x = point[0]
-    g, J = oracle.jac_g(x, [])
-    xs, ps = ca.MX.sym("x", x.size), ca.MX.sym("p", 0)
+    g, J = oracle.jac_g(x, oracle.nlp.p_value)
+    xs, ps = ca.MX.sym("x", x.size), ca.MX.sym("p", oracle.nlp.p.numel())
     runs = []
     inner = oracle.jac_g._run_both[1]
     oracle.jac_g._run_both = (oracle.jac_g._run_both[0], lambda: (runs.append(1), inner()))
     try:
-        J_only = ca.Function("j", [xs, ps], [oracle.jac_g(xs, ps)[1]])(x, [])
+        J_only = ca.Function("j", [xs, ps], [oracle.jac_g(xs, ps)[1]])(x, oracle.nlp.p_value)
         assert not runs  # the rows' Function was not run
-        g_only = ca.Function("g", [xs, ps], [oracle.jac_g(xs, ps)[0]])(x, [])
+        g_only = ca.Function("g", [xs, ps], [oracle.jac_g(xs, ps)[0]])(x, oracle.nlp.p_value)
         assert runs
     finally:
         oracle.jac_g._run_both = (oracle.jac_g._run_both[0], inner)
@@ -139,8 +139,8 @@ def test_jacobian_without_the_rows_skips_them_to_the_same_bits(oracle, point):
 
 def test_oracle_jacobian_against_finite_differences(oracle, point):
     x = point[0]
-    J = dense(oracle.jac_g(x, [])[1])
-    g = lambda y: dense(oracle.jac_g(y, [])[0]).ravel()
+    J = dense(oracle.jac_g(x, oracle.nlp.p_value)[1])
+    g = lambda y: dense(oracle.jac_g(y, oracle.nlp.p_value)[0]).ravel()
     h = 1e-6
     for j in columns(x.size):
         e = np.zeros(x.size)
@@ -157,8 +157,8 @@ def test_compiled_oracle_equals_the_virtual_machine(problems, oracle, point):
         pytest.skip("no C compiler")
     fast = Oracle(problems[1].nlp, compiled=True)
     x, lam, sigma = point
-    assert rel(dense(fast.jac_g(x, [])[1]), dense(oracle.jac_g(x, [])[1])) < 1e-12
-    assert rel(dense(fast.hess_lag(x, [], sigma, lam)), dense(oracle.hess_lag(x, [], sigma, lam))) < 1e-12
+    assert rel(dense(fast.jac_g(x, fast.nlp.p_value)[1]), dense(oracle.jac_g(x, oracle.nlp.p_value)[1])) < 1e-12
+    assert rel(dense(fast.hess_lag(x, fast.nlp.p_value, sigma, lam)), dense(oracle.hess_lag(x, oracle.nlp.p_value, sigma, lam))) < 1e-12
 
 
 def test_core_derivatives_over_pad_to_whole_calls(problems):
@@ -196,7 +196,7 @@ def test_compiled_assembly_equals_casadis_products(problems, oracle, point):
     del fresh
     gc.collect()
     x, lam, s = point
-    for a, b in ((mx.hess_lag(x, [], s, lam), hess_lag(x, [], s, lam)), (mx.jac_g(x, [])[1], jac_g(x, [])[1])):
+    for a, b in ((mx.hess_lag(x, mx.nlp.p_value, s, lam), hess_lag(x, mx.nlp.p_value, s, lam)), (mx.jac_g(x, mx.nlp.p_value)[1], jac_g(x, mx.nlp.p_value)[1])):
         assert a.sparsity() == b.sparsity()
         a, b = np.array(a.nonzeros()), np.array(b.nonzeros())
         assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a))

@@ -61,7 +61,7 @@ def test_screened_cyclic_step_is_a_kkt_point_of_the_whole_problem(kid13):
     # stationarity of the whole problem's Lagrangian with the returned multipliers (zero on the
     # rows left out): the screened optimum is a KKT point of every row
     orc = Oracle(problem.nlp)
-    grad = np.array(orc.grad_f(screened.x, [])[1]).ravel()
-    J = orc.jac_g(screened.x, [])[1].sparse()
+    grad = np.array(orc.grad_f(screened.x, orc.nlp.p_value)[1]).ravel()
+    J = orc.jac_g(screened.x, orc.nlp.p_value)[1].sparse()
     residual = grad + J.T @ screened.lam_g
     assert np.max(np.abs(residual)) <= 1e-4 * np.max(np.abs(grad))

@@ -206,7 +206,7 @@ class Oracle:
     Hessian or Jacobian evaluation shared by two threads (``unigait.assembly.batch``; default:
     where every core is compiled) rather than CasADi's maps, to the same bits.
 
-    Attributes (MX Functions, all of x (nx,) and an empty parameter p (0,)):
+    Attributes (MX Functions, all of x (nx,) and the NLP's parameters p (np,), ``NLP.p``):
       grad_f: (x, p) -> (f (1,), grad f (nx,));  jac_g: (x, p) -> (g (ng,), dg/dx (ng, nx));
       hess_lag: (x, p, lam_f (1,), lam_g (ng,)) -> upper triangle of the Lagrangian's Hessian (nx, nx).
     """
@@ -240,24 +240,24 @@ class Oracle:
         Yall = ca.MX.sym("Y", nY)
         args = [ca.reshape(Yall[ca.DM(sl.tolist())], g.Y.shape[0], g.Y.shape[1])
                 for sl, g in zip(lay.group_slices, nlp.lifting.groups)]
-        inner = ca.Function("lifted_rows", [nlp.x, *nlp.lifting.symbols()], [nlp.g_lifted, nlp.f_lifted])
-        light = ca.Function("light", [nlp.x, Yall], inner.call([nlp.x, *args])).expand()
-        x, Y = ca.SX.sym("x", nx), ca.SX.sym("Y", nY)
-        g, f = light(x, Y)
+        inner = ca.Function("lifted_rows", [nlp.x, nlp.p, *nlp.lifting.symbols()], [nlp.g_lifted, nlp.f_lifted])
+        light = ca.Function("light", [nlp.x, Yall, nlp.p], inner.call([nlp.x, nlp.p, *args])).expand()
+        x, Y, p = ca.SX.sym("x", nx), ca.SX.sym("Y", nY), ca.SX.sym("p", nlp.p.numel())
+        g, f = light(x, Y, p)
         ng = g.shape[0]
         self.ng = ng
         # the values alone, the rows and the cost apart: IPOPT asks for them in two calls, and
         # each call evaluates only its own (the cost alone is a tenth of the dynamic preset's
         # light instructions); the same SX nodes, so the same bits as one Function of both
-        self.light_g = ca.Function("light_g", [x, Y], [g])
-        self.light_f = ca.Function("light_f", [x, Y], [f])
+        self.light_g = ca.Function("light_g", [x, Y, p], [g])
+        self.light_f = ca.Function("light_f", [x, Y, p], [f])
         w = ca.vertcat(x, Y)
         J = self._light_jacobian(g, w, nx, nY)
         # the rows' Jacobian without the rows (``light_g``), which IPOPT does not ask jac_g for
         # (``JacobianOnDemand``)
-        self.light_first = ca.Function("light_first", [x, Y], [J[:, :nx], J[:, nx:]])
+        self.light_first = ca.Function("light_first", [x, Y, p], [J[:, :nx], J[:, nx:]])
         # the cost and its gradient alone, for grad_f (through the cores' vector-Jacobian products)
-        self.light_cost = ca.Function("light_cost", [x, Y], [f, ca.gradient(f, x), ca.gradient(f, Y)])
+        self.light_cost = ca.Function("light_cost", [x, Y, p], [f, ca.gradient(f, x), ca.gradient(f, Y)])
         sigma, lam = ca.SX.sym("sigma"), ca.SX.sym("lam", ng)
         # the Lagrangian's gradient from J (already built) and its Jacobian: the start gait's set-up
         # 0.24 -> 0.19 s against ca.hessian; the same values up to rounding.  Only the rows whose
@@ -269,7 +269,7 @@ class Oracle:
         H = ca.jacobian(ca.mtimes(J[rows, :].T, lam[rows]) + sigma * gw, w)
         mu = ca.mtimes(J[:, nx:].T, lam) + sigma * gw[nx:]  # d/dY of the light Lagrangian, every row
         self.light_second = ca.Function(
-            "light_second", [x, Y, sigma, lam], [H[:nx, :nx], H[:nx, nx:], H[nx:, nx:], mu])
+            "light_second", [x, Y, p, sigma, lam], [H[:nx, :nx], H[:nx, nx:], H[nx:, nx:], mu])
 
     def _light_jacobian(self, g: ca.SX, w: ca.SX, nx: int, nY: int) -> ca.SX:
         """d g / d(x, Y) (ng, nx + nY) of the light rows g.  Blocks of rows that are linear in x
@@ -294,20 +294,22 @@ class Oracle:
 
     # ---------------------------------------------------------------- assembly
     def _cores_at(self, Z: ca.MX, per_key):
-        """Per core key, its (Z_k (nz, N_k), P_k (np, N_k)) views of Z_all, passed to per_key."""
+        """Per core key, its (Z_k (nz, N_k), P_k (np, N_k)) views of Z_all (P_k of the
+        parameters ``self.p``), passed to per_key."""
         lay, lift = self.layout, self.nlp.lifting
         out = []
         for k in lay.keys:
             core, N = lift.cores[k], lay.n[k]
             nz = core.size1_in(0)
             Zk = ca.reshape(Z[lay.z_offset[k]: lay.z_offset[k] + nz * N], nz, N)
-            out.append(per_key(k, Zk, ca.DM(lift.parameters(k)), N))
+            out.append(per_key(k, Zk, lift.parameters_at(k, self.p), N))
         return out
 
     def _assemble(self) -> None:
         lay = self.layout
         nx = self.nlp.x.shape[0]
-        x, p = ca.MX.sym("x", nx), ca.MX.sym("p", 0)
+        x, p = ca.MX.sym("x", nx), ca.MX.sym("p", self.nlp.p.numel())
+        self.p = p
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.ng)
         S = ca.DM(lay.S)
         Z = ca.mtimes(S, x) + ca.DM(lay.c)
@@ -330,13 +332,13 @@ class Oracle:
 
         # dY/dx = JC S is never formed: every product goes through the (block-diagonal) JC first
         # and the spline map S last, which is fewer flops than through JC S (about 5x denser)
-        Gx, GY = self.light_first(x, Y)
-        self.g, self.f = self.light_g(x, Y), self.light_f(x, Y)
+        Gx, GY = self.light_first(x, Y, p)
+        self.g, self.f = self.light_g(x, Y, p), self.light_f(x, Y, p)
         g = self.g
-        self.x, self.p = x, p
+        self.x = x
         # grad f = F_x + S^T (J_C^T F_Y), the J_C^T F_Y of each core by its vector-Jacobian
         # product: the dynamic preset's gradient 2.2 -> 0.6 ms against forming J_C
-        fc, fx, fY = self.light_cost(x, Y)
+        fc, fx, fY = self.light_cost(x, Y, p)
 
         def vjp_part(k, Zk, Pk, N):
             ny = self.nlp.lifting.cores[k].size1_out(0)
@@ -348,7 +350,7 @@ class Oracle:
             gk = self._batch("core_vjps", Z, [("vjp", M) for M in gk], fY)
         gZ = ca.vertcat(*[ca.vec(M) for M in gk])
         self.grad_f = ca.Function("grad_f", [x, p], [fc, fx + ca.mtimes(S.T, gZ)], ["x", "p"], ["f", "grad"])
-        Hxx, HxY, HYY, mu = self.light_second(x, Y, lam_f, lam_g)
+        Hxx, HxY, HYY, mu = self.light_second(x, Y, p, lam_f, lam_g)
         blocks = ev = None
         if self.assembly:  # unigait.assembly's compiled kernels for the products through the cores
             from unigait.assembly import Block, Evaluations, HessianAssembly, JacobianAssembly, used_rows
@@ -419,16 +421,17 @@ class Oracle:
             w = kind in ("hess", "vjp")
             jobs.append(Job(getattr(cd, kind), cd.lanes if kind in LANE_KINDS else 1, lay.n[k], int(lay.z_offset[k]),
                             np.asarray(lift.parameters(k), dtype=float).reshape(-1, lay.n[k]), M.sparsity(),
-                            ny if w else 0, int(lay.y_offset[k]) if w else 0))
-        fn = CoreBatch(name, jobs, Z.shape[0], 0 if W is None else W.shape[0], memo=memo)
+                            ny if w else 0, int(lay.y_offset[k]) if w else 0, lift.param_rows(k)))
+        nP = self.p.numel() if any(j.param_rows for j in jobs) else 0
+        fn = CoreBatch(name, jobs, Z.shape[0], 0 if W is None else W.shape[0], memo=memo, nP=nP)
         self._batches.append(fn)  # kept alive here (a Python callback)
-        out = fn(Z) if W is None else fn(Z, W)
+        out = fn(*[Z] + ([] if W is None else [W]) + ([self.p] if nP else []))
         return list(out) if isinstance(out, (list, tuple)) else [out]
 
     # ---------------------------------------------------------------- nlpsol
     def nlpsol_input(self) -> dict:
-        """The NLP for ``ca.nlpsol``: x, f and g through the compiled cores (no expand)."""
-        return {"x": self.x, "f": self.f, "g": self.g}
+        """The NLP for ``ca.nlpsol``: x, p, f and g through the compiled cores (no expand)."""
+        return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
 
     def nlpsol_options(self) -> dict:
         """The derivative options of ``ca.nlpsol``.  CasADi's own gradient of the Lagrangian

@@ -98,7 +98,7 @@ def oracle_of(nlp: NLP, *, compiled: bool = True):
     from unigait.oracle import Oracle
 
     rows = [b.expr for b in nlp.blocks] + [nlp.f_lifted]
-    cache = nlp.__dict__.setdefault("_oracles", {})
+    cache = nlp.shared.setdefault("oracles", {})
     hit = cache.get(compiled)
     if hit is None or len(hit[0]) != len(rows) or any(a is not b for a, b in zip(hit[0], rows)):
         hit = cache[compiled] = (rows, Oracle(nlp, compiled=compiled))
@@ -140,7 +140,6 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
     out = screened_rows(nlp, tuple(screen)) if screen else np.zeros(len(nlp.lbg), dtype=bool)
     if not out.any():
         return _solve_rows(nlp, x0, verbose=verbose, ipopt=ipopt, oracle=oracle, lam_g0=lam_g0)
-    g_all = ca.Function("g_all", [nlp.x], [nlp.g])
     ng = len(nlp.lbg)
     x, lam, total, failed = np.asarray(x0, dtype=float), lam_g0, None, 0
     for k in range(SCREEN_ROUNDS + 1):
@@ -162,7 +161,7 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
         x = res.x
         lam = np.zeros(ng)
         lam[~out] = res.lam_g
-        g = np.array(g_all(x)).ravel()
+        g = nlp.rows_at(x)
         viol = nlp.row_violation(g)
         late = out & (viol > SCREEN_TOL)
         if not late.any():
@@ -191,8 +190,7 @@ def _add_round(a: SolveResult, b: SolveResult) -> SolveResult:
 def row_violation(nlp: NLP, x: np.ndarray) -> float:
     """The largest violation of a row of ``nlp`` (equality or inequality) at x (nx,) [the row's
     own unit]; 0 where every one holds."""
-    g = np.array(ca.Function("g_rows", [nlp.x], [nlp.g])(x)).ravel()
-    return float(nlp.row_violation(g).max(initial=0.0))
+    return float(nlp.row_violation(nlp.rows_at(x)).max(initial=0.0))
 
 
 def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, oracle: bool,
@@ -252,6 +250,8 @@ def _solve_once(nlp: NLP, x0: np.ndarray, *, verbose: bool, opts: dict, oracle: 
               "loaded through IPOPT's HSL interface", flush=True)
     lbg, ubg = nlp.lbg, nlp.ubg
     t0 = time.perf_counter()
+    if solver.size1_in(solver.index_in("p")):  # the oracle's NLP takes its parameters (the expanded one has them set)
+        kw["p"] = nlp.p_value
     sol = solver(x0=x0, lbg=lbg, ubg=ubg, **kw)
     wall = time.perf_counter() - t0
     stats = solver.stats()

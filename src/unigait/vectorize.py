@@ -48,6 +48,7 @@ _MATH = ("sin", "cos", "tan", "asin", "acos", "atan", "sinh", "cosh", "tanh", "e
 _FORMS = [
     (re.compile(rf"^  (a\d+)=\(({_OPERAND})([*+/-])({_OPERAND})\);$"), "keep"),
     (re.compile(r"^  (a\d+)=\(-(a\d+)\);$"), "keep"),
+    (re.compile(r"^  (a\d+)=casadi_sq\((a\d+)\);$"), "square"),  # a rate per real second: z / s^2
     (re.compile(rf"^  (a\d+)=({'|'.join(_MATH)})\((a\d+)\);$"), "math"),
     (re.compile(r"^  (a\d+)=arg\[(\d+)\]\? arg\[\d+\]\[(\d+)\] : 0;$"), "load"),
     (re.compile(r"^  (a\d+)=(-?[0-9][0-9.e+-]*);$"), "const"),
@@ -84,6 +85,8 @@ def _rewrite(stmt: str) -> str:
         raise NotVectorisable(stmt)
     if kind == "keep":
         out = stmt
+    elif kind == "square":
+        out = f"  {m[1]}=({m[2]}*{m[2]});"
     elif kind == "math":
         out = f"  {m[1]}=V_{m[2]}({m[3]});"
     elif kind == "load":

@@ -139,6 +139,12 @@ Plan *unigait_batch_plan_new(int njob, void **fn, const int *ints, const long lo
     return pl;
 }
 
+/* job j's parameters (np, N) replaced by P (between runs: the NLP's parameters changed) */
+void unigait_batch_plan_set_P(Plan *pl, int j, const double *P) {
+    Job *b = &pl->job[j];
+    if (b->np) memcpy(b->P, P, sizeof(double) * b->np * b->N);
+}
+
 /* columns [first, first + cnt) of the (rows, N) matrix A into `lanes` columns at dst, the last
    one repeated */
 static void pad(double *dst, const double *A, int rows, int first, int cnt, int lanes) {

@@ -17,7 +17,7 @@ when the next oracle call runs it (``warm_code``; ``batch.c`` has the measuremen
 from __future__ import annotations
 
 import ctypes
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -34,6 +34,7 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.unigait_batch_plan_new.restype = ctypes.c_void_p
     lib.unigait_batch_plan_new.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 5
     lib.unigait_batch_plan_free.argtypes = [ctypes.c_void_p]
+    lib.unigait_batch_plan_set_P.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p]
     lib.unigait_batch_run.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
     lib.unigait_batch_warm_add.argtypes = [ctypes.c_void_p]
     lib.unigait_batch_warm_enable.argtypes = [ctypes.c_int]
@@ -79,7 +80,8 @@ def threads() -> int:
 class Job:
     """One lane function ``fn`` (compiled: ``fn.library``) over the N columns of Z[z_off:] (nz, N),
     P (np, N) and, where ``nw``, W[w_off:] (nw, N); its output has ``sparsity`` (the blocks side by
-    side, as ``CoreDerivatives.over`` gives them)."""
+    side, as ``CoreDerivatives.over`` gives them).  ``param_rows`` {row of P: index into the
+    batch's parameter input p}: those rows of P are p's entries in every column."""
 
     fn: ca.Function
     lanes: int
@@ -89,6 +91,7 @@ class Job:
     sparsity: ca.Sparsity
     nw: int = 0
     w_off: int = 0
+    param_rows: dict = field(default_factory=dict)
 
 
 def _c_memcmp():
@@ -118,19 +121,23 @@ def runnable(fn: ca.Function) -> bool:
 
 
 class CoreBatch(ca.Callback):
-    """(Z (nZ,), W (nW,) where a job has multipliers) -> one output per job (see the module).
+    """(Z (nZ,), W (nW,) where a job has multipliers, p (nP,) where ``nP``) -> one output per job
+    (see the module).  p: the parameters the jobs' ``param_rows`` read, written into their P
+    when they change (between solves: a call compares nP numbers).
 
     ``memo``: the batch keeps its last inputs and outputs, and a call with the same inputs, to
     the bit, copies its outputs instead of evaluating again.  An IPOPT iteration asks for the
     cores' values at one x in up to five oracle calls (the rows, the cost, the gradient, the
     Jacobian, the Hessian) and for their Jacobians in two (the Jacobian, then the Hessian)."""
 
-    def __init__(self, name: str, jobs: list[Job], nZ: int, nW: int = 0, *, memo: bool = False):
+    def __init__(self, name: str, jobs: list[Job], nZ: int, nW: int = 0, *, memo: bool = False, nP: int = 0):
         ca.Callback.__init__(self)
         lib = library()
         if lib is None or not all(runnable(j.fn) for j in jobs):
             raise RuntimeError(f"{name} needs the compiled lane functions and a C compiler")
-        self._lib, self._jobs, self._nZ, self._nW = lib, jobs, nZ, nW
+        self._lib, self._jobs, self._nZ, self._nW, self._nP = lib, jobs, nZ, nW, nP
+        if any(not 0 <= i < nP for j in jobs for i in j.param_rows.values()):
+            raise ValueError(f"{name}: a job's param_rows index past p's {nP} entries")
         self._dlls = [ctypes.CDLL(str(j.fn.library)) for j in jobs]  # kept open while the plan lives
         fns, ints, longs = [], [], []
         for j, dll in zip(jobs, self._dlls):
@@ -151,6 +158,7 @@ class CoreBatch(ca.Callback):
         for address in fns:  # the worker keeps their code warm in the caches (batch.c)
             lib.unigait_batch_warm_add(address)
         self._P = [np.ascontiguousarray(j.P, dtype=float).reshape(-1, order="F") for j in jobs]
+        self._p_last = np.full(nP, np.nan)  # the parameters last written into the jobs' P
         order = np.argsort([-j.fn.nnz_out(0) for j in jobs], kind="stable").astype(np.int32)
         arrays = [np.array(fns, dtype=np.uintp), np.array(ints, dtype=np.int32), np.array(longs, dtype=np.int64),
                   np.array([p.ctypes.data for p in self._P], dtype=np.uintp), order]
@@ -177,13 +185,14 @@ class CoreBatch(ca.Callback):
             self._handle = None
 
     def get_n_in(self) -> int:
-        return 2 if self._nW else 1
+        return 1 + bool(self._nW) + bool(self._nP)
 
     def get_n_out(self) -> int:
         return len(self._jobs)
 
     def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self._nZ if i == 0 else self._nW, 1)
+        sizes = [self._nZ] + ([self._nW] if self._nW else []) + ([self._nP] if self._nP else [])
+        return ca.Sparsity.dense(sizes[i], 1)
 
     def get_sparsity_out(self, i: int) -> ca.Sparsity:
         return self._jobs[i].sparsity
@@ -191,7 +200,27 @@ class CoreBatch(ca.Callback):
     def has_eval_buffer(self) -> bool:
         return True
 
+    def _parameters(self, arg) -> None:
+        """Write the parameter input (the last) into the jobs' ``param_rows`` where it changed
+        since the last call (and forget the memo, whose outputs were at the old values)."""
+        at = buffer_address(arg[-1])
+        if _same_bytes(at, self._p_last.ctypes.data, 8 * self._nP):  # (the NaN it starts with matches no parameter)
+            return
+        p = np.frombuffer(arg[-1], dtype=float, count=self._nP)
+        for j, (job, P) in enumerate(zip(self._jobs, self._P)):
+            if not job.param_rows:
+                continue
+            M = P.reshape(job.P.shape[0], job.N, order="F")  # a view of P
+            for row, i in job.param_rows.items():
+                M[row, :] = p[i]
+            self._lib.unigait_batch_plan_set_P(self._handle, j, P.ctypes.data)  # the plan's copy
+        self._p_last[:] = p
+        if self.memo:
+            self._known = False
+
     def eval_buffer(self, arg, res) -> int:
+        if self._nP:
+            self._parameters(arg)
         if self.memo:
             return self._eval_memo(arg, res)
         for i, r in enumerate(res):

@@ -6,6 +6,8 @@ and stability constraints")."""
 
 from __future__ import annotations
 
+import copy
+
 import casadi as ca
 import numpy as np
 
@@ -54,6 +56,24 @@ def check_obstacle(robot: Robot, schedule: Schedule, box: dict) -> None:
                 f"foothold at x = {f.x:.3f} m (sole {2 * a:.3f} m long); put it between footholds")
 
 
+def retime_factor(a: Schedule, b: Schedule, tol: float = 1e-12) -> float | None:
+    """s where schedule b is a stretched by s in time (events and phase boundaries s times
+    theirs, the same phases in order, contacts, anchors and footholds), else None."""
+    if a.events.keys() != b.events.keys() or len(a.phases) != len(b.phases) or a.footholds != b.footholds:
+        return None
+    ends = np.array([[p.t0, p.t1] for p in a.phases]).ravel()
+    s = float(b.phases[-1].t1 / a.phases[-1].t1) if a.phases[-1].t1 else float("nan")
+    same = all(pa.name == pb.name and pa.contact == pb.contact and pa.anchor == pb.anchor
+               and pa.footholds == pb.footholds for pa, pb in zip(a.phases, b.phases))
+    if not (same and np.isfinite(s) and s > 0):
+        return None
+    times_b = np.array([[p.t0, p.t1] for p in b.phases]).ravel()
+    events_a, events_b = (np.array(list(x.events.values())) for x in (a, b))
+    if not (np.allclose(times_b, s * ends, rtol=0, atol=tol) and np.allclose(events_b, s * events_a, rtol=0, atol=tol)):
+        return None
+    return s
+
+
 class GaitProblem:
     """Build (not solve) the NLP of ``schedule``; subclasses add ``boundary()`` and a guess."""
 
@@ -72,11 +92,17 @@ class GaitProblem:
     #: ``screen``: constraint screening); none unless a kind measured a gain
     screened_rows: tuple[str, ...] = ()
 
+    #: parameters a re-plan may change on the same NLP, at another time scale (``with_params``),
+    #: where the schedule they give is the built one stretched in time
+    retime_fields: tuple[str, ...] = ()
+
     def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, *,
                  nodefns: NodeFunctions | None = None, lifted: bool = True):
         """lifted: register the node functions' evaluations (``unigait.problem.lifting``) instead
         of inlining them, so ``unigait.oracle`` can derive the problem fast; the NLP is the same."""
         self.robot, self.params, self.schedule = robot, params, schedule
+        #: the problem whose NLP this one solves (itself; another where ``with_params`` retimed it)
+        self.built: GaitProblem = self
         check_foot_distance(robot, params)
         self.obstacle = obstacle_in_lane(robot, params, schedule.swing)
         if self.obstacle is not None:
@@ -84,7 +110,7 @@ class GaitProblem:
             schedule.extra["obstacle"] = self.obstacle
         self.fns = nodefns or node_functions(robot)
         self.tr = self.transcription(robot, params, schedule, self.fns, lifted=lifted)
-        self.nlp = NLP(self.tr.x, lifting=self.tr.lifting)
+        self.nlp = NLP(self.tr.x, lifting=self.tr.lifting, p=self.tr.p, p_names=self.tr.p_names)
         self.bc = Boundary(self.nlp, self.tr)
         self._build_path()
         self.boundary()
@@ -128,6 +154,42 @@ class GaitProblem:
         return Transcription(robot, schedule, nodefns, sections=sections, gl_points=p.nodes,
                              contact_nodes=contact_nodes, lifted=lifted, basis=cls.spline_basis)
 
+    def with_params(self, params: CyclicParams) -> GaitProblem:
+        """This kind of problem for ``params``.  Where they differ from the built problem's only
+        in ``retime_fields`` and their schedule is the built one stretched by one factor s
+        (every event and phase boundary s times as late, the same phases, footholds and
+        sections), the result solves the built NLP at time scale s (``NLP.at``: no new rows, no
+        new oracle, the compiled derivatives and the solver's set-up reused; its own schedule
+        and transcription, in real seconds, for the solution); otherwise it is built anew."""
+        built = self.built
+        changed = {k for k in type(params).model_fields if getattr(params, k) != getattr(built.params, k)}
+        if type(params) is not type(built.params) or not changed:
+            return built if not changed and type(params) is type(built.params) else type(self)(self.robot, params)
+        if not changed <= set(self.retime_fields) or not self.lifted:
+            return type(self)(self.robot, params)
+        schedule = self.schedule_for(params)
+        s = retime_factor(built.schedule, schedule)
+        tr = None if s is None else self.transcription(self.robot, params, schedule, built.fns, lifted=False)
+        if tr is None or tr.knots.shape != built.tr.knots.shape or not np.allclose(
+                tr.knots, s * built.tr.knots, rtol=0, atol=1e-12) or tr.offsets.tolist() != built.tr.offsets.tolist():
+            return type(self)(self.robot, params)
+        # the wrench variable's unloaded ends, marked on the built transcription by its boundary rows
+        for i, t in built.tr.unloaded:
+            iv, mine = built.tr.intervals[i], tr.intervals[i]
+            tr.unloaded.add((i, float(mine.t0 if t == iv.t0 else mine.t1 if t == iv.t1 else s * t)))
+        out = copy.copy(built)
+        out.params, out.schedule, out.tr = params, schedule, tr
+        out.nlp = built.nlp.at([s if n == "time_scale" else v for n, v in zip(built.nlp.p_names, built.nlp.p_value)])
+        return out
+
+    @property
+    def lifted(self) -> bool:
+        return self.built.tr.lifting is not None
+
+    def schedule_for(self, params: CyclicParams) -> Schedule:
+        """The schedule this kind of problem builds for ``params`` (``with_params``)."""
+        raise NotImplementedError
+
     def drop_options(self) -> dict:
         """Keyword arguments of ``NLP.drop_dependent_linear_equalities`` for this problem."""
         return {}
@@ -161,8 +223,8 @@ class GaitProblem:
 
     def _build_path(self) -> None:
         p, r, tr, nlp = self.params, self.robot, self.tr, self.nlp
-        for name, expr in tr.continuity():
-            nlp.equal(name, expr, t=0.0, phase="all")
+        for name, expr, power in tr.continuity():
+            nlp.equal(name, expr, t=0.0, phase="all", time_power=power)
         terms.add_limits(nlp, tr, hull=self.hull_angle_limits)
 
         first = self.schedule.phases[0]
@@ -192,8 +254,9 @@ class GaitProblem:
 
             for i, (iv, ws) in enumerate(zip(tr.intervals, tr.wsplines)):
                 tq, wq = gauss_legendre(ws.knots, p.nodes)
-                dW = tr.wrench(i, tq, 1)  # (len(tq), 6) [N/s, N m/s]
-                nlp.minimize(p.wrench_rate_weight * ca.sum1(ca.DM(wq) * ca.sum2(dW * dW)))
+                dW = tr.wrench(i, tq, 1)  # (len(tq), 6) [N, N m per reference second]
+                # in real seconds: the rate / s, the weights s wq
+                nlp.minimize(p.wrench_rate_weight / tr.p * ca.sum1(ca.DM(wq) * ca.sum2(dW * dW)))
         terms.add_wrench_junctions(nlp, tr)
         terms.add_clearance_grid(nlp, tr, p.swing_clearance)
         if p.lateral_coordination:

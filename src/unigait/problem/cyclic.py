@@ -22,7 +22,7 @@ import numpy as np
 
 from unigait.gait.params import CyclicParams
 from unigait.gait.reach import check_cyclic_reach
-from unigait.gait.schedule import Contact, cyclic_schedule
+from unigait.gait.schedule import Contact, Schedule, cyclic_schedule
 from unigait.problem import terms
 from unigait.problem.base import GaitProblem
 from unigait.problem.guess import (bent_posture, fit_joint_guess, pitched_about_edge, rolling_sole, rot_y,
@@ -43,11 +43,17 @@ class CyclicProblem(GaitProblem):
     # dynamic 22 iterations, 0.71 s, against 26 and 1.39 s; static 43 and 1.65 s against 46 and
     # 3.4 s; the same optima)
     screened_rows = ("torque limit", "friction", "centre of pressure", "normal force")
+    # every duration is a share of the period: another speed stretches the schedule in time
+    retime_fields = ("speed",)
 
     def __init__(self, robot: Robot, params: CyclicParams, *, nodefns: NodeFunctions | None = None,
                  lifted: bool = True):
         check_cyclic_reach(robot, params.step_length, params.step_height, params.squat)
         super().__init__(robot, params, cyclic_schedule(robot, params), nodefns=nodefns, lifted=lifted)
+
+    def schedule_for(self, params: CyclicParams) -> Schedule:
+        check_cyclic_reach(self.robot, params.step_length, params.step_height, params.squat)
+        return cyclic_schedule(self.robot, params)
 
     def boundary(self) -> None:
         p, r, tr, nlp, s, bc = self.params, self.robot, self.tr, self.nlp, self.schedule, self.bc
@@ -56,7 +62,8 @@ class CyclicProblem(GaitProblem):
         P = ca.DM(r.mirror_matrix())
         T = ev["end"]
         for d, unit in ((0, "rad"), (1, "rad/s"), (2, "rad/s^2")):
-            nlp.equal("periodicity (mirror)", tr.joints(T, d).T - P @ tr.joints(0.0, d).T, t=T, phase="ds_toe", unit=unit)
+            nlp.equal("periodicity (mirror)", tr.joints(T, d).T - P @ tr.joints(0.0, d).T, t=T, phase="ds_toe", unit=unit,
+                      time_power=d)
         ph = {k: s.phases[min(s.phases.index(s.phase_at(ev[k])), len(s.phases) - 1)]
               for k in ("swing_apex", "heel_strike", "front_flat", "rear_heel_off", "end")}
         bc.apex(sw, ev["swing_apex"], ph["swing_apex"], terms.ankle_height(r, sw) + p.step_height)  # Eq. 2

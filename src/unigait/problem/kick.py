@@ -69,7 +69,7 @@ class KickProblem(GaitProblem):
         for t, name in ((t2, "lift"), (t6, "back")):
             for d, unit in ((1, "rad/s"), (2, "rad/s^2")):
                 self.nlp.equal(f"stable posture at rest ({['', 'rates', 'accelerations'][d]})", tr.joints(t, d).T,
-                               t=t, phase=name, unit=unit)
+                               t=t, phase=name, unit=unit, time_power=d)
         # the foot leaves the ground flat and unloaded at t2 (at rest: all joint rates are zero);
         # like its landing at t6 (the path's contact rows at the start of 'back'), in the form
         # that does not repeat the lateral coordination (terms.contact_residual)
@@ -81,7 +81,7 @@ class KickProblem(GaitProblem):
         _, mo = bc.at(t3, ph["swing"])
         self.nlp.equal("lift height", mo[f"ankle_p_{kick}"][2] - (terms.ankle_height(r, kick) + p.lift_height),
                        t=t3, phase="swing", unit="m")
-        self.nlp.equal("at rest at H_max (rates)", tr.joints(t3, 1).T, t=t3, phase="swing", unit="rad/s")
+        self.nlp.equal("at rest at H_max (rates)", tr.joints(t3, 1).T, t=t3, phase="swing", unit="rad/s", time_power=1)
         # Eq. 28: toe at the ball with v_max along x;  Eq. 29: x_max with zero x speed
         pt, vt = self.toe(ev["t4_ball"], "brake")
         self.nlp.equal("toe at the ball (x)", pt[0] - p.ball_x, t=ev["t4_ball"], phase="brake", unit="m")

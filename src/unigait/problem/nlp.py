@@ -3,6 +3,7 @@ infeasible result and the printed problem can all say "zmp, ds_heel, t = 0.41 s,
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -18,6 +19,9 @@ class Block:
     t: np.ndarray
     phase: list[str]
     unit: list[str]
+    #: per row (k,) the power k of the time scale s in its unit: a row on rates per reference
+    #: second (``NLP``'s time scale) has k = 1, on accelerations 2; its bounds are lb s^k, ub s^k
+    time_power: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     #: ``NLP.linear_parts``' answer, once asked: (A, c), or False where the rows are not linear
     linear: tuple | bool | None = field(default=None, repr=False, compare=False)
 
@@ -26,7 +30,7 @@ class Block:
         rows = [int(r) for r in rows]
         lin = (self.linear[0][rows, :], self.linear[1][rows]) if self.linear else None
         return Block([self.name[r] for r in rows], self.expr[rows], self.lb[rows], self.ub[rows], self.t[rows],
-                     [self.phase[r] for r in rows], [self.unit[r] for r in rows], lin)
+                     [self.phase[r] for r in rows], [self.unit[r] for r in rows], self.time_power[rows], lin)
 
 
 class Rows:
@@ -62,19 +66,51 @@ class NLP:
 
     With a ``lifting`` (``unigait.problem.lifting``), block expressions and the cost may use the
     lifting's output symbols Y as well as x (``g_lifted``, ``f_lifted``); ``g`` and ``f`` are
-    always expressions of x alone (the core functions substituted for Y)."""
+    always expressions of x alone (the core functions substituted for Y, the parameters p by
+    their values ``p_value``).
 
-    def __init__(self, x: ca.MX, lifting=None):
+    Parameters p (MX symbol, ``p_names``): values the rows and the cost depend on that a solve
+    may change without building the NLP again (``at``).  ``"time_scale"`` s [-]: the NLP's times
+    are reference seconds, a real second being s of them (``unigait.problem.transcription``);
+    rows with ``Block.time_power`` k have bounds scaled by s^k, and ``violations`` reports times
+    and values in real seconds."""
+
+    def __init__(self, x: ca.MX, lifting=None, *, p: ca.MX | None = None, p_names: tuple[str, ...] = (),
+                 p_value=None):
         self.x = x
         self.lifting = lifting
+        self.p = (lifting.p if lifting is not None else ca.MX.sym("p", 0)) if p is None else p
+        self.p_names = tuple(p_names)
+        if len(self.p_names) != self.p.numel():
+            raise ValueError(f"p has {self.p.numel()} entries and {len(self.p_names)} names")
+        self.p_value = np.ones(self.p.numel()) if p_value is None else np.asarray(p_value, dtype=float).ravel()
         self._f = ca.MX(0)
         self.blocks: list[Block] = []
         self.dropped: list[dict] = []  # see drop_dependent_linear_equalities
         self.dropped_blocks: list[Block] = []  # the dropped rows themselves, one block per block they left
+        #: what views of this NLP share (``at``, ``rows``): its oracles, its row subsets
+        self.shared: dict = {}
 
-    def add(self, name: str, expr, lb, ub, *, t, phase, unit: str = "") -> None:
+    @property
+    def time_scale(self) -> float:
+        """s [-]: real seconds per reference second are 1 / s (1 without a "time_scale" parameter)."""
+        return float(self.p_value[self.p_names.index("time_scale")]) if "time_scale" in self.p_names else 1.0
+
+    def at(self, p_value) -> NLP:
+        """This NLP (the same rows, cost and caches: ``shared``) at the parameters p_value."""
+        p_value = np.asarray(p_value, dtype=float).ravel()
+        if p_value.shape != self.p_value.shape:
+            raise ValueError(f"p_value has {p_value.size} entries; the NLP has {self.p_value.size} parameters "
+                             f"({', '.join(self.p_names) or 'none'})")
+        out = copy.copy(self)
+        out.p_value = p_value
+        return out
+
+    def add(self, name: str, expr, lb, ub, *, t, phase, unit: str = "", time_power: int = 0) -> None:
         """Constraint rows lb <= expr <= ub; expr is (k,) or (k, m) (flattened column-major), t and
-        phase are per row or one for all."""
+        phase are per row or one for all.  time_power k (per row or one for all): the rows'
+        unit has s^-k, s the time scale (rates per reference second: 1); lb and ub are at time
+        scale 1 and scale with s^k (``Block.time_power``)."""
         expr = ca.vec(ca.MX(expr)) if not isinstance(expr, ca.MX) else ca.vec(expr)
         k = expr.shape[0]
         if k == 0:
@@ -85,17 +121,24 @@ class NLP:
         phase = [phase] * k if isinstance(phase, str) else list(phase)
         names = [name] * k if isinstance(name, str) else list(name)
         units = [unit] * k if isinstance(unit, str) else list(unit)
-        self.blocks.append(Block(names, expr, lb, ub, t, phase, units))
+        power = np.broadcast_to(np.asarray(time_power, dtype=int), (k,)).copy()
+        self.blocks.append(Block(names, expr, lb, ub, t, phase, units, power))
 
     def equal(self, name: str, expr, value=0.0, **kw) -> None:
         self.add(name, expr, value, value, **kw)
 
-    def add_mapped(self, rows: Rows, values: ca.MX, times: np.ndarray, phase: str) -> None:
-        """Rows of one instant evaluated at len(times) nodes: values (k, N), one column per node."""
+    @property
+    def time_power(self) -> np.ndarray:
+        """Every row's power of the time scale (ng,) (``Block.time_power``)."""
+        return np.concatenate([b.time_power for b in self.blocks]) if self.blocks else np.zeros(0, dtype=int)
+
+    def add_mapped(self, rows: Rows, values: ca.MX, times: np.ndarray, phase: str, time_power: int = 0) -> None:
+        """Rows of one instant evaluated at len(times) nodes: values (k, N), one column per node
+        (``time_power``: see ``add``)."""
         N = len(times)
         _, lb, ub = rows.stacked()
         self.add(rows.names * N, ca.vec(values), np.tile(lb, N), np.tile(ub, N),
-                 t=np.repeat(times, len(lb)), phase=phase, unit=rows.units * N)
+                 t=np.repeat(times, len(lb)), phase=phase, unit=rows.units * N, time_power=time_power)
 
     def minimize(self, f) -> None:
         self._f = self._f + f
@@ -120,34 +163,62 @@ class NLP:
         """The constraint rows (ng,) as an expression of x, in block order."""
         return self._x_only([self.g_lifted])[0]
 
+    def rows_at(self, x: np.ndarray) -> np.ndarray:
+        """The rows g (ng,) at x (nx,) and the parameters ``p_value``, by a Function of (x, p)
+        built once for these rows (kept in ``shared``: views at other parameters use it too)."""
+        key = ("rows_at", tuple(id(b) for b in self.blocks))
+        fn = self.shared.get(key)
+        if fn is None:
+            p = ca.MX.sym("p", self.p.numel())
+            g = self.g_lifted
+            if self.lifting is not None:
+                g = self.lifting.substitute(self.x, [g], p)[0]
+            elif self.p.numel():
+                g = ca.Function("at_p", [self.x, self.p], [g]).call([self.x, p])[0]
+            fn = self.shared[key] = (ca.Function("rows_at", [self.x, p], [g]), list(self.blocks))
+        return np.array(fn[0](x, self.p_value)).ravel()
+
     def _x_only(self, exprs: list[ca.MX]) -> list[ca.MX]:
-        if self.lifting is None:
+        if self.lifting is not None:
+            return self.lifting.substitute(self.x, exprs, self.p_value)
+        if not self.p.numel():
             return exprs
-        return self.lifting.substitute(self.x, exprs)
+        return ca.Function("at_p", [self.x, self.p], list(exprs)).call([self.x, ca.DM(self.p_value)])
+
+    def _scaled(self, which: str) -> np.ndarray:
+        s = self.time_scale
+        return np.concatenate([getattr(b, which) * s ** b.time_power if s != 1.0 else getattr(b, which)
+                               for b in self.blocks])
 
     @property
     def lbg(self) -> np.ndarray:
-        return np.concatenate([b.lb for b in self.blocks])
+        """Lower bounds (ng,) at the parameters ``p_value``."""
+        return self._scaled("lb")
 
     @property
     def ubg(self) -> np.ndarray:
-        return np.concatenate([b.ub for b in self.blocks])
+        """Upper bounds (ng,) at the parameters ``p_value``."""
+        return self._scaled("ub")
 
     def row_violation(self, g: np.ndarray) -> np.ndarray:
         """Each row's violation (ng,) >= 0 at the row values g (ng,) [the row's own unit]."""
         return np.maximum(self.lbg - g, 0) + np.maximum(g - self.ubg, 0)
 
     def violations(self, g: np.ndarray) -> list[dict]:
-        """Every row's violation (>= 0) with its name, time and phase, worst first."""
+        """Every row's violation (>= 0) with its name, time and phase, worst first (times [s] and
+        values in real seconds: a reference-time row's divided by s^k)."""
         out, i = [], 0
+        s = self.time_scale
         allv = self.row_violation(g)
+        lbg, ubg = self.lbg, self.ubg
         for b in self.blocks:
             k = len(b.lb)
             gv, viol = g[i : i + k], allv[i : i + k]
             for j in np.nonzero(viol > 0)[0]:
-                out.append({"name": b.name[j], "t": float(b.t[j]), "phase": b.phase[j],
-                            "value": float(gv[j]), "lb": float(b.lb[j]), "ub": float(b.ub[j]),
-                            "violation": float(viol[j]), "unit": b.unit[j]})
+                unit = s ** -float(b.time_power[j])
+                out.append({"name": b.name[j], "t": float(s * b.t[j]), "phase": b.phase[j],
+                            "value": float(unit * gv[j]), "lb": float(unit * lbg[i + j]), "ub": float(unit * ubg[i + j]),
+                            "violation": float(unit * viol[j]), "unit": b.unit[j]})
             i += k
         return sorted(out, key=lambda r: -r["violation"])
 
@@ -233,6 +304,8 @@ class NLP:
                 b.linear = False
                 if allY is not None and ca.depends_on(b.expr, allY):
                     continue
+                if self.p.numel() and ca.depends_on(b.expr, self.p):
+                    continue
                 J = ca.jacobian(b.expr, self.x)
                 if ca.depends_on(J, self.x):
                     continue
@@ -247,30 +320,43 @@ class NLP:
         if not self.dropped_blocks:
             return []
         g = np.array(ca.Function("dropped", [self.x], [ca.vertcat(*[b.expr for b in self.dropped_blocks])])(x)).ravel()
-        lb, ub = (np.concatenate([getattr(b, k) for b in self.dropped_blocks]) for k in ("lb", "ub"))
-        v = np.maximum(lb - g, g - ub)
+        sc = self.time_scale
+        lb, ub = (np.concatenate([getattr(b, k) * sc ** b.time_power for b in self.dropped_blocks]) for k in ("lb", "ub"))
+        v_unit = np.concatenate([sc ** -b.time_power.astype(float) for b in self.dropped_blocks])
+        v = v_unit * np.maximum(lb - g, g - ub)  # in real seconds
         rows = [(b, r) for b in self.dropped_blocks for r in range(len(b.lb))]
-        out = [{"name": b.name[r], "t": float(b.t[r]), "phase": b.phase[r], "violation": float(v[i]),
+        out = [{"name": b.name[r], "t": float(sc * b.t[r]), "phase": b.phase[r], "violation": float(v[i]),
                 "unit": b.unit[r]} for i, (b, r) in enumerate(rows) if not v[i] <= 1e-6]
         return sorted(out, key=lambda w: -np.nan_to_num(w["violation"], nan=np.inf))  # NaN: bounds not set
 
     def rows(self, keep: np.ndarray) -> NLP:
-        """The same x, lifting and cost with only the rows where ``keep`` (ng,) is True, in the
-        same order (the row mask of the result's rows inside this NLP's is ``keep``)."""
+        """The same x, lifting, parameters and cost with only the rows where ``keep`` (ng,) is
+        True, in the same order (the row mask of the result's rows inside this NLP's is
+        ``keep``).  The same mask again gives the same blocks and shared caches (its oracle is
+        built once: ``unigait.solve.oracle_of``) while this NLP's blocks stay the same."""
         keep = np.asarray(keep, dtype=bool)
         if keep.shape != (len(self.lbg),):
             raise ValueError(f"keep has {keep.size} entries; the NLP has {len(self.lbg)} rows")
-        out = NLP(self.x, lifting=self.lifting)
+        subsets = self.shared.setdefault("subsets", {})
+        key = (tuple(id(b) for b in self.blocks), keep.tobytes())
+        hit = subsets.get(key)
+        if hit is None:
+            blocks, parts, i = [], [], 0
+            for b in self.blocks:
+                k = len(b.lb)
+                rows = np.nonzero(keep[i:i + k])[0]
+                i += k
+                if len(rows) == k:
+                    blocks.append(b)
+                elif len(rows):
+                    blocks.append(b.select(rows))
+                    parts.append((b, rows, blocks[-1]))
+            hit = subsets[key] = (blocks, {}, list(self.blocks), parts)  # the blocks kept alive: their ids stay theirs
+        for b, rows, sub in hit[3]:  # bounds set since (a sequence's ends): the selected rows' too
+            sub.lb[:], sub.ub[:] = b.lb[rows], b.ub[rows]
+        out = NLP(self.x, lifting=self.lifting, p=self.p, p_names=self.p_names, p_value=self.p_value)
         out._f, out.dropped, out.dropped_blocks = self._f, list(self.dropped), list(self.dropped_blocks)
-        i = 0
-        for b in self.blocks:
-            k = len(b.lb)
-            rows = np.nonzero(keep[i:i + k])[0]
-            i += k
-            if len(rows) == k:
-                out.blocks.append(b)
-            elif len(rows):
-                out.blocks.append(b.select(rows))
+        out.blocks, out.shared = list(hit[0]), hit[1]
         return out
 
     @property

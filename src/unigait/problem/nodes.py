@@ -43,6 +43,9 @@ NODE_OUT = ("tau", "F", "M", "zmp", "com", "base_p", "base_R",
 #: F and M (``core_outputs``).  The ZMP is the one output not affine in (ddq, w); without it the
 #: core's Hessian has no (ddq, w) block and 45 % fewer instructions.
 CORE_OUT = tuple(k for k in NODE_OUT if k != "zmp")
+#: The row of the node and motion cores' parameters p that is the time scale s (``node_core``):
+#: the NLP's parameter, not a constant (``unigait.problem.lifting``).
+TIME_ROW = {"node": 7, "motion": 3}
 MOTION_OUT = ("twist_left", "dtwist_left", "twist_right", "dtwist_right",
               "ankle_p_left", "ankle_v_left", "ankle_p_right", "ankle_v_right")
 
@@ -167,28 +170,34 @@ class NodeFunctions:
     # ------------------------------------------------------------- cores (for lifting)
     def node_core(self, anchor_side: str, given: str) -> ca.Function:
         """``node`` as a core function (see ``unigait.problem.lifting``): z = (q, dq, ddq, w_given)
-        (3 n + 6,), p = (anchor, frame) (7,) -> y = the outputs CORE_OUT stacked (69,); read them
-        with ``core_outputs``."""
+        (3 n + 6,) with dq and ddq per *reference* second, p = (anchor, frame, s) (8,) -> y = the
+        outputs CORE_OUT stacked (69,); read them with ``core_outputs``.  s [-] is the time scale
+        (``TIME_ROW``): a real second is s reference seconds' worth of motion, so the node's rates
+        are dq / s [rad/s] and its accelerations ddq / s^2 [rad/s^2]."""
         key = f"node_{anchor_side}_{given}"
 
         def build():
             n = self.n
-            z, p = ca.SX.sym("z", 3 * n + 6), ca.SX.sym("p", 7)
-            out = self.node(anchor_side, given)(z[:n], z[n:2 * n], z[2 * n:3 * n], z[3 * n:], p[:3], p[3:])
+            z, p = ca.SX.sym("z", 3 * n + 6), ca.SX.sym("p", 8)
+            s = p[TIME_ROW["node"]]
+            out = self.node(anchor_side, given)(z[:n], z[n:2 * n] / s, z[2 * n:3 * n] / s ** 2, z[3 * n:],
+                                                p[:3], p[3:7])
             out = [o for k, o in zip(NODE_OUT, out) if k in CORE_OUT]
             return ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
 
         return self._core(key, build)
 
     def motion_core(self, anchor_side: str) -> ca.Function:
-        """``motion`` as a core function: z = (q, dq, ddq) (3 n,), p = anchor (3,) -> y = the
-        outputs MOTION_OUT stacked (36,)."""
+        """``motion`` as a core function: z = (q, dq, ddq) (3 n,) (rates per reference second, as
+        ``node_core``), p = (anchor, s) (4,) -> y = the outputs MOTION_OUT stacked (36,), per real
+        second."""
         key = f"motion_{anchor_side}"
 
         def build():
             n = self.n
-            z, p = ca.SX.sym("z", 3 * n), ca.SX.sym("p", 3)
-            out = self.motion[anchor_side](z[:n], z[n:2 * n], z[2 * n:], p)
+            z, p = ca.SX.sym("z", 3 * n), ca.SX.sym("p", 4)
+            s = p[TIME_ROW["motion"]]
+            out = self.motion[anchor_side](z[:n], z[n:2 * n] / s, z[2 * n:] / s ** 2, p[:3])
             return ca.Function(key, [z, p], [ca.vertcat(*out)], ["z", "p"], ["y"])
 
         return self._core(key, build)

@@ -144,8 +144,9 @@ def add_limits(nlp: NLP, tr: Transcription, per_section: int = 16, *, hull: bool
     else:
         nlp.add("joint angle limit", tr.joints(t, 0), np.tile(r.lower, (len(t), 1)).ravel("F"),
                 np.tile(r.upper, (len(t), 1)).ravel("F"), t=np.tile(t, r.n), phase=names * r.n, unit="rad")
+    # the rates per reference second: the bounds scale with the time scale (Block.time_power)
     nlp.add("joint velocity limit", tr.joints(t, 1), np.tile(-vmax, (len(t), 1)).ravel("F"),
-            np.tile(vmax, (len(t), 1)).ravel("F"), t=np.tile(t, r.n), phase=names * r.n, unit="rad/s")
+            np.tile(vmax, (len(t), 1)).ravel("F"), t=np.tile(t, r.n), phase=names * r.n, unit="rad/s", time_power=1)
 
 
 def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "interior", *, squat: float,
@@ -375,7 +376,7 @@ def add_wrench_grid(nlp: NLP, tr: Transcription, *, mu: float, per_section: int 
         for t_end, sign in ((iv.t0, 1.0), (iv.t1, -1.0)):
             if (i, float(t_end)) in tr.unloaded:
                 dW = sign * tr.wrench(i, t_end, 1)
-                nlp.add_mapped(rows, f(dW.T), np.array([t_end]), iv.phase)
+                nlp.add_mapped(rows, f(dW.T), np.array([t_end]), iv.phase, time_power=1)
 
 
 def add_wrench_junctions(nlp: NLP, tr: Transcription) -> None:

@@ -11,6 +11,15 @@ Nodes: every section's start and its Gauss-Legendre points (which also carry the
 and the end of the motion.  The node functions are mapped over all nodes of one (anchor, given)
 group in one call.
 
+Time: every time here (knots, nodes, ``joints(t, d)``'s derivatives) is in reference seconds, and
+the NLP's parameter ``time_scale`` s (``self.p``) says how long the motion really lasts: a time t
+of the transcription is the real time s t, and a rate per real second is the rate per reference
+second divided by s (an acceleration by s^2).  The node and motion functions get the real rates (their
+cores divide by s: ``unigait.problem.nodes.TIME_ROW``), the cost's quadrature weights are s times
+the reference ones, and rows on the rates themselves (joint velocity limits) have bounds scaled
+by s (``Block.time_power``).  Built at s = 1 the transcription is the motion in real seconds; the
+same NLP at another s is the same motion played 1 / s times as fast (``GaitProblem.with_params``).
+
 With ``lifted=True`` the node and motion functions are not inlined: every use registers an
 evaluation group with ``self.lifting`` (see ``unigait.problem.lifting``) and the rows see its
 output symbols instead; the NLP is the same.
@@ -30,6 +39,7 @@ from unigait.problem.nlp import Rows
 from unigait.problem.nodes import (
     MOTION_OUT,
     NODE_OUT,
+    TIME_ROW,
     NodeFunctions,
     core_outputs,
     other,
@@ -99,7 +109,10 @@ class Transcription:
             raise ValueError(f"basis must be one of {', '.join(BASES)}, got {basis!r}")
         self.basis = basis
         self.robot, self.schedule, self.fns = robot, schedule, nodefns
-        self.lifting: Lifting | None = Lifting() if lifted else None
+        #: the NLP's parameters p: the time scale s [-] (see the module docstring)
+        self.p = ca.MX.sym("time_scale")
+        self.p_names = ("time_scale",)
+        self.lifting: Lifting | None = Lifting(self.p) if lifted else None
         self.n = robot.n
         self.weight = robot.total_mass * GRAVITY  # wrench unit [N]
         knots = [schedule.t0]
@@ -219,16 +232,22 @@ class Transcription:
             return other(phase.anchor), None
         return self.intervals[i].side, i
 
-    def continuity(self) -> list[tuple[str, ca.MX]]:
+    def continuity(self) -> list[tuple[str, ca.MX, np.ndarray]]:
         """Linear equalities that join the splines' sections (power basis only: the B-spline basis
         is continuous by construction), and the wrench where one foot's interval follows another
-        of the same foot."""
+        of the same foot: (name, rows, each row's derivative order: its ``time_power``)."""
         out = []
+
+        def joined(spline, C):  # (continuity + 1) (N - 1) rows per channel: order r at each knot
+            A = ca.DM(ca.sparsify(ca.DM(spline.continuity_matrix())))
+            orders = np.tile(np.arange(spline.continuity + 1), spline.n_sections - 1)
+            return ca.mtimes(A, C), np.tile(orders, C.shape[1])
+
         if self.basis == "power":
-            out.append(("spline continuity", ca.mtimes(ca.DM(ca.sparsify(ca.DM(self.spline.continuity_matrix()))), self.C)))
+            out.append(("spline continuity", *joined(self.spline, self.C)))
             for s, W in zip(self.wsplines, self.W):
                 if s.n_sections > 1:
-                    out.append(("wrench continuity", ca.mtimes(ca.DM(ca.sparsify(ca.DM(s.continuity_matrix()))), W)))
+                    out.append(("wrench continuity", *joined(s, W)))
         for i, j in self.junctions(same_side=True):
             # the foot changes contact state (e.g. heel roll -> flat) at rest, flat on its foothold:
             # there both contact frames have the foothold's axes, so the change of reference point
@@ -238,7 +257,7 @@ class Transcription:
             T[3:, :3] = np.array([[0, -d[2], d[1]], [d[2], 0, -d[0]], [-d[1], d[0], 0]])
             t = self.intervals[j].t0
             rows = [self.wrench(j, t, k) - ca.mtimes(self.wrench(i, t, k), ca.DM(T.T)) for k in range(3)]
-            out.append(("wrench continuity", ca.vertcat(*rows) / self.weight))
+            out.append(("wrench continuity", ca.vertcat(*rows) / self.weight, np.tile(np.arange(3), 6)))
         return out
 
     def junctions(self, *, same_side: bool) -> list[tuple[int, int]]:
@@ -289,27 +308,36 @@ class Transcription:
             ts = np.array([times[j] for j in idx])
             q, dq, ddq = (self.joints(ts, d).T for d in (0, 1, 2))
             anchors = ca.DM(self._anchors(anchor, [phases[j] for j in idx]))
+            s = self.p
             if motion:
                 if self.lifting is not None:
                     core = self.fns.motion_core(anchor)
-                    Y = self.lifting.lift(core.name(), core, ca.vertcat(q, dq, ddq), np.array(anchors))
+                    Y = self.lifting.lift(core.name(), core, ca.vertcat(q, dq, ddq), self.core_params(np.array(anchors)),
+                                          {TIME_ROW["motion"]: 0})
                     res = list(split_outputs(self.fns.motion[anchor], names, Y).values())
                 else:
-                    res = self.fns.motion[anchor].map(len(idx))(q, dq, ddq, anchors)
+                    res = self.fns.motion[anchor].map(len(idx))(q, dq / s, ddq / s ** 2, anchors)
             else:
                 w = self.wrench(iv, ts).T if iv is not None else ca.MX.zeros(6, len(idx))
                 frames = ca.repmat(ca.DM(self.frame(iv)), 1, len(idx))
                 if self.lifting is not None:
                     core = self.fns.node_core(anchor, given)
                     Y = self.lifting.lift(core.name(), core, ca.vertcat(q, dq, ddq, w),
-                                          np.vstack([np.array(anchors), np.array(frames)]))
+                                          self.core_params(np.vstack([np.array(anchors), np.array(frames)])),
+                                          {TIME_ROW["node"]: 0})
                     res = list(core_outputs(self.fns.node(anchor, given), Y).values())
                 else:
-                    res = self.fns.node(anchor, given).map(len(idx))(q, dq, ddq, w, anchors, frames)
+                    res = self.fns.node(anchor, given).map(len(idx))(q, dq / s, ddq / s ** 2, w, anchors, frames)
             for name, val in zip(names, res):
                 for c, j in enumerate(idx):
                     cols[name][j] = val[:, c]
         return {k: ca.horzcat(*v) for k, v in cols.items()}
+
+    @staticmethod
+    def core_params(P: np.ndarray) -> np.ndarray:
+        """A node or motion core's parameters (np, N) from its constants P (np - 1, N): the time
+        scale's row (``TIME_ROW``, the last) appended at its build value 1."""
+        return np.vstack([P, np.ones((1, P.shape[1]))])
 
     def map_phases(self, nlp, rows_of, integrand_of) -> ca.MX:
         """Per phase, SX functions of one node's (q, dq, ddq, w) giving its constraint rows and cost
@@ -337,7 +365,7 @@ class Transcription:
                 core = self.fns.node_core(ph.anchor, given)
                 y = ca.SX.sym("y", core.size1_out(0))
                 out = core_outputs(self.fns.node(ph.anchor, given), y)
-                params = np.concatenate([np.array(anchor).ravel(), self.frame(iv)])
+                params = self.core_params(np.concatenate([np.array(anchor).ravel(), self.frame(iv)])[:, None]).ravel()
             else:
                 expr = self.fns._node_expr(ph.anchor, given, q, dq, ddq, w if iv is not None else ca.SX.zeros(6),
                                            anchor, ca.DM(self.frame(iv)))
@@ -353,14 +381,14 @@ class Transcription:
                 Q, dQ, ddQ = (self.joints(ts, d).T for d in (0, 1, 2))
                 W = self.wrench(iv, ts).T if iv is not None else ca.MX.zeros(6, len(ts))
                 fname = ph.name.replace(".", "_")  # CasADi function names: letters, digits, _
-                if lifted:
+                if lifted:  # (the rows see q and the core's outputs: rates per reference second are unused)
                     f = ca.Function(f"phase_{fname}_{where}", [q, dq, ddq, w, y], [g, integrand_of(ph, out, iv)])
-                    Y = self.lifting.lift(core.name(), core, ca.vertcat(Q, dQ, ddQ, W), params)
+                    Y = self.lifting.lift(core.name(), core, ca.vertcat(Q, dQ, ddQ, W), params, {TIME_ROW["node"]: 0})
                     G, L = f.map(len(ts))(Q, dQ, ddQ, W, Y)
                 else:
                     f = ca.Function(f"phase_{fname}_{where}", [q, dq, ddq, w], [g, integrand_of(ph, out, iv)])
-                    G, L = f.map(len(ts))(Q, dQ, ddQ, W)
+                    G, L = f.map(len(ts))(Q, dQ / self.p, ddQ / self.p ** 2, W)
                 nlp.add_mapped(rows, G, ts, ph.name)
-                if np.any(weights):
-                    cost = cost + ca.mtimes(L, ca.DM(weights))
+                if np.any(weights):  # the weights in real seconds: s times the reference ones
+                    cost = cost + self.p * ca.mtimes(L, ca.DM(weights))
         return cost

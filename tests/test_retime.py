@@ -1,0 +1,140 @@
+"""Re-planning at another speed on the same NLP (``GaitProblem.with_params``): the NLP's time scale
+(``NLP.at``), the rows in reference seconds whose bounds scale with it (``Block.time_power``),
+and the cores' parameters that follow it (``Lifting.param_rows``, ``CoreBatch``'s parameter
+input).  The retimed problem must be the problem built anew at the new speed."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from unigait.gait.params import make_params
+from unigait.oracle import Oracle
+from unigait.plan import plan
+from unigait.problem.cyclic import CyclicProblem
+from unigait.problem.nlp import NLP
+from unigait.solve import oracle_of, screened_rows
+from unigait.verify import verify_plan
+
+
+@pytest.fixture(scope="module")
+def retimed(kid13):
+    """(the dynamic step built at 0.4 m/s, the same NLP at 0.44 m/s, that step built anew)."""
+    built = CyclicProblem(kid13, make_params("dynamic"))
+    faster = make_params("dynamic", overrides={"speed": 0.44})
+    return built, built.with_params(faster), CyclicProblem(kid13, faster)
+
+
+def _rows_and_cost(problem, x):
+    nlp = problem.nlp
+    g = np.array(ca.Function("g", [nlp.x], [nlp.g])(x)).ravel()
+    return g, float(ca.Function("f", [nlp.x], [nlp.f])(x)), nlp.lbg, nlp.ubg
+
+
+def test_a_speed_change_reuses_the_nlp_at_another_time_scale(retimed):
+    built, view, fresh = retimed
+    assert view is not built and view.built is built
+    assert view.nlp.blocks is built.nlp.blocks and view.nlp.shared is built.nlp.shared
+    assert view.nlp.time_scale == pytest.approx(0.4 / 0.44, rel=1e-15) and built.nlp.time_scale == 1.0
+    # its own schedule and transcription, in real seconds: those of the step built anew
+    np.testing.assert_allclose(view.tr.knots, fresh.tr.knots, rtol=0, atol=1e-15)
+    assert view.schedule.events == pytest.approx(fresh.schedule.events, abs=1e-15)
+    assert view.tr.unloaded == fresh.tr.unloaded
+    np.testing.assert_array_equal(view.initial_guess(), fresh.initial_guess())
+
+
+def test_the_retimed_nlp_is_the_nlp_built_at_the_new_speed(retimed, rng):
+    """At any x: the same cost, and every row the same up to the reference-time rows' factor
+    s^k, bounds included (rows in the same order)."""
+    _, view, fresh = retimed
+    assert [b.name for b in view.nlp.blocks] == [b.name for b in fresh.nlp.blocks]
+    x0 = fresh.initial_guess()
+    s = view.nlp.time_scale
+    k = view.nlp.time_power
+    # the rows on rates per reference second (s times the real ones) or their derivatives: the
+    # rate limits (bounds s vmax) and zero rates or jumps (the same rows at any s)
+    assert {n for n, kk in zip(view.nlp.names, k) if kk} == {"joint velocity limit", "periodicity (mirror)",
+                                                            "wrench continuity", "normal force", "friction",
+                                                            "centre of pressure"}
+    for x in (x0, x0 + 0.01 * rng.standard_normal(x0.size)):
+        gv, fv, lbv, ubv = _rows_and_cost(view, x)
+        gf, ff, lbf, ubf = _rows_and_cost(fresh, x)
+        assert fv == pytest.approx(ff, rel=1e-12)
+        scale = s ** k
+        np.testing.assert_allclose(gv, scale * gf, rtol=1e-10, atol=1e-9)
+        np.testing.assert_allclose(lbv, scale * lbf, rtol=1e-14)
+        np.testing.assert_allclose(ubv, scale * ubf, rtol=1e-14)
+
+
+def test_the_oracle_at_the_new_time_scale_equals_the_fresh_oracle(retimed, rng):
+    """The built oracle, given the view's parameters, gives the fresh problem's values and
+    derivatives (rows scaled by s^k): the cores' time-scale rows follow p in the batches."""
+    built, view, fresh = retimed
+    x = fresh.initial_guess() + 0.01 * rng.standard_normal(fresh.tr.offsets[-1])
+    ob, of = Oracle(built.nlp), Oracle(fresh.nlp)
+    assert ob._batches, "the core derivatives in batches (their parameter rows are what is tested)"
+    s = view.nlp.time_scale
+    D = s ** view.nlp.time_power
+    lam = rng.standard_normal(ob.ng)
+    for _ in range(2):  # and back: the parameters written into the batches' plans both ways
+        gb, Jb = (np.array(ca.densify(v)) for v in ob.jac_g(x, view.nlp.p_value))
+        gf, Jf = (np.array(ca.densify(v)) for v in of.jac_g(x, fresh.nlp.p_value))
+        np.testing.assert_allclose(gb.ravel(), D * gf.ravel(), rtol=1e-10, atol=1e-9)
+        assert np.abs(Jb - D[:, None] * Jf).max() <= 1e-9 * np.abs(Jf).max()
+        fb, grad_b = (np.array(v).ravel() for v in ob.grad_f(x, view.nlp.p_value))
+        ff, grad_f = (np.array(v).ravel() for v in of.grad_f(x, fresh.nlp.p_value))
+        assert fb == pytest.approx(ff, rel=1e-12)
+        np.testing.assert_allclose(grad_b, grad_f, rtol=1e-9, atol=1e-9 * np.abs(grad_f).max())
+        # the Lagrangian with the multipliers of the scaled rows: lam_f g_f = (lam / D) (D g_f)
+        Hb = np.array(ca.densify(ob.hess_lag(x, view.nlp.p_value, 0.7, lam)))
+        Hf = np.array(ca.densify(of.hess_lag(x, fresh.nlp.p_value, 0.7, lam * D)))
+        assert np.abs(Hb - Hf).max() <= 1e-9 * np.abs(Hf).max()
+        g1 = np.array(ob.jac_g(x, built.nlp.p_value)[0]).ravel()  # at s = 1 again: the built rows
+        np.testing.assert_allclose(g1, _rows_and_cost(built, x)[0], rtol=1e-10, atol=1e-9)
+
+
+def test_a_retimed_replan_is_the_fresh_plan_and_passes_the_verifier(retimed, tmp_path):
+    """Solved on the built NLP (no new oracle), warm-started from the built plan: the fresh
+    problem's optimum, and the written plan (real seconds) passes the independent verifier."""
+    built, view, fresh = retimed
+    prev = built.solve(verbose=False)
+    sub = built.nlp.rows(~screened_rows(built.nlp, built.screened_rows))
+    known = oracle_of(sub)
+    gait = {"kind": "cyclic", "preset": "dynamic", "parameters": view.params.model_dump()}
+    res = plan(view.robot, view, tmp_path / "faster", gait=gait,
+               verbose=False, verify_fn=verify_plan, x0=prev.x)
+    assert res.verification["pass"]
+    assert oracle_of(view.nlp.rows(~screened_rows(view.nlp, view.screened_rows))) is known
+    cold = fresh.solve(verbose=False)
+    assert res.result.objective == pytest.approx(cold.objective, rel=1e-5)
+    assert np.abs(res.result.x - cold.x).max() <= 1e-3 * np.abs(cold.x).max()
+    assert res.solution.tr is view.tr  # sampled in real seconds
+
+
+def test_other_changes_build_the_problem_anew(retimed, kid13):
+    built = retimed[0]
+    assert built.with_params(make_params("dynamic")) is built
+    assert retimed[1].with_params(make_params("dynamic")) is built  # back to the built speed
+    higher = built.with_params(make_params("dynamic", overrides={"step_height": 0.05}))
+    assert higher.built is higher and higher.nlp is not built.nlp
+    # a speed whose single support needs another section count is not a stretch of the schedule
+    slow = built.with_params(make_params("dynamic", overrides={"speed": 0.15}))
+    assert slow.built is slow and slow.tr.knots.size != built.tr.knots.size
+
+
+def test_reference_time_rows_scale_their_bounds_and_report_in_real_seconds():
+    x = ca.MX.sym("x", 2)
+    p = ca.MX.sym("p", 1)
+    nlp = NLP(x, p=p, p_names=("time_scale",))
+    nlp.add("rate limit", x, -2.0, 2.0, t=[0.5, 1.0], phase="a", unit="rad/s", time_power=1)
+    nlp.add("angle limit", x, -3.0, 3.0, t=[0.5, 1.0], phase="a", unit="rad")
+    half = nlp.at([0.5])
+    assert nlp.time_scale == 1.0 and half.time_scale == 0.5
+    np.testing.assert_array_equal(half.ubg, [1.0, 1.0, 3.0, 3.0])
+    np.testing.assert_array_equal(nlp.ubg, [2.0, 2.0, 3.0, 3.0])
+    worst = half.violations(np.array([1.5, 0.0, 1.5, 0.0]))  # 1.5 per reference second: 3 rad/s
+    assert worst == [{"name": "rate limit", "t": 0.25, "phase": "a", "value": 3.0, "lb": -2.0, "ub": 2.0,
+                      "violation": 1.0, "unit": "rad/s"}]
+    with pytest.raises(ValueError, match="1 parameters"):
+        nlp.at([0.5, 1.0])
