@@ -139,6 +139,9 @@ def main() -> None:
     ap.add_argument("--warm", action="store_true",
                     help="instead: re-plan each preset (with --walk: the paper-walk of N steps) after a 10 %% "
                          "speed change, warm-started against cold")
+    ap.add_argument("--change", default="speed=1.1", metavar="NAME=FACTOR",
+                    help="with --warm (presets): the re-planned parameter and its factor (default speed=1.1; "
+                         "e.g. step_height=1.25)")
     ap.add_argument("--warm-grid", action="store_true",
                     help="instead: ten re-plans (WARM_GRID), warm-started with unigait's options and without "
                          "unigait.warm.WARM_INFEASIBLE_IPOPT (with --options: with each option set over "
@@ -168,7 +171,7 @@ def main() -> None:
              (bool(args.options), lambda: option_grid(args.options, args.repeats)),
              (args.hessian, lambda: hessians(args.presets, args.repeats)),
              (args.warm and bool(args.walk), lambda: warm_walks(args.walk, args.repeats)),
-             (args.warm, lambda: warm(args.presets, args.repeats)),
+             (args.warm, lambda: warm(args.presets, args.repeats, args.change)),
              (bool(args.walk), lambda: walks(args.walk, args.repeats))]
     for chosen, run in modes:
         if chosen:
@@ -243,10 +246,11 @@ def hessians(presets: list[str], repeats: int) -> None:
             print(f"{name:<8s} {label:<15s} {wall:6.2f} s {its:6.0f} {runs[0][2]:10.4f}  {runs[0][3]}", flush=True)
 
 
-def previous_plan(robot, name: str, *, problem: bool = False):
-    """(WarmStart of a cold plan of preset ``name``, the parameters of that preset at 1.1 x its
-    speed): the re-plan that ``warm`` and ``breakdown`` time; with ``problem``, the planned
-    problem as well (its NLP is the one ``GaitProblem.with_params`` retimes)."""
+def previous_plan(robot, name: str, *, problem: bool = False, change: tuple[str, float] = ("speed", 1.1)):
+    """(WarmStart of a cold plan of preset ``name``, the parameters of that preset with
+    ``change`` (name, factor): 1.1 x its speed by default): the re-plan that ``warm`` and
+    ``breakdown`` time; with ``problem``, the planned problem as well (its NLP is the one
+    ``GaitProblem.with_params`` re-plans)."""
     import tempfile
     from pathlib import Path
 
@@ -259,7 +263,7 @@ def previous_plan(robot, name: str, *, problem: bool = False):
         plan(robot, built, Path(tmp) / "p0", verbose=False,
              gait={"kind": "cyclic", "preset": name, "parameters": p0.model_dump()})
         ws = WarmStart.from_dir(Path(tmp) / "p0")
-    p1 = make_params(name, overrides={"speed": 1.1 * p0.speed})
+    p1 = make_params(name, overrides={change[0]: change[1] * getattr(p0, change[0])})
     return (ws, p1, built) if problem else (ws, p1)
 
 
@@ -411,22 +415,25 @@ def option_grid(option_sets: list[dict], repeats: int) -> None:
     print(f"{'sum over the grid':<40s}" + "".join(f" {n:9d} {w:6.2f} s {'':9s}" for n, w in zip(its, wall)))
 
 
-def warm(presets: list[str], repeats: int) -> None:
-    """Plan each preset (cold), then re-plan it at 1.1 x its speed: warm-started from the first
+def warm(presets: list[str], repeats: int, change: str = "speed=1.1") -> None:
+    """Plan each preset (cold), then re-plan it at 1.1 x its speed (``change``: another parameter
+    and factor, NAME=FACTOR): warm-started from the first
     plan (``unigait.warm``: primal and, for the same rows, dual) against cold, side by side,
     medians of ``repeats``.  Times are IPOPT wall times; 'guess' is the warm start's mapping, and
     'build' and 'set-up' what a warm re-plan costs besides IPOPT in a process that has planned
     before (``CyclicProblem``, and the solver's set-up: ``stats["t_setup"]``); 'in all' is the
     re-plan's wall time from the new parameters to the solution (``problem.solve``, screening
-    and its row checks included).  Row 'retimed': the same warm re-plan on the first plan's NLP
-    at the new time scale (``GaitProblem.with_params``: 'build' is that call), interleaved."""
+    and its row checks included).  Row 'reused': the same warm re-plan on the first plan's NLP
+    (``GaitProblem.with_params``: at a new time scale, or with new row values; 'build' is that
+    call), interleaved."""
     robot = load_robot("kid13")
-    print(f"kid13 re-plan after +10 % speed, {platform.machine()}, {repeats} repeats (medians)")
+    what, factor = change.split("=")
+    print(f"kid13 re-plan after {what} x {float(factor)}, {platform.machine()}, {repeats} repeats (medians)")
     print(f"{'preset':<8s} {'re-plan':<8s} {'cold':>9s} {'iters':>6s} {'warm':>9s} {'iters':>6s} {'ratio':>6s} "
           f"{'guess':>8s} {'build':>8s} {'set-up':>8s} {'in all':>8s}")
     for name in presets:
-        ws, p1, built = previous_plan(robot, name, problem=True)
-        cold, rows = [], {"built": [], "retimed": []}
+        ws, p1, built = previous_plan(robot, name, problem=True, change=(what, float(factor)))
+        cold, rows = [], {"built": [], "reused": []}
         for _ in range(repeats):
             for how in rows:
                 t0 = time.perf_counter()

@@ -94,10 +94,14 @@ def test_the_oracle_at_the_new_time_scale_equals_the_fresh_oracle(retimed, rng):
         np.testing.assert_allclose(g1, _rows_and_cost(built, x)[0], rtol=1e-10, atol=1e-9)
 
 
-def test_a_retimed_replan_is_the_fresh_plan_and_passes_the_verifier(retimed, tmp_path):
+@pytest.mark.parametrize("over", [{"speed": 0.44}, {"step_height": 0.05}])
+def test_a_retimed_replan_is_the_fresh_plan_and_passes_the_verifier(retimed, kid13, tmp_path, over):
     """Solved on the built NLP (no new oracle), warm-started from the built plan: the fresh
     problem's optimum, and the written plan (real seconds) passes the independent verifier."""
-    built, view, fresh = retimed
+    built = retimed[0]
+    params = make_params("dynamic", overrides=over)
+    view, fresh = built.with_params(params), CyclicProblem(kid13, params)
+    assert view.built is built
     prev = built.solve(verbose=False)
     sub = built.nlp.rows(~screened_rows(built.nlp, built.screened_rows))
     known = oracle_of(sub)
@@ -112,12 +116,37 @@ def test_a_retimed_replan_is_the_fresh_plan_and_passes_the_verifier(retimed, tmp
     assert res.solution.tr is view.tr  # sampled in real seconds
 
 
+@pytest.mark.parametrize("over", [{"step_height": 0.05}, {"step_height": 0.03, "speed": 0.38}])
+def test_a_step_height_change_sets_the_apex_rows_value_on_the_same_nlp(retimed, kid13, over):
+    """Another step height (and speed): the built NLP with the apex height's value changed in a
+    copy of its block, the same rows, bounds and cost as the step built anew; the built NLP's
+    bounds stay."""
+    built = retimed[0]
+    params = make_params("dynamic", overrides=over)
+    view, fresh = built.with_params(params), CyclicProblem(kid13, params)
+    assert view.built is built and view.nlp.shared is built.nlp.shared
+    before = built.nlp.lbg.copy()
+    x = fresh.initial_guess()
+    np.testing.assert_array_equal(view.initial_guess(), x)
+    gv, fv, lbv, ubv = _rows_and_cost(view, x)
+    gf, ff, lbf, ubf = _rows_and_cost(fresh, x)
+    D = view.nlp.time_scale ** view.nlp.time_power
+    assert fv == pytest.approx(ff, rel=1e-12)
+    np.testing.assert_allclose(gv, D * gf, rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(lbv, D * lbf, rtol=1e-14)
+    np.testing.assert_allclose(ubv, D * ubf, rtol=1e-14)
+    np.testing.assert_array_equal(built.nlp.lbg, before)
+    assert not np.array_equal(view.nlp.lbg, before)
+    with pytest.raises(ValueError, match="no equality rows named 'apex'"):
+        built.nlp.with_values({"apex": 0.1})
+
+
 def test_other_changes_build_the_problem_anew(retimed, kid13):
     built = retimed[0]
     assert built.with_params(make_params("dynamic")) is built
     assert retimed[1].with_params(make_params("dynamic")) is built  # back to the built speed
-    higher = built.with_params(make_params("dynamic", overrides={"step_height": 0.05}))
-    assert higher.built is higher and higher.nlp is not built.nlp
+    longer = built.with_params(make_params("dynamic", overrides={"step_length": 0.18}))
+    assert longer.built is longer and longer.nlp is not built.nlp
     # a speed whose single support needs another section count is not a stretch of the schedule
     slow = built.with_params(make_params("dynamic", overrides={"speed": 0.15}))
     assert slow.built is slow and slow.tr.knots.size != built.tr.knots.size

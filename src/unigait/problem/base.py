@@ -95,6 +95,9 @@ class GaitProblem:
     #: parameters a re-plan may change on the same NLP, at another time scale (``with_params``),
     #: where the schedule they give is the built one stretched in time
     retime_fields: tuple[str, ...] = ()
+    #: parameters a re-plan may change on the same NLP that set only equality rows' values
+    #: (``row_values``)
+    value_fields: tuple[str, ...] = ()
 
     def __init__(self, robot: Robot, params: CyclicParams, schedule: Schedule, *,
                  nodefns: NodeFunctions | None = None, lifted: bool = True):
@@ -156,23 +159,27 @@ class GaitProblem:
 
     def with_params(self, params: CyclicParams) -> GaitProblem:
         """This kind of problem for ``params``.  Where they differ from the built problem's only
-        in ``retime_fields`` and their schedule is the built one stretched by one factor s
-        (every event and phase boundary s times as late, the same phases, footholds and
-        sections), the result solves the built NLP at time scale s (``NLP.at``: no new rows, no
-        new oracle, the compiled derivatives and the solver's set-up reused; its own schedule
-        and transcription, in real seconds, for the solution); otherwise it is built anew."""
+        in ``retime_fields`` and ``value_fields`` and their schedule is the built one stretched by
+        one factor s (every event and phase boundary s times as late, the same phases, footholds
+        and sections; s = 1 where no retime field changed), the result solves the built NLP at
+        time scale s with the equality rows' values of ``row_values(params)`` (``NLP.at``,
+        ``NLP.with_values``: no new rows, no new oracle, the compiled derivatives and the
+        solver's set-up reused; its own schedule and transcription, in real seconds, for the
+        solution); otherwise it is built anew."""
         built = self.built
+        if type(params) is not type(built.params):
+            return self.rebuilt(params)
         changed = {k for k in type(params).model_fields if getattr(params, k) != getattr(built.params, k)}
-        if type(params) is not type(built.params) or not changed:
-            return built if not changed and type(params) is type(built.params) else type(self)(self.robot, params)
-        if not changed <= set(self.retime_fields) or not self.lifted:
-            return type(self)(self.robot, params)
+        if not changed:
+            return built
+        if not changed <= set(self.retime_fields) | set(self.value_fields) or not self.lifted:
+            return self.rebuilt(params)
         schedule = self.schedule_for(params)
         s = retime_factor(built.schedule, schedule)
         tr = None if s is None else self.transcription(self.robot, params, schedule, built.fns, lifted=False)
         if tr is None or tr.knots.shape != built.tr.knots.shape or not np.allclose(
                 tr.knots, s * built.tr.knots, rtol=0, atol=1e-12) or tr.offsets.tolist() != built.tr.offsets.tolist():
-            return type(self)(self.robot, params)
+            return self.rebuilt(params)  # e.g. a longer phase cut into more sections
         # the wrench variable's unloaded ends, marked on the built transcription by its boundary rows
         for i, t in built.tr.unloaded:
             iv, mine = built.tr.intervals[i], tr.intervals[i]
@@ -180,15 +187,29 @@ class GaitProblem:
         out = copy.copy(built)
         out.params, out.schedule, out.tr = params, schedule, tr
         out.nlp = built.nlp.at([s if n == "time_scale" else v for n, v in zip(built.nlp.p_names, built.nlp.p_value)])
+        if changed & set(self.value_fields):
+            out.nlp = out.nlp.with_values(self.row_values(params))
         return out
+
+    def rebuilt(self, params: CyclicParams) -> GaitProblem:
+        """This kind of problem built anew for ``params`` (``with_params``), sharing the robot's
+        node functions."""
+        return type(self)(self.robot, params, nodefns=self.fns)
 
     @property
     def lifted(self) -> bool:
+        """Are the node functions lifted (``unigait.problem.lifting``)?  Only then can the NLP be
+        solved at another time scale."""
         return self.built.tr.lifting is not None
 
     def schedule_for(self, params: CyclicParams) -> Schedule:
         """The schedule this kind of problem builds for ``params`` (``with_params``)."""
         raise NotImplementedError
+
+    def row_values(self, params: CyclicParams) -> dict[str, float]:
+        """The values of the equality rows ``value_fields`` set, for ``params``: row name ->
+        value (``NLP.with_values``)."""
+        return {}
 
     def drop_options(self) -> dict:
         """Keyword arguments of ``NLP.drop_dependent_linear_equalities`` for this problem."""

@@ -59,7 +59,9 @@ class Boundary:
     def apex(self, side: str, t: float, ph: Phase, height: float) -> None:
         """Eq. 2: the swing ankle at ``height`` [m] above the ground with zero vertical velocity."""
         _, mo = self.at(t, ph)
-        self._eq("apex height", mo[f"ankle_p_{side}"][2] - height, t, ph, "m")
+        # the height in the row's value, not its expression: a re-plan of another step height
+        # solves the same NLP (``GaitProblem.with_params``)
+        self.nlp.equal("apex height", mo[f"ankle_p_{side}"][2], height, t=t, phase=ph.name, unit="m")
         self._eq("apex vertical velocity", mo[f"ankle_v_{side}"][2], t, ph, "m/s")
 
     def heel_strike(self, side: str, t: float, ph: Phase, angle: float) -> None:

@@ -45,6 +45,8 @@ class CyclicProblem(GaitProblem):
     screened_rows = ("torque limit", "friction", "centre of pressure", "normal force")
     # every duration is a share of the period: another speed stretches the schedule in time
     retime_fields = ("speed",)
+    # the step height is the apex row's value (``row_values``)
+    value_fields = ("step_height",)
 
     def __init__(self, robot: Robot, params: CyclicParams, *, nodefns: NodeFunctions | None = None,
                  lifted: bool = True):
@@ -54,6 +56,9 @@ class CyclicProblem(GaitProblem):
     def schedule_for(self, params: CyclicParams) -> Schedule:
         check_cyclic_reach(self.robot, params.step_length, params.step_height, params.squat)
         return cyclic_schedule(self.robot, params)
+
+    def row_values(self, params: CyclicParams) -> dict[str, float]:
+        return {"apex height": terms.ankle_height(self.robot, self.schedule.swing) + params.step_height}
 
     def boundary(self) -> None:
         p, r, tr, nlp, s, bc = self.params, self.robot, self.tr, self.nlp, self.schedule, self.bc
@@ -66,7 +71,7 @@ class CyclicProblem(GaitProblem):
                       time_power=d)
         ph = {k: s.phases[min(s.phases.index(s.phase_at(ev[k])), len(s.phases) - 1)]
               for k in ("swing_apex", "heel_strike", "front_flat", "rear_heel_off", "end")}
-        bc.apex(sw, ev["swing_apex"], ph["swing_apex"], terms.ankle_height(r, sw) + p.step_height)  # Eq. 2
+        bc.apex(sw, ev["swing_apex"], ph["swing_apex"], self.row_values(p)["apex height"])  # Eq. 2
         bc.heel_strike(sw, ev["heel_strike"], ph["heel_strike"], p.heel_strike_angle)  # Eq. 3
         bc.unloaded("ds_heel", ev["heel_strike"], "landing", ph["heel_strike"])
         bc.at_rest(sw, ev["front_flat"], ph["front_flat"], "front")  # Eq. 4

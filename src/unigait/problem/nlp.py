@@ -4,7 +4,7 @@ infeasible result and the printed problem can all say "zmp, ds_heel, t = 0.41 s,
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -106,6 +106,22 @@ class NLP:
         out.p_value = p_value
         return out
 
+    def with_values(self, values: dict[str, float]) -> NLP:
+        """This NLP (``at``: the same expressions and caches) with the equality rows named in
+        ``values`` set to those values (their unit, at time scale 1), in copies of their blocks:
+        this NLP's bounds do not change.  ValueError for a name no equality block has."""
+        out = copy.copy(self)
+        out.blocks = list(self.blocks)
+        for name, value in values.items():
+            hits = [i for i, b in enumerate(self.blocks) if b.name and b.name[0] == name and np.array_equal(b.lb, b.ub)]
+            if not hits:
+                raise ValueError(f"no equality rows named {name!r} in the NLP")
+            for i in hits:
+                b = self.blocks[i]
+                v = np.broadcast_to(np.asarray(value, dtype=float), b.lb.shape).copy()
+                out.blocks[i] = replace(b, lb=v, ub=v.copy())
+        return out
+
     def add(self, name: str, expr, lb, ub, *, t, phase, unit: str = "", time_power: int = 0) -> None:
         """Constraint rows lb <= expr <= ub; expr is (k,) or (k, m) (flattened column-major), t and
         phase are per row or one for all.  time_power k (per row or one for all): the rows'
@@ -166,7 +182,7 @@ class NLP:
     def rows_at(self, x: np.ndarray) -> np.ndarray:
         """The rows g (ng,) at x (nx,) and the parameters ``p_value``, by a Function of (x, p)
         built once for these rows (kept in ``shared``: views at other parameters use it too)."""
-        key = ("rows_at", tuple(id(b) for b in self.blocks))
+        key = ("rows_at", tuple(id(b.expr) for b in self.blocks))
         fn = self.shared.get(key)
         if fn is None:
             p = ca.MX.sym("p", self.p.numel())
@@ -175,7 +191,7 @@ class NLP:
                 g = self.lifting.substitute(self.x, [g], p)[0]
             elif self.p.numel():
                 g = ca.Function("at_p", [self.x, self.p], [g]).call([self.x, p])[0]
-            fn = self.shared[key] = (ca.Function("rows_at", [self.x, p], [g]), list(self.blocks))
+            fn = self.shared[key] = (ca.Function("rows_at", [self.x, p], [g]), [b.expr for b in self.blocks])
         return np.array(fn[0](x, self.p_value)).ravel()
 
     def _x_only(self, exprs: list[ca.MX]) -> list[ca.MX]:
@@ -332,31 +348,32 @@ class NLP:
     def rows(self, keep: np.ndarray) -> NLP:
         """The same x, lifting, parameters and cost with only the rows where ``keep`` (ng,) is
         True, in the same order (the row mask of the result's rows inside this NLP's is
-        ``keep``).  The same mask again gives the same blocks and shared caches (its oracle is
-        built once: ``unigait.solve.oracle_of``) while this NLP's blocks stay the same."""
+        ``keep``).  The same mask again gives the same expressions and shared caches (its oracle
+        is built once: ``unigait.solve.oracle_of``) while this NLP's expressions stay the same;
+        the bounds are this NLP's, as they are at the call."""
         keep = np.asarray(keep, dtype=bool)
         if keep.shape != (len(self.lbg),):
             raise ValueError(f"keep has {keep.size} entries; the NLP has {len(self.lbg)} rows")
         subsets = self.shared.setdefault("subsets", {})
-        key = (tuple(id(b) for b in self.blocks), keep.tobytes())
+        key = (tuple(id(b.expr) for b in self.blocks), keep.tobytes())
         hit = subsets.get(key)
-        if hit is None:
-            blocks, parts, i = [], [], 0
-            for b in self.blocks:
+        if hit is None:  # per block: (its index, the rows kept or None for all, that selection)
+            plan, i = [], 0
+            for bi, b in enumerate(self.blocks):
                 k = len(b.lb)
                 rows = np.nonzero(keep[i:i + k])[0]
                 i += k
                 if len(rows) == k:
-                    blocks.append(b)
+                    plan.append((bi, None, None))
                 elif len(rows):
-                    blocks.append(b.select(rows))
-                    parts.append((b, rows, blocks[-1]))
-            hit = subsets[key] = (blocks, {}, list(self.blocks), parts)  # the blocks kept alive: their ids stay theirs
-        for b, rows, sub in hit[3]:  # bounds set since (a sequence's ends): the selected rows' too
-            sub.lb[:], sub.ub[:] = b.lb[rows], b.ub[rows]
+                    plan.append((bi, rows, b.select(rows)))
+            hit = subsets[key] = (plan, {}, [b.expr for b in self.blocks])  # the exprs kept alive: their ids stay theirs
+        # the selections' expressions (the oracle's key) with this NLP's bounds as they are now
+        blocks = [self.blocks[bi] if rows is None else
+                  replace(sel, lb=self.blocks[bi].lb[rows], ub=self.blocks[bi].ub[rows]) for bi, rows, sel in hit[0]]
         out = NLP(self.x, lifting=self.lifting, p=self.p, p_names=self.p_names, p_value=self.p_value)
         out._f, out.dropped, out.dropped_blocks = self._f, list(self.dropped), list(self.dropped_blocks)
-        out.blocks, out.shared = list(hit[0]), hit[1]
+        out.blocks, out.shared = blocks, hit[1]
         return out
 
     @property

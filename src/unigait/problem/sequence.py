@@ -96,6 +96,10 @@ class SequenceProblem(GaitProblem):
         self.first, self.last, self.heights, self.joins = first, last, heights, joins
         super().__init__(robot, params, schedule, nodefns=nodefns, lifted=lifted)
 
+    def rebuilt(self, params: CyclicParams) -> GaitProblem:
+        raise NotImplementedError("a sequence (start, stop or walk piece) is built from its schedule and end states: "
+                                  "plan it again with unigait.walk")
+
     def drop_options(self) -> dict:
         # the fixed states are kept over rows they repeat, so set_ends finds each whole; without
         # both states every dependent row goes, and the solve checks the dropped rows after
