@@ -167,3 +167,32 @@ def test_reference_time_rows_scale_their_bounds_and_report_in_real_seconds():
                       "violation": 1.0, "unit": "rad/s"}]
     with pytest.raises(ValueError, match="1 parameters"):
         nlp.at([0.5, 1.0])
+
+
+def test_a_speed_sweep_plans_each_value_on_the_first_nlp(tmp_path, capsys):
+    """``unigait plan cyclic --sweep speed=...``: one verified plan per value, each after the first
+    warm-started from the one before and solved on the first one's NLP."""
+    import json
+
+    from unigait.cli import main
+
+    out = tmp_path / "sweep"
+    code = main(["plan", "cyclic", "--preset", "dynamic", "--sweep", "speed=0.4,0.44", "--quiet", "--no-report",
+                 "--out", str(out)])
+    assert code == 0
+    metas = [json.loads((out / f"speed_{v}" / "plan.json").read_text()) for v in ("0.4", "0.44")]
+    assert [m["gait"]["parameters"]["speed"] for m in metas] == [0.4, 0.44]
+    assert all(m["verification"]["pass"] for m in metas)
+    assert [m["gait"]["sweep"]["same_nlp"] for m in metas] == [False, True]
+    assert "warm_start" not in metas[0]["gait"] and metas[1]["gait"]["warm_start"]["from"] == str(out / "speed_0.4")
+    assert "same NLP" in capsys.readouterr().out
+
+
+def test_a_sweep_value_out_of_range_stops_before_any_plan(tmp_path, capsys):
+    from unigait.cli import main
+
+    out = tmp_path / "sweep"
+    assert main(["plan", "cyclic", "--sweep", "speed=0.4,1.5", "--quiet", "--no-report", "--out", str(out)]) == 2
+    assert "speed" in capsys.readouterr().err and not out.exists()
+    assert main(["plan", "cyclic", "--sweep", "speed", "--quiet", "--out", str(out)]) == 2
+    assert "expected name=v1,v2" in capsys.readouterr().err

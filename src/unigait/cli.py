@@ -51,16 +51,21 @@ PLAN_EXIT = ("exit status: 0 plan (and report) written; 2 error, no plan written
              "(retry with `unigait report DIR`)")
 
 
-def _planned(res, args: argparse.Namespace) -> int:
-    """Print a verified plan's verification table and summary, then write its report (unless
-    --no-report).  The plan is complete before the report starts; if the report fails, the plan
-    stays (it is valid), no report.html is left half-written, and the exit status is
-    REPORT_FAILED with a warning that says so and how to retry."""
+def _planned(res, args: argparse.Namespace, *, brief: bool = False) -> int:
+    """Print a verified plan's verification table and summary (``brief``: one line), then write
+    its report (unless --no-report).  The plan is complete before the report starts; if the
+    report fails, the plan stays (it is valid), no report.html is left half-written, and the exit
+    status is REPORT_FAILED with a warning that says so and how to retry."""
     from unigait.verify import format_report
 
-    print(format_report(res.verification))
-    print(res.summary)
-    print(f"plan written to {res.out}/", flush=True)
+    if brief:
+        checks = res.verification["checks"]
+        print(f"plan written to {res.out}/: {res.result.iterations} iterations, cost {res.result.objective:.4f}, "
+              f"verified ({sum(c['pass'] for c in checks)} of {len(checks)} checks passed)", flush=True)
+    else:
+        print(format_report(res.verification))
+        print(res.summary)
+        print(f"plan written to {res.out}/", flush=True)
     if getattr(args, "no_report", False):
         return 0
     from unigait.report.html import write_report
@@ -76,10 +81,71 @@ def _planned(res, args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep_values(text: str) -> tuple[str, list]:
+    """``--sweep NAME=V1,V2,...``: (NAME, [V1, V2, ...])."""
+    from unigait.errors import ParameterError
+    from unigait.gait.params import parse_value
+
+    name, sep, values = text.partition("=")
+    items = [v.strip() for v in values.split(",") if v.strip()]
+    if not sep or not name.strip() or not items:
+        raise ParameterError(f"--sweep {text!r}: expected name=v1,v2,..., e.g. --sweep speed=0.3,0.35,0.4")
+    return name.strip(), [parse_value(v) for v in items]
+
+
+def _plan_sweep(args: argparse.Namespace) -> int:
+    """Plan the cyclic step at each value of ``--sweep NAME=V1,V2,...`` into OUT/NAME_V: every
+    plan after the first warm-started from the one before (continuation), on the first one's NLP
+    where only its time scale or its rows' values change (``GaitProblem.with_params``).  Every
+    value is checked before the first solve; a plan that fails stops the sweep with the plans
+    before it written."""
+    import time
+
+    from unigait.gait.params import make_params
+    from unigait.plan import plan
+    from unigait.problem.cyclic import CyclicProblem
+    from unigait.robot import load_robot
+    from unigait.verify import verify_plan
+
+    name, values = _sweep_values(args.sweep)
+    base = _overrides(args.set, args.obstacle)
+    family = [make_params(args.preset, gait_file=args.gait, overrides={**base, name: v}) for v in values]
+    robot = load_robot(args.robot)
+    print(f"planning {len(values)} cyclic steps of {robot.name}, {name} = {', '.join(map(str, values))}", flush=True)
+    ipopt, problem, previous, rows, status = _ipopt(args), None, args.warm_start, [], 0
+    for value, params in zip(values, family):
+        out = Path(args.out) / f"{name}_{value}"
+        t0 = time.perf_counter()
+        problem = CyclicProblem(robot, params) if problem is None else problem.with_params(params)
+        same = problem.built is not problem
+        gait = {"kind": "cyclic", "preset": args.preset, "parameters": params.model_dump(),
+                "sweep": {"parameter": name, "value": value, "same_nlp": same}}
+        try:
+            res = plan(robot, problem, out, verbose=not args.quiet, verify_fn=verify_plan, ipopt=ipopt, gait=gait,
+                       warm_start=previous)
+        except UnigaitError as exc:
+            done = f"; the {len(rows)} plans before it are written" if rows else ""
+            raise UnigaitError(f"--sweep {name} = {value}: {exc}{done}") from exc
+        wall = time.perf_counter() - t0
+        r = res.result
+        rows.append((value, r.iterations, r.wall_time, wall, r.objective, res.verification["pass"], same, out))
+        status = max(status, _planned(res, args, brief=True))
+        previous = out
+    print(f"\n{name:>12s} {'iterations':>10s} {'IPOPT':>9s} {'in all':>9s} {'cost':>10s}  verified  same NLP  plan")
+    for value, its, ipopt_s, wall, cost, ok, same, out in rows:
+        print(f"{value!s:>12s} {its:10d} {ipopt_s:7.3f} s {wall:7.3f} s {cost:10.4f}  {'yes' if ok else 'no':>8s}  "
+              f"{'yes' if same else 'no':>7s}  {out}/")
+    print("('in all': building or re-using the problem, the warm start, IPOPT, writing and verifying the plan; "
+          "the report after it)")
+    return status
+
+
 def _plan_cyclic(args: argparse.Namespace) -> int:
     from unigait.gait.params import make_params
     from unigait.robot import load_robot
 
+    if args.sweep:
+        return _plan_sweep(args)
     params = make_params(args.preset, gait_file=args.gait, overrides=_overrides(args.set, args.obstacle))
     robot = load_robot(args.robot)
 
@@ -211,6 +277,9 @@ def build_parser() -> argparse.ArgumentParser:
     warm = ("start from a previous plan directory of the same gait (re-planning after a parameter change); "
             "its multipliers too when the problem's rows are the same")
     cyc.add_argument("--warm-start", metavar="DIR", default=None, help=warm)
+    cyc.add_argument("--sweep", metavar="NAME=V1,V2,...", default=None,
+                     help="plan one step per value of parameter NAME into OUT/NAME_V, each warm-started from the "
+                          "one before (on the same NLP where only speed or step height changes)")
     cyc.set_defaults(func=_plan_cyclic)
     helps = {"walk": "standing, start gait, N cyclic steps, stop gait, standing (paper Sect. 6.1)",
              "start": "from standing into the cyclic gait: start step and transition step",

@@ -112,9 +112,13 @@ SCREEN_TOL = 1e-8
 
 
 def screened_rows(nlp: NLP, names: tuple[str, ...]) -> np.ndarray:
-    """Mask (ng,) of the inequality rows named in ``names``."""
-    eq = nlp.lbg == nlp.ubg
-    return np.array([n in names for n in nlp.names]) & ~eq
+    """Mask (ng,) of the inequality rows named in ``names`` (kept by the NLP's rows for the next
+    solve: ``NLP.shared``)."""
+    key = ("screened", tuple(id(b.expr) for b in nlp.blocks), tuple(names))
+    named = nlp.shared.get(key)
+    if named is None:
+        named = nlp.shared[key] = (np.array([n in names for n in nlp.names], dtype=bool), [b.expr for b in nlp.blocks])
+    return named[0] & ~(nlp.lbg == nlp.ubg)
 
 
 def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None = None,

@@ -223,19 +223,18 @@ class NLP:
     def violations(self, g: np.ndarray) -> list[dict]:
         """Every row's violation (>= 0) with its name, time and phase, worst first (times [s] and
         values in real seconds: a reference-time row's divided by s^k)."""
-        out, i = [], 0
         s = self.time_scale
-        allv = self.row_violation(g)
         lbg, ubg = self.lbg, self.ubg
-        for b in self.blocks:
-            k = len(b.lb)
-            gv, viol = g[i : i + k], allv[i : i + k]
-            for j in np.nonzero(viol > 0)[0]:
-                unit = s ** -float(b.time_power[j])
-                out.append({"name": b.name[j], "t": float(s * b.t[j]), "phase": b.phase[j],
-                            "value": float(unit * gv[j]), "lb": float(unit * lbg[i + j]), "ub": float(unit * ubg[i + j]),
-                            "violation": float(unit * viol[j]), "unit": b.unit[j]})
-            i += k
+        allv = np.maximum(lbg - g, 0) + np.maximum(g - ubg, 0)
+        starts = np.cumsum([0] + [len(b.lb) for b in self.blocks])
+        out = []
+        for r in np.nonzero(allv > 0)[0]:  # the violated rows only (a solution has a few hundred at 1e-9)
+            bi = int(np.searchsorted(starts, r, side="right")) - 1
+            b, j = self.blocks[bi], int(r - starts[bi])
+            unit = s ** -float(b.time_power[j])
+            out.append({"name": b.name[j], "t": float(s * b.t[j]), "phase": b.phase[j],
+                        "value": float(unit * g[r]), "lb": float(unit * lbg[r]), "ub": float(unit * ubg[r]),
+                        "violation": float(unit * allv[r]), "unit": b.unit[j]})
         return sorted(out, key=lambda r: -r["violation"])
 
     def drop_dependent_linear_equalities(self, tol: float = 1e-9, consistency: float | None = 1e-7,
