@@ -45,50 +45,44 @@ def test_a_speed_change_reuses_the_nlp_at_another_time_scale(retimed):
 
 
 def test_the_retimed_nlp_is_the_nlp_built_at_the_new_speed(retimed, rng):
-    """At any x: the same cost, and every row the same up to the reference-time rows' factor
-    s^k, bounds included (rows in the same order)."""
+    """At any x: the same cost, rows and bounds (in the same order), in real units."""
     _, view, fresh = retimed
     assert [b.name for b in view.nlp.blocks] == [b.name for b in fresh.nlp.blocks]
     x0 = fresh.initial_guess()
-    s = view.nlp.time_scale
-    k = view.nlp.time_power
-    # the rows on rates per reference second (s times the real ones) or their derivatives: the
-    # rate limits (bounds s vmax) and zero rates or jumps (the same rows at any s)
-    assert {n for n, kk in zip(view.nlp.names, k) if kk} == {"joint velocity limit", "periodicity (mirror)",
-                                                            "wrench continuity", "normal force", "friction",
-                                                            "centre of pressure"}
+    # the rows written on rates per reference second (or their derivatives), divided by s^k: the
+    # rate limits, and zero rates or jumps
+    assert {n for n, kk in zip(view.nlp.names, view.nlp.time_power) if kk} == {
+        "joint velocity limit", "periodicity (mirror)", "wrench continuity", "normal force", "friction",
+        "centre of pressure"}
     for x in (x0, x0 + 0.01 * rng.standard_normal(x0.size)):
         gv, fv, lbv, ubv = _rows_and_cost(view, x)
         gf, ff, lbf, ubf = _rows_and_cost(fresh, x)
         assert fv == pytest.approx(ff, rel=1e-12)
-        scale = s ** k
-        np.testing.assert_allclose(gv, scale * gf, rtol=1e-10, atol=1e-9)
-        np.testing.assert_allclose(lbv, scale * lbf, rtol=1e-14)
-        np.testing.assert_allclose(ubv, scale * ubf, rtol=1e-14)
+        np.testing.assert_allclose(gv, gf, rtol=1e-10, atol=1e-9)
+        np.testing.assert_array_equal(lbv, lbf)
+        np.testing.assert_array_equal(ubv, ubf)
 
 
 def test_the_oracle_at_the_new_time_scale_equals_the_fresh_oracle(retimed, rng):
     """The built oracle, given the view's parameters, gives the fresh problem's values and
-    derivatives (rows scaled by s^k): the cores' time-scale rows follow p in the batches."""
+    derivatives: the cores' time-scale rows follow p in the batches, the linear rows' constant
+    Jacobians are scaled by s^-k."""
     built, view, fresh = retimed
     x = fresh.initial_guess() + 0.01 * rng.standard_normal(fresh.tr.offsets[-1])
     ob, of = Oracle(built.nlp), Oracle(fresh.nlp)
     assert ob._batches, "the core derivatives in batches (their parameter rows are what is tested)"
-    s = view.nlp.time_scale
-    D = s ** view.nlp.time_power
     lam = rng.standard_normal(ob.ng)
     for _ in range(2):  # and back: the parameters written into the batches' plans both ways
         gb, Jb = (np.array(ca.densify(v)) for v in ob.jac_g(x, view.nlp.p_value))
         gf, Jf = (np.array(ca.densify(v)) for v in of.jac_g(x, fresh.nlp.p_value))
-        np.testing.assert_allclose(gb.ravel(), D * gf.ravel(), rtol=1e-10, atol=1e-9)
-        assert np.abs(Jb - D[:, None] * Jf).max() <= 1e-9 * np.abs(Jf).max()
+        np.testing.assert_allclose(gb.ravel(), gf.ravel(), rtol=1e-10, atol=1e-9)
+        assert np.abs(Jb - Jf).max() <= 1e-9 * np.abs(Jf).max()
         fb, grad_b = (np.array(v).ravel() for v in ob.grad_f(x, view.nlp.p_value))
         ff, grad_f = (np.array(v).ravel() for v in of.grad_f(x, fresh.nlp.p_value))
         assert fb == pytest.approx(ff, rel=1e-12)
         np.testing.assert_allclose(grad_b, grad_f, rtol=1e-9, atol=1e-9 * np.abs(grad_f).max())
-        # the Lagrangian with the multipliers of the scaled rows: lam_f g_f = (lam / D) (D g_f)
         Hb = np.array(ca.densify(ob.hess_lag(x, view.nlp.p_value, 0.7, lam)))
-        Hf = np.array(ca.densify(of.hess_lag(x, fresh.nlp.p_value, 0.7, lam * D)))
+        Hf = np.array(ca.densify(of.hess_lag(x, fresh.nlp.p_value, 0.7, lam)))
         assert np.abs(Hb - Hf).max() <= 1e-9 * np.abs(Hf).max()
         g1 = np.array(ob.jac_g(x, built.nlp.p_value)[0]).ravel()  # at s = 1 again: the built rows
         np.testing.assert_allclose(g1, _rows_and_cost(built, x)[0], rtol=1e-10, atol=1e-9)
@@ -130,11 +124,10 @@ def test_a_step_height_change_sets_the_apex_rows_value_on_the_same_nlp(retimed, 
     np.testing.assert_array_equal(view.initial_guess(), x)
     gv, fv, lbv, ubv = _rows_and_cost(view, x)
     gf, ff, lbf, ubf = _rows_and_cost(fresh, x)
-    D = view.nlp.time_scale ** view.nlp.time_power
     assert fv == pytest.approx(ff, rel=1e-12)
-    np.testing.assert_allclose(gv, D * gf, rtol=1e-10, atol=1e-9)
-    np.testing.assert_allclose(lbv, D * lbf, rtol=1e-14)
-    np.testing.assert_allclose(ubv, D * ubf, rtol=1e-14)
+    np.testing.assert_allclose(gv, gf, rtol=1e-10, atol=1e-9)
+    np.testing.assert_array_equal(lbv, lbf)
+    np.testing.assert_array_equal(ubv, ubf)
     np.testing.assert_array_equal(built.nlp.lbg, before)
     assert not np.array_equal(view.nlp.lbg, before)
     with pytest.raises(ValueError, match="no equality rows named 'apex'"):
@@ -152,7 +145,7 @@ def test_other_changes_build_the_problem_anew(retimed, kid13):
     assert slow.built is slow and slow.tr.knots.size != built.tr.knots.size
 
 
-def test_reference_time_rows_scale_their_bounds_and_report_in_real_seconds():
+def test_reference_time_rows_are_real_rates_at_any_time_scale():
     x = ca.MX.sym("x", 2)
     p = ca.MX.sym("p", 1)
     nlp = NLP(x, p=p, p_names=("time_scale",))
@@ -160,11 +153,12 @@ def test_reference_time_rows_scale_their_bounds_and_report_in_real_seconds():
     nlp.add("angle limit", x, -3.0, 3.0, t=[0.5, 1.0], phase="a", unit="rad")
     half = nlp.at([0.5])
     assert nlp.time_scale == 1.0 and half.time_scale == 0.5
-    np.testing.assert_array_equal(half.ubg, [1.0, 1.0, 3.0, 3.0])
-    np.testing.assert_array_equal(nlp.ubg, [2.0, 2.0, 3.0, 3.0])
-    worst = half.violations(np.array([1.5, 0.0, 1.5, 0.0]))  # 1.5 per reference second: 3 rad/s
-    assert worst == [{"name": "rate limit", "t": 0.25, "phase": "a", "value": 3.0, "lb": -2.0, "ub": 2.0,
-                      "violation": 1.0, "unit": "rad/s"}]
+    np.testing.assert_array_equal(half.ubg, nlp.ubg)
+    g = half.rows_at(np.array([1.5, 0.0]))  # 1.5 rad per reference second: 3 rad/s at s = 0.5
+    np.testing.assert_allclose(g, [3.0, 0.0, 1.5, 0.0], rtol=1e-15)
+    np.testing.assert_allclose(nlp.rows_at(np.array([1.5, 0.0])), [1.5, 0.0, 1.5, 0.0], rtol=1e-15)
+    assert half.violations(g) == [{"name": "rate limit", "t": 0.25, "phase": "a", "value": 3.0, "lb": -2.0,
+                                   "ub": 2.0, "violation": 1.0, "unit": "rad/s"}]
     with pytest.raises(ValueError, match="1 parameters"):
         nlp.at([0.5, 1.0])
 

@@ -252,7 +252,7 @@ class Oracle:
         self.light_g = ca.Function("light_g", [x, Y, p], [g])
         self.light_f = ca.Function("light_f", [x, Y, p], [f])
         w = ca.vertcat(x, Y)
-        J = self._light_jacobian(g, w, nx, nY)
+        J = self._light_jacobian(g, w, nx, nY, p)
         # the rows' Jacobian without the rows (``light_g``), which IPOPT does not ask jac_g for
         # (``JacobianOnDemand``)
         self.light_first = ca.Function("light_first", [x, Y, p], [J[:, :nx], J[:, nx:]])
@@ -271,12 +271,13 @@ class Oracle:
         self.light_second = ca.Function(
             "light_second", [x, Y, p, sigma, lam], [H[:nx, :nx], H[:nx, nx:], H[nx:, nx:], mu])
 
-    def _light_jacobian(self, g: ca.SX, w: ca.SX, nx: int, nY: int) -> ca.SX:
+    def _light_jacobian(self, g: ca.SX, w: ca.SX, nx: int, nY: int, p: ca.SX) -> ca.SX:
         """d g / d(x, Y) (ng, nx + nY) of the light rows g.  Blocks of rows that are linear in x
         alone (joint angle and rate limits, the wrench grid: the start gait's 15 156 of 18 873
-        rows) have a constant Jacobian, read off their MX expressions (``NLP.linear_parts``); only
-        the others are differentiated here, in one SX Jacobian (the start gait's light rows
-        0.52 -> 0.16 s; before, one Jacobian in (x, Y) split was a quarter less than two)."""
+        rows) have a constant Jacobian, read off their MX expressions (``NLP.linear_parts``; rows
+        per reference second times s^-k, ``NLP.row_scale``, of the parameters p); only the others
+        are differentiated here, in one SX Jacobian (the start gait's light rows 0.52 -> 0.16 s;
+        before, one Jacobian in (x, Y) split was a quarter less than two)."""
         nlp = self.nlp
         lin = {bi: A for bi, (A, _) in nlp.linear_parts().items()}
         sizes = [len(b.lb) for b in nlp.blocks]
@@ -286,7 +287,11 @@ class Oracle:
         pieces, k = [], 0
         for bi, n in enumerate(sizes):
             if bi in lin:
-                pieces.append(ca.horzcat(ca.SX(lin[bi]), ca.SX(n, nY)))
+                A = ca.SX(lin[bi])  # of the block's expressions: the rows are those / s^k (NLP.row_expr)
+                b = nlp.blocks[bi]
+                if b.time_power.any():
+                    A = ca.mtimes(ca.diag(nlp.row_scale(b, p[nlp.p_names.index("time_scale")])), A)
+                pieces.append(ca.horzcat(A, ca.SX(n, nY)))
             else:
                 pieces.append(Jo[k: k + n, :])
                 k += n

@@ -19,8 +19,8 @@ class Block:
     t: np.ndarray
     phase: list[str]
     unit: list[str]
-    #: per row (k,) the power k of the time scale s in its unit: a row on rates per reference
-    #: second (``NLP``'s time scale) has k = 1, on accelerations 2; its bounds are lb s^k, ub s^k
+    #: per row (k,): ``expr`` is written per reference second^k (``NLP``'s time scale s): a rate
+    #: k = 1, an acceleration 2.  The row is expr / s^k, in real units like its bounds
     time_power: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     #: ``NLP.linear_parts``' answer, once asked: (A, c), or False where the rows are not linear
     linear: tuple | bool | None = field(default=None, repr=False, compare=False)
@@ -71,9 +71,10 @@ class NLP:
 
     Parameters p (MX symbol, ``p_names``): values the rows and the cost depend on that a solve
     may change without building the NLP again (``at``).  ``"time_scale"`` s [-]: the NLP's times
-    are reference seconds, a real second being s of them (``unigait.problem.transcription``);
-    rows with ``Block.time_power`` k have bounds scaled by s^k, and ``violations`` reports times
-    and values in real seconds."""
+    are reference seconds, a real one being s of them (``unigait.problem.transcription``); a
+    block whose expressions are written per reference second^k (``Block.time_power``) is the
+    row expr / s^k, so every row and bound is in real units at any s (the NLP built at another
+    speed, up to rounding), and ``violations`` reports real times."""
 
     def __init__(self, x: ca.MX, lifting=None, *, p: ca.MX | None = None, p_names: tuple[str, ...] = (),
                  p_value=None):
@@ -124,9 +125,9 @@ class NLP:
 
     def add(self, name: str, expr, lb, ub, *, t, phase, unit: str = "", time_power: int = 0) -> None:
         """Constraint rows lb <= expr <= ub; expr is (k,) or (k, m) (flattened column-major), t and
-        phase are per row or one for all.  time_power k (per row or one for all): the rows'
-        unit has s^-k, s the time scale (rates per reference second: 1); lb and ub are at time
-        scale 1 and scale with s^k (``Block.time_power``)."""
+        phase are per row or one for all.  time_power k (per row or one for all): expr is per
+        reference second^k (rates: 1), the row expr / s^k with s the time scale; lb and ub are
+        the row's, in real units (``Block.time_power``)."""
         expr = ca.vec(ca.MX(expr)) if not isinstance(expr, ca.MX) else ca.vec(expr)
         k = expr.shape[0]
         if k == 0:
@@ -166,8 +167,22 @@ class NLP:
 
     @property
     def g_lifted(self) -> ca.MX:
-        """Every block's rows stacked (ng,), of x and the lifting's symbols."""
-        return ca.vertcat(*[b.expr for b in self.blocks])
+        """Every block's rows stacked (ng,), of x, the lifting's symbols and the parameters (a
+        block with ``time_power`` divided by s^k)."""
+        return ca.vertcat(*[self.row_expr(b) for b in self.blocks])
+
+    def row_expr(self, b: Block) -> ca.MX:
+        """Block b's rows in real units: b.expr / s^k (``Block.time_power``)."""
+        if not b.time_power.any():
+            return b.expr
+        s = self.p[self.p_names.index("time_scale")]
+        return b.expr * ca.power(ca.repmat(s, len(b.lb), 1), ca.DM(-b.time_power.astype(float)))
+
+    def row_scale(self, b: Block, s) -> np.ndarray | ca.SX:
+        """s^-k (k,) of block b's rows at the time scale s (a number or a symbol)."""
+        if isinstance(s, (ca.SX, ca.MX)):
+            return ca.power(ca.repmat(s, len(b.lb), 1), ca.DM(-b.time_power.astype(float)))
+        return float(s) ** -b.time_power.astype(float)
 
     @property
     def f(self) -> ca.MX:
@@ -201,28 +216,21 @@ class NLP:
             return exprs
         return ca.Function("at_p", [self.x, self.p], list(exprs)).call([self.x, ca.DM(self.p_value)])
 
-    def _scaled(self, which: str) -> np.ndarray:
-        s = self.time_scale
-        return np.concatenate([getattr(b, which) * s ** b.time_power if s != 1.0 else getattr(b, which)
-                               for b in self.blocks])
-
     @property
     def lbg(self) -> np.ndarray:
-        """Lower bounds (ng,) at the parameters ``p_value``."""
-        return self._scaled("lb")
+        return np.concatenate([b.lb for b in self.blocks])
 
     @property
     def ubg(self) -> np.ndarray:
-        """Upper bounds (ng,) at the parameters ``p_value``."""
-        return self._scaled("ub")
+        return np.concatenate([b.ub for b in self.blocks])
 
     def row_violation(self, g: np.ndarray) -> np.ndarray:
         """Each row's violation (ng,) >= 0 at the row values g (ng,) [the row's own unit]."""
         return np.maximum(self.lbg - g, 0) + np.maximum(g - self.ubg, 0)
 
     def violations(self, g: np.ndarray) -> list[dict]:
-        """Every row's violation (>= 0) with its name, time and phase, worst first (times [s] and
-        values in real seconds: a reference-time row's divided by s^k)."""
+        """Every row's violation (>= 0) with its name, time and phase, worst first (times in real
+        seconds: s times the reference ones)."""
         s = self.time_scale
         lbg, ubg = self.lbg, self.ubg
         allv = np.maximum(lbg - g, 0) + np.maximum(g - ubg, 0)
@@ -231,10 +239,9 @@ class NLP:
         for r in np.nonzero(allv > 0)[0]:  # the violated rows only (a solution has a few hundred at 1e-9)
             bi = int(np.searchsorted(starts, r, side="right")) - 1
             b, j = self.blocks[bi], int(r - starts[bi])
-            unit = s ** -float(b.time_power[j])
             out.append({"name": b.name[j], "t": float(s * b.t[j]), "phase": b.phase[j],
-                        "value": float(unit * g[r]), "lb": float(unit * lbg[r]), "ub": float(unit * ubg[r]),
-                        "violation": float(unit * allv[r]), "unit": b.unit[j]})
+                        "value": float(g[r]), "lb": float(lbg[r]), "ub": float(ubg[r]),
+                        "violation": float(allv[r]), "unit": b.unit[j]})
         return sorted(out, key=lambda r: -r["violation"])
 
     def drop_dependent_linear_equalities(self, tol: float = 1e-9, consistency: float | None = 1e-7,
@@ -336,9 +343,9 @@ class NLP:
             return []
         g = np.array(ca.Function("dropped", [self.x], [ca.vertcat(*[b.expr for b in self.dropped_blocks])])(x)).ravel()
         sc = self.time_scale
-        lb, ub = (np.concatenate([getattr(b, k) * sc ** b.time_power for b in self.dropped_blocks]) for k in ("lb", "ub"))
-        v_unit = np.concatenate([sc ** -b.time_power.astype(float) for b in self.dropped_blocks])
-        v = v_unit * np.maximum(lb - g, g - ub)  # in real seconds
+        g = g * np.concatenate([self.row_scale(b, sc) for b in self.dropped_blocks])  # in real units
+        lb, ub = (np.concatenate([getattr(b, k) for b in self.dropped_blocks]) for k in ("lb", "ub"))
+        v = np.maximum(lb - g, g - ub)
         rows = [(b, r) for b in self.dropped_blocks for r in range(len(b.lb))]
         out = [{"name": b.name[r], "t": float(sc * b.t[r]), "phase": b.phase[r], "violation": float(v[i]),
                 "unit": b.unit[r]} for i, (b, r) in enumerate(rows) if not v[i] <= 1e-6]
