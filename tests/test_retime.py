@@ -190,3 +190,38 @@ def test_a_sweep_value_out_of_range_stops_before_any_plan(tmp_path, capsys):
     assert "speed" in capsys.readouterr().err and not out.exists()
     assert main(["plan", "cyclic", "--sweep", "speed", "--quiet", "--out", str(out)]) == 2
     assert "expected name=v1,v2" in capsys.readouterr().err
+
+
+def test_a_kick_speed_change_solves_the_same_kick_nlp_and_passes_the_verifier(kid13, tmp_path):
+    """The kick's ball position, speed and follow-through are its rows' values: another kick speed
+    is the built kick's NLP with that value (the rows and bounds of the kick built anew), and its
+    plan, warm-started from the first, passes the verifier."""
+    from unigait.gait.params import KickParams
+    from unigait.problem.kick import KickProblem
+
+    built = KickProblem(kid13, make_params("paper-kick", model=KickParams))
+    harder = make_params("paper-kick", model=KickParams, overrides={"kick_speed": 2.2})
+    view, fresh = built.with_params(harder), KickProblem(kid13, harder)
+    assert view.built is built and view.nlp.shared is built.nlp.shared
+    x = fresh.initial_guess()
+    gv, fv, lbv, ubv = _rows_and_cost(view, x)
+    gf, ff, lbf, ubf = _rows_and_cost(fresh, x)
+    assert fv == pytest.approx(ff, rel=1e-12)
+    np.testing.assert_allclose(gv, gf, rtol=1e-10, atol=1e-9)
+    np.testing.assert_array_equal(lbv, lbf)
+    first = {"kind": "kick", "preset": "paper-kick", "parameters": built.params.model_dump()}
+    plan(kid13, built, tmp_path / "first", gait=first, verbose=False, verify_fn=verify_plan)
+    known = oracle_of(built.nlp)
+    gait = {"kind": "kick", "preset": "paper-kick", "parameters": harder.model_dump()}
+    res = plan(kid13, view, tmp_path / "harder", gait=gait, verbose=False, verify_fn=verify_plan,
+               warm_start=tmp_path / "first")
+    assert res.verification["pass"] and res.result.stats["warm_start"]
+    assert oracle_of(view.nlp) is known  # (the kick screens no rows: its NLP's own oracle)
+
+
+def test_a_kick_sweep_checks_its_values_as_kick_parameters(tmp_path, capsys):
+    from unigait.cli import main
+
+    out = tmp_path / "kicks"
+    assert main(["plan", "kick", "--sweep", "kick_speed=2.0,9", "--quiet", "--no-report", "--out", str(out)]) == 2
+    assert "kick_speed" in capsys.readouterr().err and not out.exists()

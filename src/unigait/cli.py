@@ -93,32 +93,35 @@ def _sweep_values(text: str) -> tuple[str, list]:
     return name.strip(), [parse_value(v) for v in items]
 
 
-def _plan_sweep(args: argparse.Namespace) -> int:
-    """Plan the cyclic step at each value of ``--sweep NAME=V1,V2,...`` into OUT/NAME_V: every
-    plan after the first warm-started from the one before (continuation), on the first one's NLP
-    where only its time scale or its rows' values change (``GaitProblem.with_params``).  Every
-    value is checked before the first solve; a plan that fails stops the sweep with the plans
-    before it written."""
+def _plan_sweep(args: argparse.Namespace, kind: str) -> int:
+    """Plan the gait ``kind`` ("cyclic" or "kick") at each value of ``--sweep NAME=V1,V2,...``
+    into OUT/NAME_V: every plan after the first warm-started from the one before (continuation),
+    on the first one's NLP where only its time scale or its rows' values change
+    (``GaitProblem.with_params``).  Every value is checked before the first solve; a plan that
+    fails stops the sweep with the plans before it written."""
     import time
 
-    from unigait.gait.params import make_params
+    from unigait.gait.params import CyclicParams, KickParams, make_params
     from unigait.plan import plan
     from unigait.problem.cyclic import CyclicProblem
+    from unigait.problem.kick import KickProblem
     from unigait.robot import load_robot
     from unigait.verify import verify_plan
 
+    Problem, model = {"cyclic": (CyclicProblem, CyclicParams), "kick": (KickProblem, KickParams)}[kind]
     name, values = _sweep_values(args.sweep)
     base = _overrides(args.set, args.obstacle)
-    family = [make_params(args.preset, gait_file=args.gait, overrides={**base, name: v}) for v in values]
+    family = [make_params(args.preset, gait_file=args.gait, overrides={**base, name: v}, model=model) for v in values]
     robot = load_robot(args.robot)
-    print(f"planning {len(values)} cyclic steps of {robot.name}, {name} = {', '.join(map(str, values))}", flush=True)
+    what = "cyclic steps" if kind == "cyclic" else "kicks"
+    print(f"planning {len(values)} {what} of {robot.name}, {name} = {', '.join(map(str, values))}", flush=True)
     ipopt, problem, previous, rows, status = _ipopt(args), None, args.warm_start, [], 0
     for value, params in zip(values, family):
         out = Path(args.out) / f"{name}_{value}"
         t0 = time.perf_counter()
-        problem = CyclicProblem(robot, params) if problem is None else problem.with_params(params)
+        problem = Problem(robot, params) if problem is None else problem.with_params(params)
         same = problem.built is not problem
-        gait = {"kind": "cyclic", "preset": args.preset, "parameters": params.model_dump(),
+        gait = {"kind": kind, "preset": args.preset, "parameters": params.model_dump(),
                 "sweep": {"parameter": name, "value": value, "same_nlp": same}}
         try:
             res = plan(robot, problem, out, verbose=not args.quiet, verify_fn=verify_plan, ipopt=ipopt, gait=gait,
@@ -145,7 +148,7 @@ def _plan_cyclic(args: argparse.Namespace) -> int:
     from unigait.robot import load_robot
 
     if args.sweep:
-        return _plan_sweep(args)
+        return _plan_sweep(args, "cyclic")
     params = make_params(args.preset, gait_file=args.gait, overrides=_overrides(args.set, args.obstacle))
     robot = load_robot(args.robot)
 
@@ -200,6 +203,8 @@ def _plan_kick(args: argparse.Namespace) -> int:
     from unigait.robot import load_robot
     from unigait.verify import verify_plan
 
+    if args.sweep:
+        return _plan_sweep(args, "kick")
     params = make_params(args.preset, gait_file=args.gait, overrides=_overrides(args.set, args.obstacle), model=KickParams)
     robot = load_robot(args.robot)
     print(f"planning a kick of {robot.name}: ball at ({params.ball_x}, {params.ball_y}) m, {params.kick_speed} m/s",
@@ -277,9 +282,10 @@ def build_parser() -> argparse.ArgumentParser:
     warm = ("start from a previous plan directory of the same gait (re-planning after a parameter change); "
             "its multipliers too when the problem's rows are the same")
     cyc.add_argument("--warm-start", metavar="DIR", default=None, help=warm)
+    sweep = ("plan one gait per value of parameter NAME into OUT/NAME_V, each warm-started from the one before "
+             "(on the same NLP where only {})")
     cyc.add_argument("--sweep", metavar="NAME=V1,V2,...", default=None,
-                     help="plan one step per value of parameter NAME into OUT/NAME_V, each warm-started from the "
-                          "one before (on the same NLP where only speed or step height changes)")
+                     help=sweep.format("speed or step height changes"))
     cyc.set_defaults(func=_plan_cyclic)
     helps = {"walk": "standing, start gait, N cyclic steps, stop gait, standing (paper Sect. 6.1)",
              "start": "from standing into the cyclic gait: start step and transition step",
@@ -301,6 +307,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="paper-kick: ball at (0.02, 0.065) m, 2 m/s (default)")
     common(kick, "out/kick")
     kick.add_argument("--warm-start", metavar="DIR", default=None, help=warm)
+    kick.add_argument("--sweep", metavar="NAME=V1,V2,...", default=None,
+                      help=sweep.format("ball_x, kick_speed or follow_through changes"))
     kick.set_defaults(func=_plan_kick)
 
     ver = sub.add_parser("verify", help="re-check a plan directory with Pinocchio")

@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 from unigait.gait.kick import check_kick, kick_schedule
 from unigait.gait.params import KickParams
+from unigait.gait.schedule import Schedule
 from unigait.problem import terms
 from unigait.problem.base import GaitProblem
 from unigait.problem.guess import Pchip, fit_joint_guess, wrench_guess
@@ -37,12 +38,23 @@ class KickProblem(GaitProblem):
     # contact at t2 and t6 with q(t6) = q(t2)); measured: power basis, all rows: 95 iterations
     spline_basis = "power"
     drop_dependent_rows = False
+    # the ball's x, the kick speed and the follow-through are rows' values: a re-plan of them
+    # solves the same NLP (``GaitProblem.with_params``)
+    value_fields = ("ball_x", "kick_speed", "follow_through")
 
     def __init__(self, robot: Robot, params: KickParams, *, nodefns: NodeFunctions | None = None):
         check_kick(robot, params)
         self.q0: np.ndarray | None = None
         schedule = kick_schedule(robot, params)
         super().__init__(robot, params, schedule, nodefns=nodefns)
+
+    def schedule_for(self, params: KickParams) -> Schedule:
+        check_kick(self.robot, params)
+        return kick_schedule(self.robot, params)
+
+    def row_values(self, params: KickParams) -> dict[str, float]:
+        return {"toe at the ball (x)": params.ball_x, "kick speed (x)": params.kick_speed,
+                "toe at x_max (x)": params.ball_x + params.follow_through}
 
     def toe(self, t: float, phase: str):
         """Kicking toe-edge midpoint: position (3,), velocity (3,) [m, m/s] (MX) at t."""
@@ -83,11 +95,14 @@ class KickProblem(GaitProblem):
                        t=t3, phase="swing", unit="m")
         self.nlp.equal("at rest at H_max (rates)", tr.joints(t3, 1).T, t=t3, phase="swing", unit="rad/s", time_power=1)
         # Eq. 28: toe at the ball with v_max along x;  Eq. 29: x_max with zero x speed
+        # (the ball, the speed and x_max in the rows' values: ``row_values``)
+        values = self.row_values(p)
         pt, vt = self.toe(ev["t4_ball"], "brake")
-        self.nlp.equal("toe at the ball (x)", pt[0] - p.ball_x, t=ev["t4_ball"], phase="brake", unit="m")
-        self.nlp.equal("kick speed (x)", vt[0] - p.kick_speed, t=ev["t4_ball"], phase="brake", unit="m/s")
+        self.nlp.equal("toe at the ball (x)", pt[0], values["toe at the ball (x)"], t=ev["t4_ball"], phase="brake",
+                       unit="m")
+        self.nlp.equal("kick speed (x)", vt[0], values["kick speed (x)"], t=ev["t4_ball"], phase="brake", unit="m/s")
         pt, vt = self.toe(ev["t5_x_max"], "return")
-        self.nlp.equal("toe at x_max (x)", pt[0] - (p.ball_x + p.follow_through), t=ev["t5_x_max"], phase="return",
+        self.nlp.equal("toe at x_max (x)", pt[0], values["toe at x_max (x)"], t=ev["t5_x_max"], phase="return",
                        unit="m")
         self.nlp.equal("toe at rest along x at x_max", vt[0], t=ev["t5_x_max"], phase="return", unit="m/s")
         # the foot lands flat (its contact rows at the start of 'back') and unloaded at t6
