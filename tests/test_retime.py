@@ -225,3 +225,17 @@ def test_a_kick_sweep_checks_its_values_as_kick_parameters(tmp_path, capsys):
     out = tmp_path / "kicks"
     assert main(["plan", "kick", "--sweep", "kick_speed=2.0,9", "--quiet", "--no-report", "--out", str(out)]) == 2
     assert "kick_speed" in capsys.readouterr().err and not out.exists()
+
+
+def test_the_rows_through_a_screened_oracle_are_the_whole_nlps(retimed, rng):
+    """``Oracle.rows_of``: a screened solve's oracle gives its whole NLP's rows (the left-out
+    ones too) through the compiled cores, as ``NLP.rows_at`` does in CasADi's VM, at any scale."""
+    _, view, fresh = retimed
+    sub = view.nlp.rows(~screened_rows(view.nlp, view.screened_rows))
+    orc = oracle_of(sub)
+    x = fresh.initial_guess() + 0.01 * rng.standard_normal(fresh.tr.offsets[-1])
+    for nlp in (view.nlp, view.built.nlp):
+        np.testing.assert_allclose(orc.rows_of(nlp, x, nlp.p_value), nlp.rows_at(x), rtol=1e-12, atol=1e-10)
+    np.testing.assert_allclose(orc.rows(x, view.nlp.p_value), sub.rows_at(x), rtol=1e-12, atol=1e-10)
+    with pytest.raises(ValueError, match="another lifting"):
+        orc.rows_of(fresh.nlp, x, fresh.nlp.p_value)

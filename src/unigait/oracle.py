@@ -237,11 +237,7 @@ class Oracle:
         Hessian of the light Lagrangian with the multipliers mu of the core outputs."""
         nlp, lay = self.nlp, self.layout
         nx, nY = nlp.x.shape[0], lay.nY
-        Yall = ca.MX.sym("Y", nY)
-        args = [ca.reshape(Yall[ca.DM(sl.tolist())], g.Y.shape[0], g.Y.shape[1])
-                for sl, g in zip(lay.group_slices, nlp.lifting.groups)]
-        inner = ca.Function("lifted_rows", [nlp.x, nlp.p, *nlp.lifting.symbols()], [nlp.g_lifted, nlp.f_lifted])
-        light = ca.Function("light", [nlp.x, Yall, nlp.p], inner.call([nlp.x, nlp.p, *args])).expand()
+        light = self._light_function(nlp, [nlp.g_lifted, nlp.f_lifted])
         x, Y, p = ca.SX.sym("x", nx), ca.SX.sym("Y", nY), ca.SX.sym("p", nlp.p.numel())
         g, f = light(x, Y, p)
         ng = g.shape[0]
@@ -270,6 +266,16 @@ class Oracle:
         mu = ca.mtimes(J[:, nx:].T, lam) + sigma * gw[nx:]  # d/dY of the light Lagrangian, every row
         self.light_second = ca.Function(
             "light_second", [x, Y, p, sigma, lam], [H[:nx, :nx], H[:nx, nx:], H[nx:, nx:], mu])
+
+    def _light_function(self, nlp: NLP, outs: list[ca.MX]) -> ca.Function:
+        """outs (of nlp's x, p and its lifting's symbols) as an SX Function of (x, Y_all, p), Y_all
+        the stacked core outputs of this oracle's layout (nlp's lifting is this oracle's)."""
+        lay = self.layout
+        Yall = ca.MX.sym("Y", lay.nY)
+        args = [ca.reshape(Yall[ca.DM(sl.tolist())], g.Y.shape[0], g.Y.shape[1])
+                for sl, g in zip(lay.group_slices, nlp.lifting.groups)]
+        inner = ca.Function("lifted_rows", [nlp.x, nlp.p, *nlp.lifting.symbols()], outs)
+        return ca.Function("light", [nlp.x, Yall, nlp.p], inner.call([nlp.x, nlp.p, *args])).expand()
 
     def _light_jacobian(self, g: ca.SX, w: ca.SX, nx: int, nY: int, p: ca.SX) -> ca.SX:
         """d g / d(x, Y) (ng, nx + nY) of the light rows g.  Blocks of rows that are linear in x
@@ -330,6 +336,7 @@ class Oracle:
             Yk = self._batch("core_values", Z, [("y", M) for M in Yk], memo=True)
             Jk = self._batch("core_jacobians", Z, [("jac", J) for J in Jk], memo=True)
         Y = ca.vertcat(*[ca.vec(M) for M in Yk])
+        self._values = ca.Function("core_values", [x, p], [Y])  # (``rows_of``)
 
         @functools.cache
         def JC():  # (nY, nZ) block-diagonal, for CasADi's products (the kernels take Jk as they are)
@@ -432,6 +439,26 @@ class Oracle:
         self._batches.append(fn)  # kept alive here (a Python callback)
         out = fn(*[Z] + ([] if W is None else [W]) + ([self.p] if nP else []))
         return list(out) if isinstance(out, (list, tuple)) else [out]
+
+    def rows(self, x: np.ndarray, p) -> np.ndarray:
+        """The rows g (ng,) at x (nx,) and the parameters p, through the compiled cores."""
+        fn = self.__dict__.get("_rows")
+        if fn is None:
+            fn = self._rows = ca.Function("rows", [self.x, self.p], [self.g])
+        return np.array(fn(x, p)).ravel()
+
+    def rows_of(self, nlp: NLP, x: np.ndarray, p) -> np.ndarray:
+        """The rows (ng_nlp,) of ``nlp``, an NLP with this oracle's lifting (the screened solve's
+        whole NLP), at x and p: the cores' values through this oracle's compiled cores, the rows
+        by an SX Function of (x, Y, p) made once for nlp's rows (kept in ``nlp.shared``): the
+        dynamic step's whole rows 3.6 -> 0.5 ms against ``NLP.rows_at``."""
+        if nlp.lifting is not self.nlp.lifting:
+            raise ValueError("rows_of: the NLP has another lifting than the oracle's")
+        key = ("light_rows", tuple(id(b.expr) for b in nlp.blocks))
+        hit = nlp.shared.get(key)
+        if hit is None:
+            hit = nlp.shared[key] = (self._light_function(nlp, [nlp.g_lifted]), [b.expr for b in nlp.blocks])
+        return np.array(hit[0](x, self._values(x, p), p)).ravel()
 
     # ---------------------------------------------------------------- nlpsol
     def nlpsol_input(self) -> dict:

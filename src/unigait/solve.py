@@ -165,7 +165,8 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
         x = res.x
         lam = np.zeros(ng)
         lam[~out] = res.lam_g
-        g = nlp.rows_at(x)
+        lifted = oracle and nlp.lifting is not None and nlp.lifting.groups
+        g = oracle_of(sub).rows_of(nlp, x, nlp.p_value) if lifted else nlp.rows_at(x)
         viol = nlp.row_violation(g)
         late = out & (viol > SCREEN_TOL)
         if not late.any():
@@ -191,10 +192,15 @@ def _add_round(a: SolveResult, b: SolveResult) -> SolveResult:
                        b.max_violation, stats, b.lam_g)
 
 
-def row_violation(nlp: NLP, x: np.ndarray) -> float:
+def row_violation(nlp: NLP, x: np.ndarray, *, oracle: bool = False) -> float:
     """The largest violation of a row of ``nlp`` (equality or inequality) at x (nx,) [the row's
-    own unit]; 0 where every one holds."""
-    return float(nlp.row_violation(nlp.rows_at(x)).max(initial=0.0))
+    own unit]; 0 where every one holds.  oracle: the rows by the NLP's oracle (``oracle_of``,
+    compiled cores: 3.9 -> 0.4 ms on the dynamic step), where it is lifted."""
+    if oracle and nlp.lifting is not None and nlp.lifting.groups:
+        g = oracle_of(nlp).rows(x, nlp.p_value)
+    else:
+        g = nlp.rows_at(x)
+    return float(nlp.row_violation(g).max(initial=0.0))
 
 
 def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, oracle: bool,
@@ -208,7 +214,7 @@ def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, 
     cold = {**DEFAULT_IPOPT, **(ipopt or {})}
     if lam_g0 is None:
         return _solve_once(nlp, x0, verbose=verbose, opts=cold, oracle=oracle)
-    v0 = row_violation(nlp, x0)
+    v0 = row_violation(nlp, x0, oracle=oracle)
     opts = {**DEFAULT_IPOPT, **WARM_IPOPT, **(WARM_INFEASIBLE_IPOPT if v0 > WARM_INFEASIBLE_TOL else {}),
             **(ipopt or {})}
     opts["max_iter"] = min(int(opts["max_iter"]), WARM_MAX_ITER)

@@ -61,8 +61,28 @@ class Polygon:
         return {"vertices": self.vertices.tolist(), "A": self.A.tolist(), "b": self.b.tolist()}
 
 
+#: Polygons made, by their points and margin (``support_polygon``): a re-plan's schedule has its
+#: first plan's footholds (1.7 of the cyclic schedule's 2.2 ms)
+_POLYGONS: dict[tuple, Polygon] = {}
+
+
 def support_polygon(points: np.ndarray, margin: float) -> Polygon:
-    """Convex hull of ground points (k, 2), each edge moved inward by ``margin`` [m]."""
+    """Convex hull of ground points (k, 2), each edge moved inward by ``margin`` [m]; made once
+    for the same points and margin (its arrays read-only)."""
+    points = np.asarray(points, dtype=float)
+    key = (points.shape, points.tobytes(), float(margin))
+    hit = _POLYGONS.get(key)
+    if hit is None:
+        hit = _support_polygon(points, margin)
+        for a in (hit.vertices, hit.A, hit.b):
+            a.setflags(write=False)
+        if len(_POLYGONS) >= 1024:  # a long session of many footholds: start again
+            _POLYGONS.clear()
+        _POLYGONS[key] = hit
+    return hit
+
+
+def _support_polygon(points: np.ndarray, margin: float) -> Polygon:
     # qhull, here and not at the top: scipy.spatial takes 0.13-0.3 s to import.  Its vertices'
     # order (counter-clockwise from a vertex of qhull's choosing) orders the ZMP rows, and so the
     # solver's rounding: a monotone chain from the least x, y or greatest x or y took 323 to 330
