@@ -421,7 +421,8 @@ def warm(presets: list[str], repeats: int, change: str = "speed=1.1") -> None:
     plan (``unigait.warm``: primal and, for the same rows, dual) against cold, side by side,
     medians of ``repeats``.  Times are IPOPT wall times; 'guess' is the warm start's mapping, and
     'build' and 'set-up' what a warm re-plan costs besides IPOPT in a process that has planned
-    before (``CyclicProblem``, and the solver's set-up: ``stats["t_setup"]``); 'in all' is the
+    before (``CyclicProblem``, and the solver's set-up, its oracle where it is new:
+    ``stats["t_setup"]``); 'in all' is the
     re-plan's wall time from the new parameters to the solution (``problem.solve``, screening
     and its row checks included).  Row 'reused': the same warm re-plan on the first plan's NLP
     (``GaitProblem.with_params``: at a new time scale, or with new row values; 'build' is that

@@ -214,7 +214,9 @@ def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, 
     cold = {**DEFAULT_IPOPT, **(ipopt or {})}
     if lam_g0 is None:
         return _solve_once(nlp, x0, verbose=verbose, opts=cold, oracle=oracle)
+    t_oracle = time.perf_counter()  # the row check below builds the oracle where it is new: set-up
     v0 = row_violation(nlp, x0, oracle=oracle)
+    t_oracle = time.perf_counter() - t_oracle
     opts = {**DEFAULT_IPOPT, **WARM_IPOPT, **(WARM_INFEASIBLE_IPOPT if v0 > WARM_INFEASIBLE_TOL else {}),
             **(ipopt or {})}
     opts["max_iter"] = min(int(opts["max_iter"]), WARM_MAX_ITER)
@@ -222,6 +224,7 @@ def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, 
     try:
         res = _solve_once(nlp, x0, verbose=verbose, opts=opts, oracle=oracle, lam_g0=lam_g0)
         res.stats["warm_guess_violation"] = v0
+        res.stats["t_setup"] += t_oracle
         return res
     except SolveError as exc:
         spent = time.perf_counter() - t0
