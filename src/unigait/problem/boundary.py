@@ -127,5 +127,5 @@ class Boundary:
         n = self.robot.n
         for name, v, d, unit in zip(state_row_names(what), (q, dq, ddq), range(3), ("rad", "rad/s", "rad/s^2")):
             value = np.full(n, np.nan) if v is None else np.asarray(v, dtype=float)
-            # rates per reference second: the values scale with the time scale s^d (Block.time_power)
+            # rates per reference second, divided by s^d in the rows (Block.time_power): the values real
             self.nlp.equal(name, self.tr.joints(t, d).T, value, t=t, phase=ph.name, unit=unit, time_power=d)

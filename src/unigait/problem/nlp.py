@@ -94,7 +94,7 @@ class NLP:
 
     @property
     def time_scale(self) -> float:
-        """s [-]: real seconds per reference second are 1 / s (1 without a "time_scale" parameter)."""
+        """s [-]: a reference second lasts s real seconds (1 without a "time_scale" parameter)."""
         return float(self.p_value[self.p_names.index("time_scale")]) if "time_scale" in self.p_names else 1.0
 
     def at(self, p_value) -> NLP:
@@ -109,7 +109,7 @@ class NLP:
 
     def with_values(self, values: dict[str, float]) -> NLP:
         """This NLP (``at``: the same expressions and caches) with the equality rows named in
-        ``values`` set to those values (their unit, at time scale 1), in copies of their blocks:
+        ``values`` set to those values (in their unit), in copies of their blocks:
         this NLP's bounds do not change.  ValueError for a name no equality block has."""
         out = copy.copy(self)
         out.blocks = list(self.blocks)

@@ -144,7 +144,7 @@ def add_limits(nlp: NLP, tr: Transcription, per_section: int = 16, *, hull: bool
     else:
         nlp.add("joint angle limit", tr.joints(t, 0), np.tile(r.lower, (len(t), 1)).ravel("F"),
                 np.tile(r.upper, (len(t), 1)).ravel("F"), t=np.tile(t, r.n), phase=names * r.n, unit="rad")
-    # the rates per reference second: the bounds scale with the time scale (Block.time_power)
+    # rates per reference second, divided by the time scale in the rows (Block.time_power)
     nlp.add("joint velocity limit", tr.joints(t, 1), np.tile(-vmax, (len(t), 1)).ravel("F"),
             np.tile(vmax, (len(t), 1)).ravel("F"), t=np.tile(t, r.n), phase=names * r.n, unit="rad/s", time_power=1)
 

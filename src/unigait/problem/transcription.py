@@ -14,11 +14,12 @@ group in one call.
 Time: every time here (knots, nodes, ``joints(t, d)``'s derivatives) is in reference seconds, and
 the NLP's parameter ``time_scale`` s (``self.p``) says how long the motion really lasts: a time t
 of the transcription is the real time s t, and a rate per real second is the rate per reference
-second divided by s (an acceleration by s^2).  The node and motion functions get the real rates (their
-cores divide by s: ``unigait.problem.nodes.TIME_ROW``), the cost's quadrature weights are s times
-the reference ones, and rows on the rates themselves (joint velocity limits) have bounds scaled
-by s (``Block.time_power``).  Built at s = 1 the transcription is the motion in real seconds; the
-same NLP at another s is the same motion played 1 / s times as fast (``GaitProblem.with_params``).
+second divided by s (an acceleration by s^2).  The node and motion functions get the real rates
+(their cores divide by s: ``unigait.problem.nodes.TIME_ROW``), the cost's quadrature weights are s
+times the reference ones, and rows written on the rates themselves (joint velocity limits, zero
+rates) are divided by s^k in the NLP (``Block.time_power``), so every row is in real units.  Built
+at s = 1 the transcription is the motion in real seconds; the same NLP at another s is the same
+motion played 1 / s times as fast (``GaitProblem.with_params``).
 
 With ``lifted=True`` the node and motion functions are not inlined: every use registers an
 evaluation group with ``self.lifting`` (see ``unigait.problem.lifting``) and the rows see its
