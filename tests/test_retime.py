@@ -239,3 +239,27 @@ def test_the_rows_through_a_screened_oracle_are_the_whole_nlps(retimed, rng):
     np.testing.assert_allclose(orc.rows(x, view.nlp.p_value), sub.rows_at(x), rtol=1e-12, atol=1e-10)
     with pytest.raises(ValueError, match="another lifting"):
         orc.rows_of(fresh.nlp, x, fresh.nlp.p_value)
+
+
+def test_a_failed_sweep_plan_stops_it_and_lists_the_plans_before(tmp_path, capsys, monkeypatch):
+    """The second plan fails (its solve is made to raise): the first stays written and is listed,
+    the error names the value, and the exit status is 2."""
+    import unigait.plan
+    from unigait.cli import main
+    from unigait.solve import SolveError
+
+    real, calls = unigait.plan.plan, []
+
+    def second_fails(*a, **kw):
+        calls.append(1)
+        if len(calls) == 2:
+            raise SolveError("Maximum_Iterations_Exceeded", [], 3)
+        return real(*a, **kw)
+
+    monkeypatch.setattr(unigait.plan, "plan", second_fails)
+    out = tmp_path / "sweep"
+    assert main(["plan", "cyclic", "--sweep", "speed=0.4,0.44", "--quiet", "--no-report", "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert "--sweep speed = 0.44" in captured.err and "the 1 plans before it are written" in captured.err
+    assert (out / "speed_0.4" / "plan.json").exists() and not (out / "speed_0.44").exists()
+    assert f"{out / 'speed_0.4'}/" in captured.out

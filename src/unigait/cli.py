@@ -127,20 +127,27 @@ def _plan_sweep(args: argparse.Namespace, kind: str) -> int:
             res = plan(robot, problem, out, verbose=not args.quiet, verify_fn=verify_plan, ipopt=ipopt, gait=gait,
                        warm_start=previous)
         except UnigaitError as exc:
-            done = f"; the {len(rows)} plans before it are written" if rows else ""
+            done = f"; the {len(rows)} plans before it are written (above)" if rows else ""
+            if rows:
+                _sweep_table(name, rows)
             raise UnigaitError(f"--sweep {name} = {value}: {exc}{done}") from exc
         wall = time.perf_counter() - t0
         r = res.result
         rows.append((value, r.iterations, r.wall_time, wall, r.objective, res.verification["pass"], same, out))
         status = max(status, _planned(res, args, brief=True))
         previous = out
+    _sweep_table(name, rows)
+    return status
+
+
+def _sweep_table(name: str, rows: list[tuple]) -> None:
+    """The sweep's plans so far, a line each (``_plan_sweep``)."""
     print(f"\n{name:>12s} {'iterations':>10s} {'IPOPT':>9s} {'in all':>9s} {'cost':>10s}  verified  same NLP  plan")
     for value, its, ipopt_s, wall, cost, ok, same, out in rows:
         print(f"{value!s:>12s} {its:10d} {ipopt_s:7.3f} s {wall:7.3f} s {cost:10.4f}  {'yes' if ok else 'no':>8s}  "
               f"{'yes' if same else 'no':>7s}  {out}/")
     print("('in all': building or re-using the problem, the warm start, IPOPT, writing and verifying the plan; "
-          "the report after it)")
-    return status
+          "the report after it)", flush=True)
 
 
 def _plan_cyclic(args: argparse.Namespace) -> int:
