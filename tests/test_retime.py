@@ -32,6 +32,16 @@ def _rows_and_cost(problem, x):
     return g, float(ca.Function("f", [nlp.x], [nlp.f])(x)), nlp.lbg, nlp.ubg
 
 
+def _assert_same_rows(view, fresh, x):
+    """The same cost, rows (to rounding) and bounds (to the bit) at x in both problems."""
+    gv, fv, lbv, ubv = _rows_and_cost(view, x)
+    gf, ff, lbf, ubf = _rows_and_cost(fresh, x)
+    assert fv == pytest.approx(ff, rel=1e-12)
+    np.testing.assert_allclose(gv, gf, rtol=1e-10, atol=1e-9)
+    np.testing.assert_array_equal(lbv, lbf)
+    np.testing.assert_array_equal(ubv, ubf)
+
+
 def test_a_speed_change_reuses_the_nlp_at_another_time_scale(retimed):
     built, view, fresh = retimed
     assert view is not built and view.built is built
@@ -55,12 +65,7 @@ def test_the_retimed_nlp_is_the_nlp_built_at_the_new_speed(retimed, rng):
         "joint velocity limit", "periodicity (mirror)", "wrench continuity", "normal force", "friction",
         "centre of pressure"}
     for x in (x0, x0 + 0.01 * rng.standard_normal(x0.size)):
-        gv, fv, lbv, ubv = _rows_and_cost(view, x)
-        gf, ff, lbf, ubf = _rows_and_cost(fresh, x)
-        assert fv == pytest.approx(ff, rel=1e-12)
-        np.testing.assert_allclose(gv, gf, rtol=1e-10, atol=1e-9)
-        np.testing.assert_array_equal(lbv, lbf)
-        np.testing.assert_array_equal(ubv, ubf)
+        _assert_same_rows(view, fresh, x)
 
 
 def test_the_oracle_at_the_new_time_scale_equals_the_fresh_oracle(retimed, rng):
@@ -122,12 +127,7 @@ def test_a_step_height_change_sets_the_apex_rows_value_on_the_same_nlp(retimed, 
     before = built.nlp.lbg.copy()
     x = fresh.initial_guess()
     np.testing.assert_array_equal(view.initial_guess(), x)
-    gv, fv, lbv, ubv = _rows_and_cost(view, x)
-    gf, ff, lbf, ubf = _rows_and_cost(fresh, x)
-    assert fv == pytest.approx(ff, rel=1e-12)
-    np.testing.assert_allclose(gv, gf, rtol=1e-10, atol=1e-9)
-    np.testing.assert_array_equal(lbv, lbf)
-    np.testing.assert_array_equal(ubv, ubf)
+    _assert_same_rows(view, fresh, x)
     np.testing.assert_array_equal(built.nlp.lbg, before)
     assert not np.array_equal(view.nlp.lbg, before)
     with pytest.raises(ValueError, match="no equality rows named 'apex'"):
@@ -204,11 +204,7 @@ def test_a_kick_speed_change_solves_the_same_kick_nlp_and_passes_the_verifier(ki
     view, fresh = built.with_params(harder), KickProblem(kid13, harder)
     assert view.built is built and view.nlp.shared is built.nlp.shared
     x = fresh.initial_guess()
-    gv, fv, lbv, ubv = _rows_and_cost(view, x)
-    gf, ff, lbf, ubf = _rows_and_cost(fresh, x)
-    assert fv == pytest.approx(ff, rel=1e-12)
-    np.testing.assert_allclose(gv, gf, rtol=1e-10, atol=1e-9)
-    np.testing.assert_array_equal(lbv, lbf)
+    _assert_same_rows(view, fresh, x)
     first = {"kind": "kick", "preset": "paper-kick", "parameters": built.params.model_dump()}
     plan(kid13, built, tmp_path / "first", gait=first, verbose=False, verify_fn=verify_plan)
     known = oracle_of(built.nlp)

@@ -296,7 +296,7 @@ class Oracle:
                 A = ca.SX(lin[bi])  # of the block's expressions: the rows are those / s^k (NLP.row_expr)
                 b = nlp.blocks[bi]
                 if b.time_power.any():
-                    A = ca.mtimes(ca.diag(nlp.row_scale(b, p[nlp.p_names.index("time_scale")])), A)
+                    A = ca.mtimes(ca.diag(nlp.row_scale(b, p[nlp.time_index])), A)
                 pieces.append(ca.horzcat(A, ca.SX(n, nY)))
             else:
                 pieces.append(Jo[k: k + n, :])

@@ -77,7 +77,7 @@ def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled:
     structured oracle (``unigait.oracle``; compiled core functions unless ``compiled`` is False);
     else CasADi derives the whole NLP, expanded to one SX graph.  ``ipopt_options`` are IPOPT's own
     (unigait's ``linear_solver`` "condensed" already resolved: ``unigait.linsol.ipopt_options``)."""
-    if oracle and nlp.lifting is not None and nlp.lifting.groups:
+    if oracle and has_oracle(nlp):
         orc = oracle_of(nlp, compiled=compiled)
         solver = ca.nlpsol("unigait", "ipopt", orc.nlpsol_input(),
                            {"ipopt": ipopt_options, "print_time": False, **orc.nlpsol_options()})
@@ -87,6 +87,11 @@ def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled:
     # then ~4x faster to evaluate than the MX one (measured on the cyclic presets)
     return ca.nlpsol("unigait", "ipopt", {"x": nlp.x, "f": nlp.f, "g": nlp.g},
                      {"ipopt": ipopt_options, "print_time": False, "expand": True})
+
+
+def has_oracle(nlp: NLP) -> bool:
+    """Can ``nlp`` have a structured oracle (``oracle_of``): is it lifted, with core evaluations?"""
+    return nlp.lifting is not None and bool(nlp.lifting.groups)
 
 
 def oracle_of(nlp: NLP, *, compiled: bool = True):
@@ -165,8 +170,7 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
         x = res.x
         lam = np.zeros(ng)
         lam[~out] = res.lam_g
-        lifted = oracle and nlp.lifting is not None and nlp.lifting.groups
-        g = oracle_of(sub).rows_of(nlp, x, nlp.p_value) if lifted else nlp.rows_at(x)
+        g = oracle_of(sub).rows_of(nlp, x, nlp.p_value) if oracle and has_oracle(nlp) else nlp.rows_at(x)
         viol = nlp.row_violation(g)
         late = out & (viol > SCREEN_TOL)
         if not late.any():
@@ -196,7 +200,7 @@ def row_violation(nlp: NLP, x: np.ndarray, *, oracle: bool = False) -> float:
     """The largest violation of a row of ``nlp`` (equality or inequality) at x (nx,) [the row's
     own unit]; 0 where every one holds.  oracle: the rows by the NLP's oracle (``oracle_of``,
     compiled cores: 3.9 -> 0.4 ms on the dynamic step), where it is lifted."""
-    if oracle and nlp.lifting is not None and nlp.lifting.groups:
+    if oracle and has_oracle(nlp):
         g = oracle_of(nlp).rows(x, nlp.p_value)
     else:
         g = nlp.rows_at(x)

@@ -93,9 +93,14 @@ class NLP:
         self.shared: dict = {}
 
     @property
+    def time_index(self) -> int | None:
+        """The index of "time_scale" in p (None without one)."""
+        return self.p_names.index("time_scale") if "time_scale" in self.p_names else None
+
+    @property
     def time_scale(self) -> float:
         """s [-]: a reference second lasts s real seconds (1 without a "time_scale" parameter)."""
-        return float(self.p_value[self.p_names.index("time_scale")]) if "time_scale" in self.p_names else 1.0
+        return 1.0 if self.time_index is None else float(self.p_value[self.time_index])
 
     def at(self, p_value) -> NLP:
         """This NLP (the same rows, cost and caches: ``shared``) at the parameters p_value."""
@@ -175,8 +180,7 @@ class NLP:
         """Block b's rows in real units: b.expr / s^k (``Block.time_power``)."""
         if not b.time_power.any():
             return b.expr
-        s = self.p[self.p_names.index("time_scale")]
-        return b.expr * ca.power(ca.repmat(s, len(b.lb), 1), ca.DM(-b.time_power.astype(float)))
+        return b.expr * self.row_scale(b, self.p[self.time_index])
 
     def row_scale(self, b: Block, s) -> np.ndarray | ca.SX:
         """s^-k (k,) of block b's rows at the time scale s (a number or a symbol)."""
@@ -201,20 +205,20 @@ class NLP:
         fn = self.shared.get(key)
         if fn is None:
             p = ca.MX.sym("p", self.p.numel())
-            g = self.g_lifted
-            if self.lifting is not None:
-                g = self.lifting.substitute(self.x, [g], p)[0]
-            elif self.p.numel():
-                g = ca.Function("at_p", [self.x, self.p], [g]).call([self.x, p])[0]
+            g = self._x_only([self.g_lifted], p)[0]
             fn = self.shared[key] = (ca.Function("rows_at", [self.x, p], [g]), [b.expr for b in self.blocks])
         return np.array(fn[0](x, self.p_value)).ravel()
 
-    def _x_only(self, exprs: list[ca.MX]) -> list[ca.MX]:
+    def _x_only(self, exprs: list[ca.MX], p=None) -> list[ca.MX]:
+        """exprs of (x, p, Y...) as expressions of x at the parameters p (default ``p_value``), or of
+        x and p where p is an MX symbol of p's size."""
+        p = self.p_value if p is None else p
         if self.lifting is not None:
-            return self.lifting.substitute(self.x, exprs, self.p_value)
+            return self.lifting.substitute(self.x, exprs, p)
         if not self.p.numel():
             return exprs
-        return ca.Function("at_p", [self.x, self.p], list(exprs)).call([self.x, ca.DM(self.p_value)])
+        pv = p if isinstance(p, ca.MX) else ca.DM(np.asarray(p, dtype=float).reshape(-1, 1))
+        return ca.Function("at_p", [self.x, self.p], list(exprs)).call([self.x, pv])
 
     @property
     def lbg(self) -> np.ndarray:

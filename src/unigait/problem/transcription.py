@@ -313,8 +313,7 @@ class Transcription:
             if motion:
                 if self.lifting is not None:
                     core = self.fns.motion_core(anchor)
-                    Y = self.lifting.lift(core.name(), core, ca.vertcat(q, dq, ddq), self.core_params(np.array(anchors)),
-                                          {TIME_ROW["motion"]: 0})
+                    Y = self._lift(core, ca.vertcat(q, dq, ddq), np.array(anchors), "motion")
                     res = list(split_outputs(self.fns.motion[anchor], names, Y).values())
                 else:
                     res = self.fns.motion[anchor].map(len(idx))(q, dq / s, ddq / s ** 2, anchors)
@@ -323,9 +322,8 @@ class Transcription:
                 frames = ca.repmat(ca.DM(self.frame(iv)), 1, len(idx))
                 if self.lifting is not None:
                     core = self.fns.node_core(anchor, given)
-                    Y = self.lifting.lift(core.name(), core, ca.vertcat(q, dq, ddq, w),
-                                          self.core_params(np.vstack([np.array(anchors), np.array(frames)])),
-                                          {TIME_ROW["node"]: 0})
+                    Y = self._lift(core, ca.vertcat(q, dq, ddq, w), np.vstack([np.array(anchors), np.array(frames)]),
+                                   "node")
                     res = list(core_outputs(self.fns.node(anchor, given), Y).values())
                 else:
                     res = self.fns.node(anchor, given).map(len(idx))(q, dq / s, ddq / s ** 2, w, anchors, frames)
@@ -334,11 +332,13 @@ class Transcription:
                     cols[name][j] = val[:, c]
         return {k: ca.horzcat(*v) for k, v in cols.items()}
 
-    @staticmethod
-    def core_params(P: np.ndarray) -> np.ndarray:
-        """A node or motion core's parameters (np, N) from its constants P (np - 1, N): the time
-        scale's row (``TIME_ROW``, the last) appended at its build value 1."""
-        return np.vstack([P, np.ones((1, P.shape[1]))])
+    def _lift(self, core: ca.Function, Z: ca.MX, P: np.ndarray, kind: str) -> ca.MX:
+        """``Lifting.lift`` of a node or motion core (``kind``) at Z with its constants P
+        (np - 1, N) or (np - 1,): the time scale's row (``TIME_ROW[kind]``, the last) appended at
+        its build value 1 and taken from the NLP's parameter."""
+        P = np.asarray(P, dtype=float)
+        P = np.concatenate([P, np.ones((1,) + P.shape[1:])])
+        return self.lifting.lift(core.name(), core, Z, P, {TIME_ROW[kind]: self.p_names.index("time_scale")})
 
     def map_phases(self, nlp, rows_of, integrand_of) -> ca.MX:
         """Per phase, SX functions of one node's (q, dq, ddq, w) giving its constraint rows and cost
@@ -366,7 +366,7 @@ class Transcription:
                 core = self.fns.node_core(ph.anchor, given)
                 y = ca.SX.sym("y", core.size1_out(0))
                 out = core_outputs(self.fns.node(ph.anchor, given), y)
-                params = self.core_params(np.concatenate([np.array(anchor).ravel(), self.frame(iv)])[:, None]).ravel()
+                params = np.concatenate([np.array(anchor).ravel(), self.frame(iv)])
             else:
                 expr = self.fns._node_expr(ph.anchor, given, q, dq, ddq, w if iv is not None else ca.SX.zeros(6),
                                            anchor, ca.DM(self.frame(iv)))
@@ -384,7 +384,7 @@ class Transcription:
                 fname = ph.name.replace(".", "_")  # CasADi function names: letters, digits, _
                 if lifted:  # (the rows see q and the core's outputs: rates per reference second are unused)
                     f = ca.Function(f"phase_{fname}_{where}", [q, dq, ddq, w, y], [g, integrand_of(ph, out, iv)])
-                    Y = self.lifting.lift(core.name(), core, ca.vertcat(Q, dQ, ddQ, W), params, {TIME_ROW["node"]: 0})
+                    Y = self._lift(core, ca.vertcat(Q, dQ, ddQ, W), params, "node")
                     G, L = f.map(len(ts))(Q, dQ, ddQ, W, Y)
                 else:
                     f = ca.Function(f"phase_{fname}_{where}", [q, dq, ddq, w], [g, integrand_of(ph, out, iv)])
