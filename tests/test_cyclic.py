@@ -50,3 +50,16 @@ def test_failed_solve_writes_nothing(tmp_path, capsys):
     assert code == 2 and not out.exists()
     assert "did not converge: Maximum_Iterations_Exceeded" in err and "t =" in err
     assert not list(tmp_path.iterdir())  # no partial directory left behind
+
+
+def test_fast_step_keeps_the_zmp_in_the_stance_foot_up_to_the_landing(tmp_path):
+    """At 0.52 m/s the dynamic step's ZMP reaches the stance foot's edge as the swing heel lands.
+    Without a ZMP row at the end of single support seen from inside it (the heel strike's own
+    node checks the grown, two-foot polygon), the plan left the stance foot by 8.4 mm between
+    the last node and the landing, and the verifier refused it."""
+    out = tmp_path / "fast"
+    code = main(["plan", "cyclic", "--preset", "dynamic", "--set", "speed=0.52", "--quiet", "--no-report",
+                 "--out", str(out)])
+    assert code == 0
+    meta = json.loads((out / "plan.json").read_text())
+    assert meta["verification"]["pass"]

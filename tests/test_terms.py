@@ -201,3 +201,24 @@ def test_without_a_clearance_the_grid_bounds_the_whole_swing_at_zero(kid13):
         # with the nodes, where the grid leaves a point out, no gap is wider than the grid's step
         both = np.union1d(inside, tr.t_nodes[(tr.t_nodes > t0) & (tr.t_nodes < t1)])
         assert np.diff(both).max() <= step
+
+
+def test_zmp_is_bounded_at_a_landing_in_the_polygon_before_it(kid13):
+    """At the heel strike's node, the ZMP rows of the grown polygon and those of the stance foot's
+    alone (single support's end, seen from inside it: the total ground wrench is continuous
+    there); at mid-swing and where the heel rolls flat, only the phase's own."""
+    pb = CyclicProblem(kid13, make_params("dynamic"))
+    nlp, phases = pb.nlp, pb.schedule.phases
+    name = np.concatenate([b.name for b in nlp.blocks])
+    t = np.concatenate([b.t for b in nlp.blocks]) * nlp.time_scale
+    phase = np.concatenate([b.phase for b in nlp.blocks])
+    zmp = name == "zmp in support polygon"
+
+    def rows_at_start(i):
+        return int(np.sum(zmp & (phase == phases[i].name) & np.isclose(t, phases[i].t0, atol=1e-12)))
+
+    assert [ph.name for ph in phases[:4]] == ["ssp_rise", "ssp_fall", "ds_heel", "ds_flat"]
+    sizes = [len(ph.polygon.b) for ph in phases]
+    assert rows_at_start(2) == sizes[2] + sizes[1] == 9
+    assert rows_at_start(1) == sizes[1] and rows_at_start(3) == sizes[3]
+    assert not phases[1].polygon.contains(phases[2].polygon) and phases[2].polygon.contains(phases[1].polygon)

@@ -123,7 +123,13 @@ def test_replan_of_the_same_walk_is_immediate(walk_plan_dir, tmp_path):
     assert meta["verification"]["pass"]
     pieces = meta["gait"]["warm_start"]["pieces"]
     assert set(pieces) == {"start", "c1", "stop"}
-    assert all(pc["multipliers"] and pc["guess_violation"] <= WARM_INFEASIBLE_TOL for pc in pieces.values()), pieces
+    assert all(pc["multipliers"] for pc in pieces.values()), pieces
+    # the cyclic step starts at its own solution; the start and stop gaits' boundary states are
+    # the cyclic step's, which its re-solve moves within IPOPT's tolerance (their accelerations by
+    # 3.6e-4 to 3.8e-3 rad/s^2 so far, as the re-solve's last steps fall); a wrong mapping breaks
+    # rows by 0.1 or more
+    assert pieces["c1"]["guess_violation"] <= WARM_INFEASIBLE_TOL, pieces
+    assert all(pieces[k]["guess_violation"] <= 10 * WARM_INFEASIBLE_TOL for k in ("start", "stop")), pieces
     cold, warm = walk_iterations(walk_plan_dir), walk_iterations(out)
     assert all(warm[k] <= 10 < cold[k] for k in cold), (warm, cold)
 

@@ -57,6 +57,10 @@ class Polygon:
         """Signed distance [m] of ``point`` (2,) inside the polygon (negative: outside)."""
         return float(np.min(self.b - self.A @ point))
 
+    def contains(self, other: "Polygon", tol: float = 1e-9) -> bool:
+        """True where every vertex of ``other`` lies inside this polygon (to ``tol`` [m])."""
+        return bool(np.all(other.vertices @ self.A.T <= self.b + tol))
+
     def to_dict(self) -> dict:
         return {"vertices": self.vertices.tolist(), "A": self.A.tolist(), "b": self.b.tolist()}
 

@@ -149,6 +149,15 @@ def add_limits(nlp: NLP, tr: Transcription, per_section: int = 16, *, hull: bool
             np.tile(vmax, (len(t), 1)).ravel("F"), t=np.tile(t, r.n), phase=names * r.n, unit="rad/s", time_power=1)
 
 
+def add_zmp_row(rows: Rows, ph: Phase, out: dict) -> None:
+    """The ZMP inside phase ``ph``'s support polygon (its edges moved in by the margin): per edge,
+    A (-M_y, M_x) - b F_z <= 0 [N m], the ground wrench (F, M) about the world origin."""
+    F, M = out["F"], out["M"]
+    A, b = ph.polygon.A, ph.polygon.b
+    rows.add("zmp in support polygon", ca.DM(A) @ ca.vertcat(-M[1], M[0]) - ca.DM(b) * F[2], -np.inf, 0.0,
+             unit="N m")
+
+
 def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "interior", *, squat: float,
               zmp_margin: float, friction: float, swing_clearance: float = 0.0, foot_gap: float = 0.02,
               skip_wrench: tuple[str, ...] = (), fixed_state: bool = False, obstacle: dict | None = None,
@@ -157,7 +166,8 @@ def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "inter
     out: the node outputs (SX) at that instant; q: its joint angles (SX, (n,)); where: "start",
     "interior" or "end" of the phase, or "contact" (a node that carries only the contact
     equalities: they are imposed at as many instants as the splines can honour, more would make
-    them nearly linearly dependent).  At a phase's start and end, ground clearance of a sole
+    them nearly linearly dependent), or "close" (the phase's end seen from inside it: the ZMP row
+    alone, in ``ph``'s polygon, evaluated at the next phase's start where a foot lands then).  At a phase's start and end, ground clearance of a sole
     that the boundary constraints put on the ground is left out, and so are the wrench rows of
     the feet in ``skip_wrench`` (their wrench is fixed to zero there): both would only repeat, as
     active inequalities, what equalities already say.  ``skip_wrench``: feet whose wrench rows are
@@ -172,14 +182,13 @@ def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "inter
             if c is not Contact.NONE and side != ph.anchor:
                 rows.equal(f"contact {c.value}", contact_residual(r, out, side, c, ph.footholds[side]), unit="m")
         return
+    if where == "close":
+        add_zmp_row(rows, ph, out)
+        return
     rows.add("torque limit", out["tau"], -r.effort, r.effort, unit="N m")
     if not fixed_state:
         rows.add("squat", out["base_p"][2], -np.inf, standing_base_height(r) - squat, unit="m")
-    F, M = out["F"], out["M"]
-    A, b = ph.polygon.A, ph.polygon.b
-    if not fixed_state:
-        rows.add("zmp in support polygon", ca.DM(A) @ ca.vertcat(-M[1], M[0]) - ca.DM(b) * F[2], -np.inf, 0.0,
-             unit="N m")
+        add_zmp_row(rows, ph, out)
     for side, c in ph.contact.items():
         hold = ph.footholds[side]
         corners = ca.DM(r.legs[side].sole.corners_local().T)

@@ -347,7 +347,9 @@ class Transcription:
         phase's first node ("start"), its interior nodes and the
         motion's last node ("end") get functions of their own, so boundary instants can leave out
         rows that their boundary constraints already fix (which would make the constraints
-        degenerate).  rows_of(rows, phase, out, q, where, given) fills a ``Rows``;
+        degenerate); so do its contact nodes ("contact").  Where a foot lands at a phase's start
+        (``_lands``), its start node also has the previous phase's "close" rows.
+        rows_of(rows, phase, out, q, where, given) fills a ``Rows``;
         integrand_of(phase, out, interval index or None) returns an SX scalar."""
         cost = ca.MX(0)
         last = len(self.schedule.phases) - 1
@@ -375,9 +377,16 @@ class Transcription:
                     for where, js in groups.items() if js]
             if len(self.contact_times[i]):
                 plan.append(("contact", self.contact_times[i], np.zeros(len(self.contact_times[i]))))
+            before = self.schedule.phases[i - 1] if i > 0 else None
             for where, ts, weights in plan:
                 rows = Rows()
                 rows_of(rows, ph, out, q, where, given if iv is not None else None)
+                if where == "start" and before is not None and _lands(before, ph):
+                    # the landing seen from the phase before: this node checks the ZMP in the
+                    # grown polygon, and that phase's last node lies a fraction of a section
+                    # earlier (the dynamic step at 0.52 m/s: 8.4 mm outside there).  The total
+                    # ground wrench is a function of (q, dq, ddq), continuous (C2 splines)
+                    rows_of(rows, before, out, q, "close", None)
                 g, _, _ = rows.stacked()
                 Q, dQ, ddQ = (self.joints(ts, d).T for d in (0, 1, 2))
                 W = self.wrench(iv, ts).T if iv is not None else ca.MX.zeros(6, len(ts))
@@ -393,3 +402,15 @@ class Transcription:
                 if np.any(weights):  # the weights in real seconds: s times the reference ones
                     cost = cost + self.p * ca.mtimes(L, ca.DM(weights))
         return cost
+
+
+def _lands(ph: Phase, nxt: Phase) -> bool:
+    """A foot lands at the end of ``ph`` (``nxt`` has more feet on the ground) and the support
+    polygon grows there.  Not a heel rolling flat (ds_heel -> ds_flat), where it grows too: no
+    plan has come near that edge (the verifier checks those instants as every other), and with
+    those rows as well the paper walk's start gait took 65 iterations instead of 42."""
+    return _feet_down(nxt) > _feet_down(ph) and not ph.polygon.contains(nxt.polygon)
+
+
+def _feet_down(ph: Phase) -> int:
+    return sum(c is not Contact.NONE for c in ph.contact.values())
