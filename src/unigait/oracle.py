@@ -219,6 +219,8 @@ class Oracle:
 
             assembly = available()
         self.nlp, self.times, self.assembly, self.batch = nlp, OracleTimes(), assembly, batch
+        #: IPOPT solvers of this oracle's NLP by their options (``unigait.solve.make_solver``)
+        self.solvers: dict[tuple, ca.Function] = {}
         lift = nlp.lifting
         t0 = time.perf_counter()
         keys = lift.keys()

@@ -79,10 +79,16 @@ def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled:
     (unigait's ``linear_solver`` "condensed" already resolved: ``unigait.linsol.ipopt_options``)."""
     if oracle and has_oracle(nlp):
         orc = oracle_of(nlp, compiled=compiled)
-        solver = ca.nlpsol("unigait", "ipopt", orc.nlpsol_input(),
-                           {"ipopt": ipopt_options, "print_time": False, **orc.nlpsol_options()})
-        solver.oracle = orc  # its Python callbacks (unigait.assembly) live as long as the solver
-        return solver
+        # kept with the oracle, by its options: a re-plan on the same NLP (``GaitProblem.with_params``)
+        # solves with the same solver instead of setting up another (1.4 ms of the dynamic re-plan)
+        key = tuple(sorted((k, repr(v)) for k, v in ipopt_options.items()))
+        solvers = orc.solvers
+        if key not in solvers:
+            solver = ca.nlpsol("unigait", "ipopt", orc.nlpsol_input(),
+                               {"ipopt": ipopt_options, "print_time": False, **orc.nlpsol_options()})
+            solver.oracle = orc  # its Python callbacks (unigait.assembly) live as long as the solver
+            solvers[key] = solver
+        return solvers[key]
     # expand: the MX graph (mapped per-node functions) becomes one SX graph; its exact Hessian is
     # then ~4x faster to evaluate than the MX one (measured on the cyclic presets)
     return ca.nlpsol("unigait", "ipopt", {"x": nlp.x, "f": nlp.f, "g": nlp.g},

@@ -77,6 +77,8 @@ typedef struct {
     unsigned char *blk;   /* D's blocks: 0 a 1x1 pivot, 1 and 2 the rows of a 2x2 one */
     double *offd;         /* a 2x2 block's off-diagonal, at its first row */
     int blocks;           /* 2x2 pivots in the last factorisation */
+    int n, nz;            /* the analysed matrix's order and triplets, */
+    int *irn, *icn;       /* and the triplets themselves (a later solve of the same structure reuses it) */
 } State;
 
 static State slots[SLOTS];
@@ -93,6 +95,7 @@ static void release(State *st) {
     free(st->kind); free(st->tgt); free(st->jd_ptr); free(st->jd_col); free(st->val); free(st->pd);
     free(st->gsrc); free(st->xoff); free(st->xsrc); free(st->g_ptr); free(st->g_rows);
     free(st->iperm); free(st->first); free(st->rowstart); free(st->work); free(st->work2); free(st->buf); free(st->blk); free(st->offd);
+    free(st->irn); free(st->icn);
     memset(st, 0, sizeof(*st));
 }
 
@@ -107,6 +110,19 @@ found:
     slots[best].used = 1;
     slots[best].stamp = ++clock_;
     return best;
+}
+
+/* the slot holding an analysis of exactly this structure (n, nz, irn, icn), or -1: IPOPT
+   analyses once per solve, and a re-plan on the same NLP hands over the same triplets (the
+   analysis, with its ordering, is about 2 ms of the dynamic step's re-plan) */
+static int same_structure(int n, int nz, const int *irn, const int *icn) {
+    for (int i = 0; i < SLOTS; i++) {
+        const State *st = &slots[i];
+        if (st->used && st->irn && st->n == n && st->nz == nz && memcmp(st->irn, irn, sizeof(int) * nz) == 0
+            && memcmp(st->icn, icn, sizeof(int) * nz) == 0)
+            return i;
+    }
+    return -1;
 }
 
 static State *lookup(const int *h) {
@@ -719,11 +735,25 @@ void ma27ad_(int *n, int *nz, const int *irn, const int *icn, int *iw, int *liw,
              int *nsteps, int *iflag, int *icntl, double *cntl, int *info, double *ops) {
     (void)iw; (void)liw; (void)iw1; (void)iflag; (void)icntl; (void)cntl;
     memset(info, 0, sizeof(int) * 20);
-    int slot = new_slot();
-    State *st = &slots[slot];
-    if (analyse(st, *n, *nz, irn, icn, info) != 0) {
-        release(st);
-        return;
+    int slot = same_structure(*n, *nz, irn, icn);
+    State *st;
+    if (slot >= 0) { /* the same structure again: its analysis holds (the newest use kept longest) */
+        st = &slots[slot];
+        st->stamp = ++clock_;
+    } else {
+        slot = new_slot();
+        st = &slots[slot];
+        if (analyse(st, *n, *nz, irn, icn, info) != 0) {
+            release(st);
+            return;
+        }
+        st->n = *n; st->nz = *nz;
+        st->irn = malloc(sizeof(int) * ((long)*nz + 1)); st->icn = malloc(sizeof(int) * ((long)*nz + 1));
+        if (st->irn && st->icn) {
+            memcpy(st->irn, irn, sizeof(int) * *nz); memcpy(st->icn, icn, sizeof(int) * *nz);
+        } else { /* no copy: the next solve analyses again */
+            free(st->irn); free(st->icn); st->irn = st->icn = NULL;
+        }
     }
     put_handle(ikeep, slot);
     info[4] = 1;  /* IPOPT sizes its real work array by this; the factor is kept here */
