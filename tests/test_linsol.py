@@ -128,6 +128,26 @@ def test_solve_and_inertia_match_dense_linear_algebra(convex):
     np.testing.assert_allclose(solver.solve(rhs), np.linalg.solve(1.5 * K, rhs), rtol=1e-7, atol=1e-9)
 
 
+def test_the_same_structure_keeps_its_analysis():
+    """A second analysis of the same triplets (another solve of the same NLP) gets the first one's
+    slot back, and factors and solves as a fresh one would; other triplets get an analysis of
+    their own, and the first one still holds for its matrix."""
+    rng = np.random.default_rng(11)
+    K, irn, icn, vals, _ = kkt(rng)
+    first = MA27(len(K), irn, icn)
+    again = MA27(len(K), irn, icn)
+    assert first.analysed == again.analysed == 0
+    assert again.ikeep[1] == first.ikeep[1]  # the same slot (ikeep holds the handle: magic, slot, stamp)
+    K2, irn2, icn2, vals2, _ = kkt(np.random.default_rng(12))
+    other = MA27(len(K2), irn2, icn2)
+    assert other.analysed == 0 and other.ikeep[1] != first.ikeep[1]
+    rhs = rng.normal(size=len(K))
+    for solver, A, v in ((again, K, vals), (other, K2, vals2), (again, K, vals)):
+        flag, negs, _ = solver.factor(v)
+        assert flag == 0 and negs == int((np.linalg.eigvalsh(A) < 0).sum())
+        np.testing.assert_allclose(solver.solve(rhs[: len(A)]), np.linalg.solve(A, rhs[: len(A)]), rtol=1e-7, atol=1e-9)
+
+
 def test_nonconvex_hessian_shows_in_the_inertia():
     """Where W is indefinite on the constraints' null space IPOPT must see more negative
     eigenvalues than rows, to regularise: the count is exact."""

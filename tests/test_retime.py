@@ -109,6 +109,7 @@ def test_a_retimed_replan_is_the_fresh_plan_and_passes_the_verifier(retimed, kid
                verbose=False, verify_fn=verify_plan, x0=prev.x)
     assert res.verification["pass"]
     assert oracle_of(view.nlp.rows(~screened_rows(view.nlp, view.screened_rows))) is known
+    assert len(known.solvers) == 1  # both solves had the same options: one IPOPT solver, set up once
     cold = fresh.solve(verbose=False)
     assert res.result.objective == pytest.approx(cold.objective, rel=1e-5)
     assert np.abs(res.result.x - cold.x).max() <= 1e-3 * np.abs(cold.x).max()
