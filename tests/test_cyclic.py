@@ -63,3 +63,17 @@ def test_fast_step_keeps_the_zmp_in_the_stance_foot_up_to_the_landing(tmp_path):
     assert code == 0
     meta = json.loads((out / "plan.json").read_text())
     assert meta["verification"]["pass"]
+
+
+def test_a_refused_plan_names_more_nodes_as_a_remedy():
+    """The verifier checks every millisecond, the solver at its nodes: the refusal names the
+    `nodes` parameter one up, while there is one (the static step at 0.1 m/s broke the swing
+    sole's bound by 2.6 mm between nodes with 3 per section and passed with 4)."""
+    from unigait.plan import NODES_MAX, VerificationError
+
+    report = {"checks": [{"name": "swing sole above ground", "pass": False, "worst": 0.00257, "unit": "m",
+                          "t": 0.912, "tolerance": 0.001}]}
+    text = str(VerificationError(report, nodes=3))
+    assert "swing sole above ground" in text and "--set nodes=4 (this plan: 3 per section, at most 8)" in text
+    assert "--set nodes" not in str(VerificationError(report, nodes=NODES_MAX))
+    assert "--set nodes" not in str(VerificationError(report))

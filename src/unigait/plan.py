@@ -15,21 +15,39 @@ import numpy as np
 from unigait import __version__
 from unigait import io
 from unigait.errors import UnigaitError
+from unigait.gait.params import CyclicParams
 from unigait.robot import Robot
 from unigait.solution import Solution
 from unigait.solve import SolveResult
 from unigait.warm import WarmStart, structure_key, warm_record
 
 
+#: The largest ``nodes`` a gait's parameters allow (``CyclicParams.nodes``).
+NODES_MAX = next(m.le for m in CyclicParams.model_fields["nodes"].metadata if getattr(m, "le", None) is not None)
+
+
 class VerificationError(UnigaitError):
-    def __init__(self, report: dict):
+    """The verifier refused a converged plan.  ``nodes``: the plan's Gauss-Legendre nodes per
+    section (its ``nodes`` parameter), named in a hint: the solver met every row at its nodes, so
+    a bound checked every millisecond can break between them."""
+
+    def __init__(self, report: dict, nodes: int | None = None):
         self.report = report
         bad = [c for c in report["checks"] if not c["pass"]]
         lines = ["the independent verification failed:"]
         for c in bad[:8]:
             lines.append(f"  {c['name']:<32s} worst {c['worst']:.3g} {c['unit']} at t = {c['t']:.3f} s "
                          f"(tolerance {c['tolerance']:.3g})")
+        if nodes is not None and nodes < NODES_MAX:
+            lines.append(f"The solver met every row at its nodes; the verifier checks every millisecond. A bound "
+                         f"broken between nodes may hold with more of them: --set nodes={nodes + 1} "
+                         f"(this plan: {nodes} per section, at most {NODES_MAX}).")
         super().__init__("\n".join(lines))
+
+
+def nodes_of(params) -> int | None:
+    """The ``nodes`` parameter of a gait's parameters (None where it has none)."""
+    return getattr(params, "nodes", None)
 
 
 @dataclass
@@ -114,6 +132,6 @@ def plan(robot: Robot, problem, out: Path, *, gait: dict, verbose: bool = True, 
             meta["verification"] = verification
             io.write_json(tmp / "plan.json", meta)
             if not verification["pass"]:
-                raise VerificationError(verification)
+                raise VerificationError(verification, nodes_of(getattr(problem, "params", None)))
     samples = solution.sample(np.linspace(problem.schedule.t0, problem.schedule.t1, 201))
     return PlanResult(Path(out), result, solution, verification or {}, summarize(meta, samples, verification))
