@@ -116,6 +116,9 @@ def oracle_of(nlp: NLP, *, compiled: bool = True):
     return hit[1]
 
 
+#: The worst rows a SolveError carries (and its message shows five of).
+WORST = 20
+
 #: Rounds of a screened solve (``solve``): each one adds the left-out rows the last one violated.
 SCREEN_ROUNDS = 4
 #: A left-out row is taken in when its violation exceeds this [its own unit] (IPOPT's constr_viol_tol).
@@ -185,7 +188,7 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
             print(f"screening: {int(late.sum())} left-out rows violated (worst {viol[late].max():.3g}); "
                   "solving again with them", flush=True)
         out &= ~late
-    worst = nlp.violations(g)
+    worst = nlp.violations(g, limit=WORST)
     stats = {**total.stats, "screen": {"rows_left_out": int(out.sum()), "rounds": k + 1,
                                        "failed_round_iterations": failed}}
     return SolveResult(x, res.status, total.iterations + failed, total.wall_time, res.objective,
@@ -280,7 +283,7 @@ def _solve_once(nlp: NLP, x0: np.ndarray, *, verbose: bool, opts: dict, oracle: 
     stats = solver.stats()
     x = np.array(sol["x"]).ravel()
     g = np.array(sol["g"]).ravel()
-    worst = nlp.violations(g)
+    worst = nlp.violations(g, limit=WORST)
     maxv = worst[0]["violation"] if worst else 0.0
     status = stats.get("return_status", "unknown")
     iters = int(stats.get("iter_count", -1))

@@ -88,12 +88,18 @@ class WarmStartError(UnigaitError):
 
 def structure_key(nlp) -> str:
     """Hash of the NLP's rows (name, equality or not) and size: equal keys mean the multipliers of
-    one solve are meaningful, row by row, for the other."""
-    h = hashlib.sha256(f"{nlp.x.shape[0]}".encode())
-    for b in nlp.blocks:
-        h.update("\n".join(b.name).encode())
-        h.update((b.lb == b.ub).tobytes())
-    return h.hexdigest()[:16]
+    one solve are meaningful, row by row, for the other.  Kept in ``nlp.shared`` by the blocks'
+    name lists and the equality pattern, so re-plans on one NLP hash it once."""
+    eq = np.concatenate([b.lb == b.ub for b in nlp.blocks])
+    memo = nlp.shared.setdefault("structure_keys", {})
+    key = (nlp.x.shape[0], tuple(id(b.name) for b in nlp.blocks), eq.tobytes())
+    if key not in memo:
+        h = hashlib.sha256(f"{nlp.x.shape[0]}".encode())
+        for b in nlp.blocks:
+            h.update("\n".join(b.name).encode())
+            h.update((b.lb == b.ub).tobytes())
+        memo[key] = (h.hexdigest()[:16], [b.name for b in nlp.blocks])  # the lists kept: their ids stay theirs
+    return memo[key][0]
 
 
 @dataclass

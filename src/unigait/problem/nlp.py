@@ -232,21 +232,23 @@ class NLP:
         """Each row's violation (ng,) >= 0 at the row values g (ng,) [the row's own unit]."""
         return np.maximum(self.lbg - g, 0) + np.maximum(g - self.ubg, 0)
 
-    def violations(self, g: np.ndarray) -> list[dict]:
-        """Every row's violation (>= 0) with its name, time and phase, worst first (times in real
-        seconds: s times the reference ones)."""
+    def violations(self, g: np.ndarray, limit: int | None = None) -> list[dict]:
+        """Every row's violation (> 0) with its name, time and phase, worst first (times in real
+        seconds: s times the reference ones); with ``limit``, only the ``limit`` worst (a solution
+        breaks a few hundred rows by 1e-9: their records took 1.2 ms)."""
         s = self.time_scale
         lbg, ubg = self.lbg, self.ubg
         allv = np.maximum(lbg - g, 0) + np.maximum(g - ubg, 0)
+        rows = np.nonzero(allv > 0)[0]
+        rows = rows[np.argsort(-allv[rows], kind="stable")][:limit]
         starts = np.cumsum([0] + [len(b.lb) for b in self.blocks])
         out = []
-        for r in np.nonzero(allv > 0)[0]:  # the violated rows only (a solution has a few hundred at 1e-9)
-            bi = int(np.searchsorted(starts, r, side="right")) - 1
+        for r, bi in zip(rows, np.searchsorted(starts, rows, side="right") - 1):
             b, j = self.blocks[bi], int(r - starts[bi])
             out.append({"name": b.name[j], "t": float(s * b.t[j]), "phase": b.phase[j],
                         "value": float(g[r]), "lb": float(lbg[r]), "ub": float(ubg[r]),
                         "violation": float(allv[r]), "unit": b.unit[j]})
-        return sorted(out, key=lambda r: -r["violation"])
+        return out
 
     def drop_dependent_linear_equalities(self, tol: float = 1e-9, consistency: float | None = 1e-7,
                                          first: tuple[str, ...] = ()) -> list[dict]:
