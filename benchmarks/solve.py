@@ -33,6 +33,7 @@ from unittest import mock
 import unigait  # noqa: F401  first: it makes OpenBLAS single-threaded before numpy loads it
 
 import casadi as ca  # noqa: E402
+import numpy as np  # noqa: E402
 
 from unigait.gait.params import make_params
 from unigait.problem.cyclic import CyclicProblem
@@ -142,6 +143,10 @@ def main() -> None:
     ap.add_argument("--change", default="speed=1.1", metavar="NAME=FACTOR",
                     help="with --warm (presets): the re-planned parameter and its factor (default speed=1.1; "
                          "e.g. step_height=1.25)")
+    ap.add_argument("--jitter", type=int, default=0, metavar="N",
+                    help="with --warm (presets): also N re-plans on the first plan's NLP from the guess with "
+                         "every entry times (1 + 1e-13 e), e standard normal: IPOPT's iteration count at the "
+                         "rounding level of the guess (mean, median, range)")
     ap.add_argument("--warm-grid", action="store_true",
                     help="instead: ten re-plans (WARM_GRID), warm-started with unigait's options and without "
                          "unigait.warm.WARM_INFEASIBLE_IPOPT (with --options: with each option set over "
@@ -171,7 +176,7 @@ def main() -> None:
              (bool(args.options), lambda: option_grid(args.options, args.repeats)),
              (args.hessian, lambda: hessians(args.presets, args.repeats)),
              (args.warm and bool(args.walk), lambda: warm_walks(args.walk, args.repeats)),
-             (args.warm, lambda: warm(args.presets, args.repeats, args.change)),
+             (args.warm, lambda: warm(args.presets, args.repeats, args.change, args.jitter)),
              (bool(args.walk), lambda: walks(args.walk, args.repeats))]
     for chosen, run in modes:
         if chosen:
@@ -415,7 +420,7 @@ def option_grid(option_sets: list[dict], repeats: int) -> None:
     print(f"{'sum over the grid':<40s}" + "".join(f" {n:9d} {w:6.2f} s {'':9s}" for n, w in zip(its, wall)))
 
 
-def warm(presets: list[str], repeats: int, change: str = "speed=1.1") -> None:
+def warm(presets: list[str], repeats: int, change: str = "speed=1.1", jitter: int = 0) -> None:
     """Plan each preset (cold), then re-plan it at 1.1 x its speed (``change``: another parameter
     and factor, NAME=FACTOR): warm-started from the first
     plan (``unigait.warm``: primal and, for the same rows, dual) against cold, side by side,
@@ -426,7 +431,7 @@ def warm(presets: list[str], repeats: int, change: str = "speed=1.1") -> None:
     re-plan's wall time from the new parameters to the solution (``problem.solve``, screening
     and its row checks included).  Row 'reused': the same warm re-plan on the first plan's NLP
     (``GaitProblem.with_params``: at a new time scale, or with new row values; 'build' is that
-    call), interleaved."""
+    call), interleaved.  ``jitter``: see ``jitter_iterations``."""
     robot = load_robot("kid13")
     what, factor = change.split("=")
     print(f"kid13 re-plan after {what} x {float(factor)}, {platform.machine()}, {repeats} repeats (medians)")
@@ -455,6 +460,20 @@ def warm(presets: list[str], repeats: int, change: str = "speed=1.1") -> None:
             h = [statistics.median(v) for v in zip(*runs)]
             print(f"{name:<8s} {how:<8s} {1e3 * c[0]:6.1f} ms {c[1]:6.0f} {1e3 * h[0]:6.1f} ms {h[1]:6.0f} "
                   f"{c[0] / h[0]:6.1f}" + "".join(f" {1e3 * v:5.1f} ms" for v in h[2:]), flush=True)
+        if jitter:
+            its = jitter_iterations(built.with_params(p1), ws, jitter)
+            print(f"{name:<8s} jitter   {jitter} guesses x (1 + 1e-13 e): iterations mean {np.mean(its):.2f}, "
+                  f"median {statistics.median(its):.1f}, {min(its)}-{max(its)}", flush=True)
+
+
+def jitter_iterations(problem, ws, n: int, seed: int = 1) -> list[int]:
+    """IPOPT's iterations for ``problem`` warm-started from ``ws``'s guess with every entry times
+    (1 + 1e-13 e), e standard normal, n times: on these re-plans the count moves by 2 to 7 at
+    that rounding level (the adaptive barrier's choices), so one run's count is a sample."""
+    x0, lam = ws.guess(problem)
+    rng = np.random.default_rng(seed)
+    return [problem.solve(x0 * (1 + 1e-13 * rng.standard_normal(x0.size)), verbose=False, lam_g0=lam).iterations
+            for _ in range(n)]
 
 
 def code_warming(presets: list[str], repeats: int) -> None:

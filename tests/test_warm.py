@@ -12,7 +12,7 @@ from unigait.cli import main
 from unigait.gait.params import CyclicParams
 from unigait.io import PlanFileError
 from unigait.problem.cyclic import CyclicProblem
-from unigait.warm import WARM_INFEASIBLE_TOL, WarmStart, WarmStartError, pieces_from_dir, structure_key
+from unigait.warm import WARM_INFEASIBLE_TOL, WarmStart, WarmStartError, fit_mapped, pieces_from_dir, structure_key
 
 
 def params_of(plan_dir, **over) -> CyclicParams:
@@ -35,6 +35,20 @@ def test_same_problem_maps_to_the_solution_itself(kid13, static_plan_dir):
     np.testing.assert_allclose(x0, solution_x(static_plan_dir, problem), atol=1e-9)
     assert lam is not None and lam.shape == (len(problem.nlp.lbg),)
     assert ws.structure == structure_key(problem.nlp)
+
+
+def test_a_stretched_schedule_takes_the_coefficients_as_they_are(kid13, static_plan_dir, monkeypatch):
+    """10 % faster with the same sections: each section maps onto the previous one over the same
+    normalised time, so the guess is the previous coefficients, which a least-squares fit of the
+    mapped motion reproduces (to 1e-9)."""
+    p = params_of(static_plan_dir)
+    problem = CyclicProblem(kid13, params_of(static_plan_dir, speed=1.1 * p.speed))
+    ws = WarmStart.from_dir(static_plan_dir)
+    assert problem.tr.spline.n_sections == ws.joints[0].n_sections
+    x0, _ = ws.guess(problem)
+    np.testing.assert_array_equal(x0, solution_x(static_plan_dir, problem))
+    monkeypatch.setattr(WarmStart, "_mapped", fit_mapped)
+    np.testing.assert_allclose(ws.guess(problem)[0], x0, atol=1e-9)
 
 
 def test_other_rows_get_no_multipliers(kid13, static_plan_dir):

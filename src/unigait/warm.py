@@ -152,6 +152,18 @@ class WarmStart:
             out[i] = a + (x - ph.t0) / ph.duration * (b - a)
         return out
 
+    def _mapped(self, schedule, new: QuarticSpline, old: QuarticSpline, coeffs: np.ndarray) -> np.ndarray:
+        """Coefficients (new.n_coeffs, dims) on ``new``'s knots of the previous spline ``old``
+        (``coeffs``), mapped phase by phase (``previous_time``).  Where the new knots map onto the
+        old ones (a schedule stretched in time: another speed), each section is the old one over
+        the same normalised time, so its coefficients are the old ones; else a least-squares fit
+        (2.4 ms of the dynamic step's guess, against 0.3 ms)."""
+        if new.n_sections == old.n_sections and new.continuity == old.continuity:
+            mapped = self.previous_time(schedule, new.knots)
+            if np.allclose(mapped, old.knots, rtol=0.0, atol=1e-12 * old.duration):
+                return np.array(coeffs, dtype=float)
+        return fit_mapped(self, schedule, new, old, coeffs)
+
     def guess(self, problem) -> tuple[np.ndarray, np.ndarray | None]:
         """(x0 (nx,), lam_g0 (ng,) or None) for ``problem`` (same gait kind and robot)."""
         if getattr(problem, "kind", None) != self.kind:
@@ -161,8 +173,7 @@ class WarmStart:
         if C.shape[1] != tr.n:
             raise WarmStartError(f"{self.source}: has {C.shape[1]} joints; this robot has {tr.n}")
 
-        t = section_grid(tr.knots, FIT_SAMPLES)
-        parts = [tr.spline.fit(t, spline.evaluate(C, self.previous_time(s, t)))]
+        parts = [self._mapped(s, tr.spline, spline, C)]
         names = ["fx", "fy", "fz", "mx", "my", "mz"]
         for iv, ws in zip(tr.intervals, tr.wsplines):
             key = (iv.phase, iv.side)
@@ -173,13 +184,19 @@ class WarmStart:
             if comps != want:
                 raise WarmStartError(f"{self.source}: the {iv.side} foot's wrench in {iv.phase} has components "
                                      f"{comps}, this problem's {want}")
-            tw = section_grid(ws.knots, FIT_SAMPLES)
-            parts.append(ws.fit(tw, wspline.evaluate(W, self.previous_time(s, tw))))
+            parts.append(self._mapped(s, ws, wspline, W))
         x0 = tr.pack(parts[0], parts[1:])
         lam = None
         if self.lam_g is not None and self.structure == structure_key(problem.nlp):
             lam = self.lam_g
         return x0, lam
+
+
+def fit_mapped(ws: WarmStart, schedule, new: QuarticSpline, old: QuarticSpline, coeffs: np.ndarray) -> np.ndarray:
+    """Least-squares coefficients on ``new``'s knots of ``old`` (``coeffs``) mapped into ``ws``'s
+    time (``WarmStart.previous_time``), sampled ``FIT_SAMPLES`` times per section."""
+    t = section_grid(new.knots, FIT_SAMPLES)
+    return new.fit(t, old.evaluate(coeffs, ws.previous_time(schedule, t)))
 
 
 #: The pieces of a walk's plan that were solved, by the name ``pieces_from_dir`` gives them, and
