@@ -3,7 +3,7 @@
 CasADi generates straight-line scalar C for an SX function (``a0012=(a0007*a0010);``).  A node
 core's Hessian is 145k such statements, about 1.5 MB of machine code: evaluated one node at a
 time it runs at the speed the processor fetches its instructions (48 nodes on two threads, one
-per core, were only 1.2x faster than on one: see the README's Benchmarks).  Rewritten with
+per core, were only 1.2x faster than on one: see docs/benchmarks.md).  Rewritten with
 GCC's vector types (``typedef double vreal __attribute__((vector_size(8 * lanes)))``) the same
 instructions evaluate ``lanes`` nodes each: the kid13 node Hessian 2.4 -> 1.2 ms for 48 nodes
 with 4 lanes, to the same bits (the same operations in the same order, lane by lane).

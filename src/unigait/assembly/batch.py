@@ -5,7 +5,7 @@ values, to the bit, as the ``CoreDerivatives.over`` maps it replaces: a job is o
 function (``unigait.codegen.cached_functions``, which notes its ``.library``) at the N columns of
 its core's inputs in Z (and, for a Hessian or a vector-Jacobian product, its multipliers in W).
 Its calls are shared by the calling thread and one worker, which CasADi's threaded map also
-does, but that starts its threads on every call (about 90 us; README).  A batch runs on the
+does, but that starts its threads on every call (about 90 us; docs/benchmarks.md).  A batch runs on the
 calling thread alone where the process has one core, or while it shares the cores with
 side-by-side solves of its own (``unigait.parallel.sharing``).  The same worker runs the second
 thread of ``unigait.linsol``'s factorisation and of the Hessian assembly kernel

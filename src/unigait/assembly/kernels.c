@@ -16,7 +16,7 @@
    added at (min, max) of its row and column, twice on H's diagonal).  Everything about the
    sparsity is worked out once, in Python (unigait.assembly.Plan); a call only multiplies and
    adds.  Against CasADi's sparse products on the same MX graph, the dynamic preset's assembly
-   takes a fraction of the time (README, Benchmarks).
+   takes a fraction of the time (docs/benchmarks.md).
 
    Layouts (all offsets in doubles):
      Jd   the evaluations' Jacobians, dense, row-major: J_e at joff[e], (ny_e, nz_e);

@@ -7,7 +7,7 @@ system carries a slack and a multiplier for each of them: 38 307 rows for the pa
 gait, whose variables and equality rows are 1435.  Eliminating each slack and its row first (two
 scalar pivots of known sign) leaves that many rows, banded in the spline coefficients; MUMPS,
 ordering the whole system, kept 1.75M numbers in its factor where the condensed one has 118k
-(``README``, Benchmarks).
+(``docs/benchmarks.md``).
 
 ``DEFAULT_IPOPT``'s ``linear_solver`` is ``"condensed"``, a name of unigait's: ``ipopt_options``
 turns it into IPOPT's own options (the library behind IPOPT's MA27 interface, ``hsllib``) or,
