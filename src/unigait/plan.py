@@ -45,10 +45,6 @@ class VerificationError(UnigaitError):
         super().__init__("\n".join(lines))
 
 
-def nodes_of(params) -> int | None:
-    """The ``nodes`` parameter of a gait's parameters (None where it has none)."""
-    return getattr(params, "nodes", None)
-
 
 @dataclass
 class PlanResult:
@@ -132,6 +128,6 @@ def plan(robot: Robot, problem, out: Path, *, gait: dict, verbose: bool = True, 
             meta["verification"] = verification
             io.write_json(tmp / "plan.json", meta)
             if not verification["pass"]:
-                raise VerificationError(verification, nodes_of(getattr(problem, "params", None)))
+                raise VerificationError(verification, problem.params.nodes)
     samples = solution.sample(np.linspace(problem.schedule.t0, problem.schedule.t1, 201))
     return PlanResult(Path(out), result, solution, verification or {}, summarize(meta, samples, verification))

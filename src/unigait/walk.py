@@ -312,7 +312,7 @@ def plan_walk(robot: Robot, p: WalkParams, out: Path, *, kind: str = "walk", ver
     ``parallel``: see ``walk_pieces``.  ``warm_start``: a previous walk, start, stop or cyclic
     plan directory; each of its solved pieces starts the same piece here
     (``unigait.warm.pieces_from_dir``)."""
-    from unigait.plan import PlanResult, VerificationError, nodes_of, summarize
+    from unigait.plan import PlanResult, VerificationError, summarize
 
     parts = {"walk": ("start", "cyclic", "stop"), "start": ("start",), "stop": ("stop",)}[kind]
     warm = pieces_from_dir(warm_start) if warm_start is not None else None
@@ -340,7 +340,7 @@ def plan_walk(robot: Robot, p: WalkParams, out: Path, *, kind: str = "walk", ver
             meta["verification"] = verification
             io.write_json(tmp / "plan.json", meta)
             if not verification["pass"]:
-                raise VerificationError(verification, nodes_of(p))
+                raise VerificationError(verification, p.nodes)
     first = next(pc for pc in pieces if pc.result is not None)
     return PlanResult(Path(out), replace(first.result), first.solution, verification or {},
                       summarize(meta, samples, verification))

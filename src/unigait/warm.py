@@ -90,14 +90,14 @@ def structure_key(nlp) -> str:
     """Hash of the NLP's rows (name, equality or not) and size: equal keys mean the multipliers of
     one solve are meaningful, row by row, for the other.  Kept in ``nlp.shared`` by the blocks'
     name lists and the equality pattern, so re-plans on one NLP hash it once."""
-    eq = np.concatenate([b.lb == b.ub for b in nlp.blocks])
+    eqs = [b.lb == b.ub for b in nlp.blocks]
     memo = nlp.shared.setdefault("structure_keys", {})
-    key = (nlp.x.shape[0], tuple(id(b.name) for b in nlp.blocks), eq.tobytes())
+    key = (nlp.x.shape[0], tuple(id(b.name) for b in nlp.blocks), np.concatenate(eqs).tobytes())
     if key not in memo:
         h = hashlib.sha256(f"{nlp.x.shape[0]}".encode())
-        for b in nlp.blocks:
+        for b, eq in zip(nlp.blocks, eqs):
             h.update("\n".join(b.name).encode())
-            h.update((b.lb == b.ub).tobytes())
+            h.update(eq.tobytes())
         memo[key] = (h.hexdigest()[:16], [b.name for b in nlp.blocks])  # the lists kept: their ids stay theirs
     return memo[key][0]
 

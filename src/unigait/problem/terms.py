@@ -167,8 +167,9 @@ def path_rows(rows: Rows, r: Robot, ph: Phase, out: dict, q, where: str = "inter
     "interior" or "end" of the phase, or "contact" (a node that carries only the contact
     equalities: they are imposed at as many instants as the splines can honour, more would make
     them nearly linearly dependent), or "close" (the phase's end seen from inside it: the ZMP row
-    alone, in ``ph``'s polygon, evaluated at the next phase's start where a foot lands then).  At a phase's start and end, ground clearance of a sole
-    that the boundary constraints put on the ground is left out, and so are the wrench rows of
+    alone, in ``ph``'s polygon, evaluated at the next phase's start where a foot lands then).  At
+    a phase's start and end, ground clearance of a sole that the boundary constraints put on the
+    ground is left out, and so are the wrench rows of
     the feet in ``skip_wrench`` (their wrench is fixed to zero there): both would only repeat, as
     active inequalities, what equalities already say.  ``skip_wrench``: feet whose wrench rows are
     imposed elsewhere (the wrench-variable foot, on a dense grid) or whose wrench is fixed.
