@@ -431,7 +431,8 @@ def warm(presets: list[str], repeats: int, change: str = "speed=1.1", jitter: in
     re-plan's wall time from the new parameters to the solution (``problem.solve``, screening
     and its row checks included).  Row 'reused': the same warm re-plan on the first plan's NLP
     (``GaitProblem.with_params``: at a new time scale, or with new row values; 'build' is that
-    call), interleaved.  ``jitter``: see ``jitter_iterations``."""
+    call; the view of its rows near their bounds built anew each time, ``forget_views``),
+    interleaved.  ``jitter``: see ``jitter_iterations``."""
     robot = load_robot("kid13")
     what, factor = change.split("=")
     print(f"kid13 re-plan after {what} x {float(factor)}, {platform.machine()}, {repeats} repeats (medians)")
@@ -442,6 +443,8 @@ def warm(presets: list[str], repeats: int, change: str = "speed=1.1", jitter: in
         cold, rows = [], {"built": [], "reused": []}
         for _ in range(repeats):
             for how in rows:
+                if how == "reused":
+                    forget_views(built.nlp)  # as a re-plan at another speed finds them: its rows' view is new
                 t0 = time.perf_counter()
                 problem = CyclicProblem(robot, p1) if how == "built" else built.with_params(p1)
                 build = time.perf_counter() - t0
@@ -464,6 +467,14 @@ def warm(presets: list[str], repeats: int, change: str = "speed=1.1", jitter: in
             its = jitter_iterations(built.with_params(p1), ws, jitter)
             print(f"{name:<8s} jitter   {jitter} guesses x (1 + 1e-13 e): iterations mean {np.mean(its):.2f}, "
                   f"median {statistics.median(its):.1f}, {min(its)}-{max(its)}", flush=True)
+
+
+def forget_views(nlp) -> None:
+    """Drop the row views (``NLP.rows(..., view=True)``: a warm start's rows near their bounds,
+    with their oracle views and solvers) that earlier re-plans on ``nlp`` left in its caches, so
+    that a repeat of the same re-plan builds its own, as one at another speed does."""
+    for shared in (nlp.shared, *(hit[1] for hit in nlp.shared.get("subsets", {}).values())):
+        shared.get("views", {}).clear()
 
 
 def jitter_iterations(problem, ws, n: int, seed: int = 1) -> list[int]:

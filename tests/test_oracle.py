@@ -137,6 +137,27 @@ def test_jacobian_without_the_rows_skips_them_to_the_same_bits(oracle, point):
     assert np.array_equal(dense(g_only), dense(g))
 
 
+def test_rows_view_is_the_parents_rows_selected(oracle, point):
+    """``RowsView`` (a warm start's rows near their bounds): the parent oracle's rows, Jacobian
+    rows and cost to the same bits, and its Hessian with the left-out rows' multipliers zero."""
+    from unigait.oracle import RowsView
+
+    x, lam, sigma = point
+    p = oracle.nlp.p_value
+    keep = np.random.default_rng(3).random(lam.size) < 0.3
+    view = RowsView(oracle, keep)
+    g, J = oracle.jac_g(x, p)
+    gv, Jv = view.jac_g(x, p)
+    assert np.array_equal(dense(gv).ravel(), dense(g).ravel()[keep])
+    assert np.array_equal(dense(Jv), dense(J)[keep])
+    assert np.array_equal(view.rows(x, p), dense(g).ravel()[keep])
+    Hv = view.hess_lag(x, p, sigma, lam[keep])
+    H = oracle.hess_lag(x, p, sigma, np.where(keep, lam, 0.0))
+    assert np.array_equal(dense(Hv), dense(H))
+    inputs = ca.Function("in", [view.x, view.p], [view.nlpsol_input()["g"], view.nlpsol_input()["f"]])(x, p)
+    assert np.array_equal(dense(inputs[0]).ravel(), dense(g).ravel()[keep])
+
+
 def test_oracle_jacobian_against_finite_differences(oracle, point):
     x = point[0]
     J = dense(oracle.jac_g(x, oracle.nlp.p_value)[1])

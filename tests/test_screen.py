@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from unigait.problem.nlp import NLP
-from unigait.solve import screened_rows, solve
+from unigait.solve import far_rows, screened_rows, solve
 
 
 def toy(cap: float) -> NLP:
@@ -29,7 +29,8 @@ def test_a_violated_left_out_row_is_taken_in():
     # times the cap's multiplier, 2) it may stop up to 5e-5 inside the cap (with the warm start's
     # centrality term, 1.1e-5)
     assert res.x == pytest.approx([1.0, 2.0], abs=5e-5)
-    assert res.stats["screen"] == {"rows_left_out": 0, "rounds": 2, "failed_round_iterations": 0}
+    assert res.stats["screen"] == {"rows_left_out": 0, "far_rows_left_out": 0, "rounds": 2,
+                                   "failed_round_iterations": 0}
     assert res.lam_g.shape == (3,) and res.lam_g[0] > 0.1  # the cap binds: its multiplier is 2 (x0 - 2)
     assert res.max_violation <= 1e-8
 
@@ -39,6 +40,44 @@ def test_an_inactive_left_out_row_stays_out_with_a_zero_multiplier():
     assert res.x == pytest.approx([2.0, 2.0], abs=1e-6)
     assert res.stats["screen"]["rows_left_out"] == 1 and res.stats["screen"]["rounds"] == 1
     assert res.lam_g[0] == 0.0
+
+
+def boxed(lo: float, hi: float) -> NLP:
+    """min (x0 - 5)^2 + (x1 - 1)^2 with lo <= x0 <= hi and -3 <= x1 <= 3 (two-sided rows) and
+    x0 - x1 = x0 - 1 (an equality that holds everywhere x1 = 1)."""
+    x = ca.MX.sym("x", 2)
+    nlp = NLP(x)
+    nlp.minimize((x[0] - 5) ** 2 + (x[1] - 1) ** 2)
+    nlp.add("box", x[0], lo, hi, t=0.0, phase="all")
+    nlp.add("wide", x[1], -3.0, 3.0, t=0.0, phase="all")
+    nlp.equal("tie", x[1] - 1.0, t=0.0, phase="all")
+    return nlp
+
+
+def test_far_rows_are_the_two_sided_rows_a_tenth_of_their_width_inside():
+    from unigait.warm import WARM_SCREEN_SLACK
+
+    nlp = toy(1.0)  # one-sided rows and an equality: never far
+    assert not far_rows(nlp, np.array([-100.0, -100.0, 0.0])).any()
+    nlp = boxed(-1.0, 1.0)
+    edge = 1.0 - 2.0 * WARM_SCREEN_SLACK  # where the box's slack is that fraction of its width 2
+    assert far_rows(nlp, np.array([edge - 0.01, 0.0, 0.0])).tolist() == [True, True, False]
+    assert far_rows(nlp, np.array([edge + 0.01, 2.9, 0.0])).tolist() == [False, False, False]
+    assert far_rows(nlp, np.array([1.5, -3.5, 0.0])).tolist() == [False, False, False]  # broken rows are near
+
+
+def test_a_warm_start_leaves_far_rows_out_and_takes_in_the_ones_it_breaks():
+    """From x = (0, 0) both two-sided rows are far from their bounds: the first solve has neither,
+    its optimum (5, 1) breaks the box, which the second takes in; the wide row stays out."""
+    res = solve(boxed(-1.0, 1.0), np.zeros(2), verbose=False, lam_g0=np.zeros(3), warm_screen=True)
+    assert res.x == pytest.approx([1.0, 1.0], abs=5e-5)
+    assert res.stats["screen"] == {"rows_left_out": 1, "far_rows_left_out": 1, "rounds": 2,
+                                   "failed_round_iterations": 0}
+    assert res.lam_g.shape == (3,) and res.lam_g[1] == 0.0
+    assert res.lam_g[0] == pytest.approx(8.0, rel=1e-3)  # the box binds: its multiplier 2 (5 - 1)
+    assert res.max_violation <= 1e-8
+    for kw in ({}, {"lam_g0": np.zeros(3)}):  # cold, or warm without warm_screen: no row left out
+        assert "screen" not in solve(boxed(-1.0, 1.0), np.zeros(2), verbose=False, **kw).stats
 
 
 def test_only_inequality_rows_of_the_named_kinds_are_screened():

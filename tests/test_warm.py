@@ -87,6 +87,30 @@ def test_replan_of_the_same_problem_is_immediate(kid13, static_plan_dir):
     assert r.stats["warm_guess_violation"] <= WARM_INFEASIBLE_TOL  # its own optimum meets every row
 
 
+def test_a_warm_replan_leaves_out_the_rows_far_from_their_bounds(kid13, static_plan_dir):
+    """10 % faster on the same NLP: the first solve leaves out the two-sided rows far from their
+    bounds at the guess (most joint velocity limits; ``unigait.solve.far_rows``) through a view
+    of the screened rows' oracle, not an oracle of their own, and reaches the optimum that the
+    warm start with those rows in reaches, with zero multipliers on them."""
+    from unigait.oracle import RowsView
+    from unigait.solve import screened_rows, solve
+
+    built = CyclicProblem(kid13, params_of(static_plan_dir))
+    problem = built.with_params(params_of(static_plan_dir, speed=1.1 * params_of(static_plan_dir).speed))
+    x0, lam = WarmStart.from_dir(static_plan_dir).guess(problem)
+    r = problem.solve(x0, verbose=False, lam_g0=lam)
+    screen = r.stats["screen"]
+    assert screen["far_rows_left_out"] > 1000 and screen["rounds"] == 1
+    base = problem.nlp.rows(~screened_rows(problem.nlp, problem.screened_rows))
+    (view,) = base.shared["views"].values()
+    assert isinstance(view[1][("view oracle", True)], RowsView)
+    with_rows = solve(problem.nlp, x0, verbose=False, lam_g0=lam, ipopt=problem.ipopt(), screen=problem.screened_rows)
+    assert "far_rows_left_out" not in with_rows.stats["screen"] or with_rows.stats["screen"]["far_rows_left_out"] == 0
+    assert r.objective == pytest.approx(with_rows.objective, rel=1e-5)
+    assert r.max_violation <= 1e-6  # every row, the left-out ones too
+    assert (r.lam_g == 0).sum() >= screen["rows_left_out"]
+
+
 def test_refusals_name_the_problem(kid13, static_plan_dir, walk_plan_dir, kick_plan_dir, tmp_path, capsys):
     problem = CyclicProblem(kid13, params_of(static_plan_dir))
     with pytest.raises(WarmStartError, match="kick plan"):

@@ -197,6 +197,12 @@ class JacobianOnDemand(ca.Callback):
         return 0
 
 
+def on_demand(both: ca.Function, jac_only: ca.Function) -> ca.Function:
+    """``JacobianOnDemand`` of the two, where CasADi has FunctionBuffer (the casadi wheels
+    unigait is tested with); else ``both``."""
+    return JacobianOnDemand(both, jac_only) if hasattr(both, "buffer") else both
+
+
 class Oracle:
     """Functions for ``ca.nlpsol(..., "ipopt", ...)`` of a lifted NLP (see the module docstring).
 
@@ -378,9 +384,9 @@ class Oracle:
         else:
             jac = Gx + ca.mtimes(ca.mtimes(GY, JC()), S)
         both = ca.Function("jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac"])
-        # (CasADi's FunctionBuffer: in the casadi wheels unigait is tested with; without it, both)
-        self.jac_g = (JacobianOnDemand(both, ca.Function("jac_g_jac", [x, p], [jac]))
-                      if hasattr(both, "buffer") else both)
+        #: (x, p) -> (g, jac) and (x, p) -> jac, the MX Functions behind ``jac_g`` (``RowsView``)
+        self.jac_functions = (both, ca.Function("jac_g_jac", [x, p], [jac]))
+        self.jac_g = on_demand(*self.jac_functions)
         # a Python callback lives only as long as a Python reference to it: the Function's own
         # (``Oracle(nlp).jac_g(x, p)``), the oracle's, and the solver's (``unigait.solve``)
         self.jac_g.kernel = (getattr(self, "_jac_kernel", None), *self._batches)
@@ -444,10 +450,7 @@ class Oracle:
 
     def rows(self, x: np.ndarray, p) -> np.ndarray:
         """The rows g (ng,) at x (nx,) and the parameters p, through the compiled cores."""
-        fn = self.__dict__.get("_rows")
-        if fn is None:
-            fn = self._rows = ca.Function("rows", [self.x, self.p], [self.g])
-        return np.array(fn(x, p)).ravel()
+        return np.array(self.rows_function()(x, p)).ravel()
 
     def rows_of(self, nlp: NLP, x: np.ndarray, p) -> np.ndarray:
         """The rows (ng_nlp,) of ``nlp``, an NLP with this oracle's lifting (the screened solve's
@@ -475,3 +478,52 @@ class Oracle:
                 "no_nlp_grad": True, "calc_lam_p": False, "calc_lam_x": False, "calc_f": False,
                 "calc_g": False}
 
+    def rows_function(self) -> ca.Function:
+        """(x, p) -> the rows g (ng,), through the compiled cores (made once)."""
+        fn = self.__dict__.get("_rows")
+        if fn is None:
+            fn = self._rows = ca.Function("rows", [self.x, self.p], [self.g])
+        return fn
+
+
+class RowsView:
+    """The oracle of the rows ``keep`` (ng,) of ``parent``'s NLP (``NLP.rows(keep, view=True)``):
+    ``parent``'s functions, their rows selected and the others' multipliers zero, built in about
+    3 ms where an ``Oracle`` of the rows' own takes 0.2 s.  Each evaluation computes all of the
+    parent's rows: about 0.5 ms more per iteration of the dynamic re-plan (its rows near their
+    bounds) than an oracle of their own.  The same attributes and methods as an ``Oracle`` for
+    ``unigait.solve``."""
+
+    def __init__(self, parent: Oracle, keep: np.ndarray):
+        idx = np.flatnonzero(np.asarray(keep, dtype=bool))
+        self.parent, self.rows_kept = parent, idx
+        self.solvers: dict[tuple, ca.Function] = {}
+        x, p = self.x, self.p = parent.x, parent.p
+        sel = ca.DM(idx.tolist())
+        self.g, self.f = parent.g[sel], parent.f
+        # one row slice of the parent's Jacobian (1.5 ms to build), the rows apart
+        J = parent.jac_functions[1](x, p)[sel, :]
+        self.jac_functions = (ca.Function("jac_g", [x, p], [parent.rows_function()(x, p)[sel], J], ["x", "p"],
+                                          ["g", "jac"]),
+                              ca.Function("jac_g_jac", [x, p], [J]))
+        self.jac_g = on_demand(*self.jac_functions)
+        lam_f, lam = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", idx.size)
+        lam_all = ca.MX(parent.ng, 1)
+        lam_all[sel] = lam
+        self.hess_lag = ca.Function("hess_lag", [x, p, lam_f, lam], [parent.hess_lag(x, p, lam_f, lam_all)],
+                                    ["x", "p", "lam_f", "lam_g"], ["hess"])
+        self.ng = idx.size
+
+    def rows(self, x: np.ndarray, p) -> np.ndarray:
+        """The rows (ng,) at x (nx,) and the parameters p."""
+        return self.parent.rows(x, p)[self.rows_kept]
+
+    def rows_of(self, nlp: NLP, x: np.ndarray, p) -> np.ndarray:
+        """``Oracle.rows_of`` by the parent's."""
+        return self.parent.rows_of(nlp, x, p)
+
+    def nlpsol_input(self) -> dict:
+        return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
+
+    def nlpsol_options(self) -> dict:
+        return {**self.parent.nlpsol_options(), "jac_g": self.jac_g, "hess_lag": self.hess_lag}

@@ -106,8 +106,14 @@ def oracle_of(nlp: NLP, *, compiled: bool = True):
     does not use them).  Building it is most of a solver's set-up (the paper walk's start gait:
     1.1 of 1.2 s), so a problem can be prepared before its bounds are known and solved later;
     a solve repeated on the same rows (a warm start given up, another linear solver) reuses it."""
-    from unigait.oracle import Oracle
+    from unigait.oracle import Oracle, RowsView
 
+    if nlp.view_of is not None:  # NLP.rows(keep, view=True): its parent's oracle, the rows selected
+        key = ("view oracle", compiled)
+        if key not in nlp.shared:
+            parent, keep = nlp.view_of
+            nlp.shared[key] = RowsView(oracle_of(parent, compiled=compiled), keep)
+        return nlp.shared[key]
     rows = [b.expr for b in nlp.blocks] + [nlp.f_lifted]
     cache = nlp.shared.setdefault("oracles", {})
     hit = cache.get(compiled)
@@ -136,7 +142,8 @@ def screened_rows(nlp: NLP, names: tuple[str, ...]) -> np.ndarray:
 
 
 def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None = None,
-          oracle: bool = True, lam_g0: np.ndarray | None = None, screen: tuple[str, ...] = ()) -> SolveResult:
+          oracle: bool = True, lam_g0: np.ndarray | None = None, screen: tuple[str, ...] = (),
+          warm_screen: bool = False) -> SolveResult:
     """Run IPOPT from x0 (nx,).  verbose: IPOPT's iteration table (iter, objective, inf_pr, ...)
     live.  oracle: derivatives from ``unigait.oracle`` (False: CasADi on the expanded NLP, slow to
     set up); ``stats["t_setup"]`` is the set-up wall time [s].  lam_g0 (ng,): constraint
@@ -151,29 +158,45 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
     after a screened round that fails, one of every row from the same start).
     A KKT point of the screened problem that satisfies the left-out rows is one of the whole
     problem, with zero multipliers on them: the result is for the whole NLP (its rows, violations
-    and multipliers).  ``stats["screen"]``: rows left out at the end and the rounds taken."""
+    and multipliers).  warm_screen (with lam_g0): the first solve leaves out the two-sided rows
+    far from their bounds at x0 as well (``far_rows``), screened as those named; their oracle is
+    a view of the named rows' (``NLP.rows(..., view=True)``).  ``stats["screen"]``: rows left out
+    at the end (the far ones among them) and the rounds taken."""
     lam_g0 = None if lam_g0 is None else np.asarray(lam_g0, dtype=float).ravel()
     if lam_g0 is not None and lam_g0.shape != (len(nlp.lbg),):
         raise ValueError(f"lam_g0 has {lam_g0.size} rows; the NLP has {len(nlp.lbg)}")
-    out = screened_rows(nlp, tuple(screen)) if screen else np.zeros(len(nlp.lbg), dtype=bool)
-    if not out.any():
-        return _solve_rows(nlp, x0, verbose=verbose, ipopt=ipopt, oracle=oracle, lam_g0=lam_g0)
     ng = len(nlp.lbg)
+    named = screened_rows(nlp, tuple(screen)) if screen else np.zeros(ng, dtype=bool)
+    far, v0, t_far = np.zeros(ng, dtype=bool), None, 0.0
+    if lam_g0 is not None and warm_screen:  # a warm start: the rows far from their bounds out too
+        t_far = time.perf_counter()
+        x0 = np.asarray(x0, dtype=float)
+        g0 = (oracle_of(nlp.rows(~named) if named.any() else nlp).rows_of(nlp, x0, nlp.p_value)
+              if oracle and has_oracle(nlp) else nlp.rows_at(x0))
+        far = far_rows(nlp, g0) & ~named
+        if (named | far).all():  # (a problem of inequality rows alone, all far: nothing to gain)
+            far[:] = False
+        v0 = float(nlp.row_violation(g0)[~(named | far)].max(initial=0.0))
+        t_far = time.perf_counter() - t_far
+    if not (named | far).any():
+        return _solve_rows(nlp, x0, verbose=verbose, ipopt=ipopt, oracle=oracle, lam_g0=lam_g0, v0=v0)
     x, lam, total, failed = np.asarray(x0, dtype=float), lam_g0, None, 0
     for k in range(SCREEN_ROUNDS + 1):
         if k == SCREEN_ROUNDS:
-            out[:] = False  # the last round: every row
-        sub = nlp.rows(~out)
+            named[:] = far[:] = False  # the last round: every row
+        out = named | far
+        base = nlp.rows(~named) if named.any() else nlp
+        sub = base.rows(~far[~named], view=True) if far.any() else base
         try:
             res = _solve_rows(sub, x, verbose=verbose, ipopt=ipopt, oracle=oracle,
-                              lam_g0=None if lam is None else lam[~out])
+                              lam_g0=None if lam is None else lam[~out], v0=v0 if k == 0 else None)
         except SolveError as exc:
             if not out.any():
                 raise
             failed += exc.iterations
             if verbose:
                 print(f"screening: the screened solve failed ({exc.status}); solving with every row", flush=True)
-            out[:] = False
+            named[:] = far[:] = False
             continue
         total = res if total is None else _add_round(total, res)
         x = res.x
@@ -187,12 +210,27 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
         if verbose:
             print(f"screening: {int(late.sum())} left-out rows violated (worst {viol[late].max():.3g}); "
                   "solving again with them", flush=True)
-        out &= ~late
+        named &= ~late
+        far &= ~late
     worst = nlp.violations(g, limit=WORST)
-    stats = {**total.stats, "screen": {"rows_left_out": int(out.sum()), "rounds": k + 1,
-                                       "failed_round_iterations": failed}}
+    stats = {**total.stats, "screen": {"rows_left_out": int(out.sum()), "far_rows_left_out": int(far.sum()),
+                                       "rounds": k + 1, "failed_round_iterations": failed}}
+    stats["t_setup"] = stats.get("t_setup", 0.0) + t_far
     return SolveResult(x, res.status, total.iterations + failed, total.wall_time, res.objective,
                        worst[0]["violation"] if worst else 0.0, stats, lam)
+
+
+def far_rows(nlp: NLP, g: np.ndarray) -> np.ndarray:
+    """Mask (ng,) of the two-sided inequality rows (finite lb < ub) that are at least
+    ``unigait.warm.WARM_SCREEN_SLACK`` of their width (ub - lb) inside both bounds at the rows
+    g (ng,): the rows a warm start leaves out of its first solve (``solve``)."""
+    from unigait.warm import WARM_SCREEN_SLACK
+
+    lb, ub = nlp.lbg, nlp.ubg
+    width = ub - lb
+    two = (width > 0) & np.isfinite(width)
+    with np.errstate(invalid="ignore"):
+        return two & (np.minimum(g - lb, ub - g) >= WARM_SCREEN_SLACK * np.where(two, width, np.inf))
 
 
 def _add_round(a: SolveResult, b: SolveResult) -> SolveResult:
@@ -217,7 +255,7 @@ def row_violation(nlp: NLP, x: np.ndarray, *, oracle: bool = False) -> float:
 
 
 def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, oracle: bool,
-                lam_g0: np.ndarray | None) -> SolveResult:
+                lam_g0: np.ndarray | None, v0: float | None = None) -> SolveResult:
     """One IPOPT solve of all of ``nlp``'s rows (see ``solve``).  With ``lam_g0``, a primal-dual
     warm start capped at ``WARM_MAX_ITER`` iterations; where it fails or reaches the cap, the
     same x0 is solved again without the multipliers (``stats["warm_fallback"]``: what the
@@ -228,7 +266,8 @@ def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, 
     if lam_g0 is None:
         return _solve_once(nlp, x0, verbose=verbose, opts=cold, oracle=oracle)
     t_oracle = time.perf_counter()  # the row check below builds the oracle where it is new: set-up
-    v0 = row_violation(nlp, x0, oracle=oracle)
+    if v0 is None:  # (else the caller's: the largest violation of these rows at x0)
+        v0 = row_violation(nlp, x0, oracle=oracle)
     t_oracle = time.perf_counter() - t_oracle
     opts = {**DEFAULT_IPOPT, **WARM_IPOPT, **(WARM_INFEASIBLE_IPOPT if v0 > WARM_INFEASIBLE_TOL else {}),
             **(ipopt or {})}

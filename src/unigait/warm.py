@@ -72,6 +72,12 @@ WARM_INFEASIBLE_IPOPT = {"warm_start_slack_bound_push": 1e-2}
 #: then took 14 iterations instead of 7.  The changes of ``--warm-grid`` break rows by 5e-3 (a
 #: step height, in m) to 0.64 (a speed, in rad/s).
 WARM_INFEASIBLE_TOL = 1e-3
+#: A warm start's first solve leaves out the two-sided inequality rows that are at least this
+#: fraction of their width (ub - lb) inside both bounds at its guess (``unigait.solve.far_rows``):
+#: rows that far from their bounds are not active at the new optimum, and each costs IPOPT about
+#: 1.5 us per iteration.  If one of them is violated at the solution, it is taken in and the
+#: solve repeated from there (constraint screening, ``unigait.solve.solve``).
+WARM_SCREEN_SLACK = 0.1
 #: Iterations a primal-dual warm start may take before it is given up for a primal-only one from
 #: the same guess (``unigait.solve``).  The previous multipliers can mislead: the dynamic walk's
 #: stop gait after a step-length change (0.20 -> 0.18 m) took 355 iterations with them, 24

@@ -91,6 +91,10 @@ class GaitProblem:
     #: inequality rows left out of the first solve and checked at its solution (``solve``'s
     #: ``screen``: constraint screening); none unless a kind measured a gain
     screened_rows: tuple[str, ...] = ()
+    #: a warm start (``solve``'s ``lam_g0``) leaves out of its first solve the two-sided rows far
+    #: from their bounds at its guess too (``unigait.solve.far_rows``); not unless a kind measured
+    #: a gain
+    warm_screened = False
 
     #: parameters a re-plan may change on the same NLP, at another time scale (``with_params``),
     #: where the schedule they give is the built one stretched in time
@@ -229,7 +233,7 @@ class GaitProblem:
             raise ValueError("rows without bounds yet (a SequenceProblem's state not set: set_ends)")
         x0 = self.initial_guess() if x0 is None else x0
         res = solve(self.nlp, x0, verbose=verbose, ipopt=self.ipopt(ipopt), lam_g0=lam_g0,
-                    screen=self.screened_rows)
+                    screen=self.screened_rows, warm_screen=self.warm_screened)
         # rows dropped as dependent before their bounds were known: did they hold after all?
         bad = self.nlp.dropped_violation(res.x) if self.drop_unchecked else []
         if bad:

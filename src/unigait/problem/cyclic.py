@@ -43,6 +43,12 @@ class CyclicProblem(GaitProblem):
     # dynamic 22 iterations, 0.71 s, against 26 and 1.39 s; static 43 and 1.65 s against 46 and
     # 3.4 s; the same optima)
     screened_rows = ("torque limit", "friction", "centre of pressure", "normal force")
+    # a warm re-plan's two-sided rows far from their bounds (most of them joint velocity limits)
+    # left out too: the dynamic preset after +10 % speed 3395 -> 965 rows, 0.179 -> 0.150 s
+    # (IPOPT's own work 5.2 -> 3.6 ms per iteration), 16 iterations either way.  Not for the
+    # start and stop gaits: from their guesses the first solve broke 41 left-out velocity limits
+    # by up to 5.2 rad/s, and three rounds took 49 iterations instead of 13
+    warm_screened = True
     # every duration is a share of the period: another speed stretches the schedule in time
     retime_fields = ("speed",)
     # the step height is the apex row's value (``row_values``)

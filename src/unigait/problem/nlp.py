@@ -9,6 +9,9 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
+#: Row masks of ``NLP.rows(..., view=True)`` kept per NLP (each with its oracle view and solvers)
+VIEWS = 4
+
 
 @dataclass
 class Block:
@@ -91,6 +94,9 @@ class NLP:
         self.dropped_blocks: list[Block] = []  # the dropped rows themselves, one block per block they left
         #: what views of this NLP share (``at``, ``rows``): its oracles, its row subsets
         self.shared: dict = {}
+        #: (NLP, keep (ng,)) where this NLP is ``NLP.rows(keep, view=True)`` of that one: its
+        #: oracle is a view of that NLP's (``unigait.oracle.RowsView``)
+        self.view_of: tuple[NLP, np.ndarray] | None = None
 
     @property
     def time_index(self) -> int | None:
@@ -357,18 +363,23 @@ class NLP:
                 "unit": b.unit[r]} for i, (b, r) in enumerate(rows) if not v[i] <= 1e-6]
         return sorted(out, key=lambda w: -np.nan_to_num(w["violation"], nan=np.inf))  # NaN: bounds not set
 
-    def rows(self, keep: np.ndarray) -> NLP:
+    def rows(self, keep: np.ndarray, *, view: bool = False) -> NLP:
         """The same x, lifting, parameters and cost with only the rows where ``keep`` (ng,) is
         True, in the same order (the row mask of the result's rows inside this NLP's is
         ``keep``).  The same mask again gives the same expressions and shared caches (its oracle
         is built once: ``unigait.solve.oracle_of``) while this NLP's expressions stay the same;
-        the bounds are this NLP's, as they are at the call."""
+        the bounds are this NLP's, as they are at the call.
+
+        view: the rows' oracle is to be this NLP's, its rows selected (``view_of``;
+        ``unigait.oracle.RowsView``), rather than one of their own: a mask of one solve (a warm
+        start's rows near their bounds, ``unigait.solve``), for which building an oracle would
+        take longer than the solve.  The last ``VIEWS`` such masks are kept."""
         keep = np.asarray(keep, dtype=bool)
         if keep.shape != (len(self.lbg),):
             raise ValueError(f"keep has {keep.size} entries; the NLP has {len(self.lbg)} rows")
-        subsets = self.shared.setdefault("subsets", {})
+        subsets = self.shared.setdefault("views" if view else "subsets", {})
         key = (tuple(id(b.expr) for b in self.blocks), keep.tobytes())
-        hit = subsets.get(key)
+        hit = subsets.pop(key, None)
         if hit is None:  # per block: (its index, the rows kept or None for all, that selection)
             plan, i = [], 0
             for bi, b in enumerate(self.blocks):
@@ -379,13 +390,19 @@ class NLP:
                     plan.append((bi, None, None))
                 elif len(rows):
                     plan.append((bi, rows, b.select(rows)))
-            hit = subsets[key] = (plan, {}, [b.expr for b in self.blocks])  # the exprs kept alive: their ids stay theirs
+            hit = (plan, {}, [b.expr for b in self.blocks])  # the exprs kept alive: their ids stay theirs
+        subsets[key] = hit  # the most recent last
+        if view:
+            while len(subsets) > VIEWS:
+                subsets.pop(next(iter(subsets)))
         # the selections' expressions (the oracle's key) with this NLP's bounds as they are now
         blocks = [self.blocks[bi] if rows is None else
                   replace(sel, lb=self.blocks[bi].lb[rows], ub=self.blocks[bi].ub[rows]) for bi, rows, sel in hit[0]]
         out = NLP(self.x, lifting=self.lifting, p=self.p, p_names=self.p_names, p_value=self.p_value)
         out._f, out.dropped, out.dropped_blocks = self._f, list(self.dropped), list(self.dropped_blocks)
         out.blocks, out.shared = blocks, hit[1]
+        if view:
+            out.view_of = (self, keep)
         return out
 
     @property
