@@ -156,6 +156,10 @@ def test_rows_view_is_the_parents_rows_selected(oracle, point):
     assert np.array_equal(dense(Hv), dense(H))
     inputs = ca.Function("in", [view.x, view.p], [view.nlpsol_input()["g"], view.nlpsol_input()["f"]])(x, p)
     assert np.array_equal(dense(inputs[0]).ravel(), dense(g).ravel()[keep])
+    inner = np.zeros(keep.sum(), dtype=bool)
+    inner[::2] = True  # a view of the view: the rows of both selections
+    both = np.flatnonzero(keep)[inner]
+    assert np.array_equal(dense(RowsView(view, inner).jac_g(x, p)[1]), dense(J)[both])
 
 
 def test_oracle_jacobian_against_finite_differences(oracle, point):

@@ -518,6 +518,8 @@ class RowsView:
         """The rows (ng,) at x (nx,) and the parameters p."""
         return self.parent.rows(x, p)[self.rows_kept]
 
+    rows_function = Oracle.rows_function  # (a view of this view needs it)
+
     def rows_of(self, nlp: NLP, x: np.ndarray, p) -> np.ndarray:
         """``Oracle.rows_of`` by the parent's."""
         return self.parent.rows_of(nlp, x, p)
