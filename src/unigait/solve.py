@@ -178,6 +178,11 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
             far[:] = False
         v0 = float(nlp.row_violation(g0)[~(named | far)].max(initial=0.0))
         t_far = time.perf_counter() - t_far
+        if verbose and far.any():
+            from unigait.warm import WARM_SCREEN_SLACK
+
+            print(f"warm start: {int(far.sum())} rows at least {WARM_SCREEN_SLACK:g} of their width inside their "
+                  "bounds at the guess left out of the first solve (checked at its solution)", flush=True)
     if not (named | far).any():
         return _solve_rows(nlp, x0, verbose=verbose, ipopt=ipopt, oracle=oracle, lam_g0=lam_g0, v0=v0)
     x, lam, total, failed = np.asarray(x0, dtype=float), lam_g0, None, 0
