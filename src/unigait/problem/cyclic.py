@@ -44,10 +44,12 @@ class CyclicProblem(GaitProblem):
     # 3.4 s; the same optima)
     screened_rows = ("torque limit", "friction", "centre of pressure", "normal force")
     # a warm re-plan's two-sided rows far from their bounds (most of them joint velocity limits)
-    # left out too: the dynamic preset after +10 % speed 3395 -> 965 rows, 0.179 -> 0.150 s
-    # (IPOPT's own work 5.2 -> 3.6 ms per iteration), 16 iterations either way.  Not for the
-    # start and stop gaits: from their guesses the first solve broke 41 left-out velocity limits
-    # by up to 5.2 rad/s, and three rounds took 49 iterations instead of 13
+    # left out too: the dynamic preset after +10 % speed 3395 -> 965 rows, IPOPT's own work 5.2
+    # -> 3.6 ms per iteration; over 16 guesses perturbed at rounding level, interleaved, the
+    # re-plan 128.5 -> 118.7 ms in all (14.88 -> 16.38 iterations), the static one 166.7 ->
+    # 134.0 ms (19.44 -> 18.38).  Not for the start and stop gaits: from their guesses the first
+    # solve broke 41 left-out velocity limits by up to 5.2 rad/s, and three rounds took 49
+    # iterations instead of 13
     warm_screened = True
     # every duration is a share of the period: another speed stretches the schedule in time
     retime_fields = ("speed",)
