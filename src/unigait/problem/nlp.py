@@ -402,7 +402,7 @@ class NLP:
         out._f, out.dropped, out.dropped_blocks = self._f, list(self.dropped), list(self.dropped_blocks)
         out.blocks, out.shared = blocks, hit[1]
         if view:
-            out.view_of = (self, keep)
+            out.view_of = (self, keep.copy())  # (the caller's mask may change after the call)
         return out
 
     @property
