@@ -45,7 +45,6 @@ class VerificationError(UnigaitError):
         super().__init__("\n".join(lines))
 
 
-
 @dataclass
 class PlanResult:
     out: Path

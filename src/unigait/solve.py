@@ -167,12 +167,15 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
         raise ValueError(f"lam_g0 has {lam_g0.size} rows; the NLP has {len(nlp.lbg)}")
     ng = len(nlp.lbg)
     named = screened_rows(nlp, tuple(screen)) if screen else np.zeros(ng, dtype=bool)
+
+    def named_out() -> NLP:  # the NLP without the named rows still left out (its oracle their own)
+        return nlp.rows(~named) if named.any() else nlp
+
     far, v0, t_far = np.zeros(ng, dtype=bool), None, 0.0
     if lam_g0 is not None and warm_screen:  # a warm start: the rows far from their bounds out too
         t_far = time.perf_counter()
         x0 = np.asarray(x0, dtype=float)
-        g0 = (oracle_of(nlp.rows(~named) if named.any() else nlp).rows_of(nlp, x0, nlp.p_value)
-              if oracle and has_oracle(nlp) else nlp.rows_at(x0))
+        g0 = oracle_of(named_out()).rows_of(nlp, x0, nlp.p_value) if oracle and has_oracle(nlp) else nlp.rows_at(x0)
         far = far_rows(nlp, g0) & ~named
         if (named | far).all():  # (a problem of inequality rows alone, all far: nothing to gain)
             far[:] = False
@@ -190,7 +193,7 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
         if k == SCREEN_ROUNDS:
             named[:] = far[:] = False  # the last round: every row
         out = named | far
-        base = nlp.rows(~named) if named.any() else nlp
+        base = named_out()
         sub = base.rows(~far[~named], view=True) if far.any() else base
         try:
             res = _solve_rows(sub, x, verbose=verbose, ipopt=ipopt, oracle=oracle,
