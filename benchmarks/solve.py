@@ -12,6 +12,7 @@ side by side in one run.
     .venv/bin/python benchmarks/solve.py --breakdown [--repeats 5]    # where an iteration's time goes
     .venv/bin/python benchmarks/solve.py --assembly [--repeats 5]     # the oracle's variants: threads, maps, CasADi's products
     .venv/bin/python benchmarks/solve.py --code-warming [--repeats 5] # the batch worker's code warming off / on
+    .venv/bin/python benchmarks/solve.py --lagged-hessian [--repeats 16]  # a warm re-plan's Hessian at every iteration / lagged
 
 For each preset: problem build + solver set-up time (the compiled oracle, cached on disk after
 the first run), IPOPT wall time, iterations and time per iteration (medians over the repeats), and IPOPT's own split between
@@ -164,6 +165,10 @@ def main() -> None:
     ap.add_argument("--code-warming", action="store_true",
                     help="instead: each preset's warm re-plan after +10 %% speed and its cold solve with the batch "
                          "worker's code warming (unigait.assembly.batch.warm_code) off and on, interleaved")
+    ap.add_argument("--lagged-hessian", action="store_true",
+                    help="instead: each preset's warm re-plan after +10 %% speed with the Lagrangian's Hessian at "
+                         "every iteration and at the problem kind's warm_hessian_every, interleaved, from guesses "
+                         "perturbed at rounding level")
     ap.add_argument("--assembly", action="store_true",
                     help="instead: the oracle's products by unigait.assembly's compiled kernels against "
                          "CasADi's, solves interleaved, for each preset and the paper walk's start gait")
@@ -172,6 +177,7 @@ def main() -> None:
     modes = [(args.breakdown, lambda: breakdown(args.presets, args.repeats)),
              (args.assembly, lambda: assemblies(args.presets, args.repeats)),
              (args.code_warming, lambda: code_warming(args.presets, args.repeats)),
+             (args.lagged_hessian, lambda: lagged_hessian(args.presets, args.repeats)),
              (args.warm_grid, lambda: warm_grid(args.options)),
              (bool(args.options), lambda: option_grid(args.options, args.repeats)),
              (args.hessian, lambda: hessians(args.presets, args.repeats)),
@@ -516,6 +522,46 @@ def code_warming(presets: list[str], repeats: int) -> None:
                   f"{off[2] / on[2]:6.2f}", flush=True)
     finally:
         warm_code(True)
+
+
+def lagged_hessian(presets: list[str], repeats: int) -> None:
+    """Each preset's re-plan at 1.1 x its speed on its first plan's NLP, warm-started from that
+    plan (as ``warm``'s 'reused', the rows' view built anew each time), with IPOPT's Hessian at
+    every iteration and at every ``warm_hessian_every``-th (``unigait.oracle.LaggedHessian``),
+    interleaved, from ``repeats`` guesses with every entry times (1 + 1e-13 e), e standard normal
+    (``jitter_iterations``: one guess's iteration count is a sample).  Iterations and Hessian
+    evaluations: means; times: medians."""
+    robot = load_robot("kid13")
+    print(f"kid13 re-plan after speed x 1.1, {platform.machine()}, {os.cpu_count()} cores, {repeats} guesses; "
+          "IPOPT wall time and the re-plan's in all (its rows' view and checks included)")
+    print(f"{'preset':<8s} {'Hessian':<14s} {'iters':>6s} {'evals':>6s} {'IPOPT':>9s} {'in all':>9s} {'per iter':>9s} "
+          f"{'ratio':>6s} {'cost':>12s}")
+    for name in presets:
+        ws, p1, built = previous_plan(robot, name, problem=True)
+        problem = built.with_params(p1)
+        x0, lam = ws.guess(problem)
+        every = problem.warm_hessian_every
+        rng = np.random.default_rng(1)
+        runs = {1: [], every: []}
+        try:
+            for _ in range(repeats):
+                xj = x0 * (1 + 1e-13 * rng.standard_normal(x0.size))
+                for k in runs:
+                    problem.warm_hessian_every = k
+                    forget_views(problem.nlp)
+                    t0 = time.perf_counter()
+                    r = problem.solve(xj, verbose=False, lam_g0=lam)
+                    runs[k].append((r.iterations, r.stats["n_hessian_evaluations"], r.wall_time,
+                                    time.perf_counter() - t0, r.wall_time / r.iterations, r.objective))
+        finally:
+            del problem.warm_hessian_every  # the kind's own again
+        base = statistics.median(v[3] for v in runs[1])
+        for k, v in runs.items():
+            its, ev, wall, total, per, cost = zip(*v)
+            label = "every iter" if k == 1 else f"every {k} iters"
+            print(f"{name:<8s} {label:<14s} {np.mean(its):6.2f} {np.mean(ev):6.2f} {1e3 * statistics.median(wall):6.1f} ms "
+                  f"{1e3 * statistics.median(total):6.1f} ms {1e3 * statistics.median(per):6.2f} ms "
+                  f"{base / statistics.median(total):6.2f} {statistics.median(cost):12.6f}", flush=True)
 
 
 def warm_walks(steps: list[int], repeats: int) -> None:

@@ -249,3 +249,25 @@ def test_a_robots_problems_share_their_compiled_functions(kid13):
     del own, core
     gc.collect()
     assert len(_LOADED) == before - 1
+
+
+def test_lagged_hessian_reuses_the_last_evaluation_until_its_turn(oracle, point):
+    """every=2: calls 0, 2, ... evaluate the Hessian, the others return the last values; a restart
+    evaluates at the next call."""
+    from unigait.oracle import LaggedHessian
+
+    x, lam, sigma = point
+    p = oracle.nlp.p_value
+    xb = x * 1.01
+    hess = oracle.hess_lag
+    at_a, at_b = (dense(hess(v, p, sigma, lam)) for v in (x, xb))
+    assert rel(at_a, at_b) > 1e-6  # the two points' Hessians differ
+    lagged = LaggedHessian(hess, 2)
+    seen = [dense(lagged(v, p, sigma, lam)) for v in (x, xb, xb, x)]
+    assert np.array_equal(seen[0], at_a) and np.array_equal(seen[1], at_a)  # the second call: the first's
+    assert np.array_equal(seen[2], at_b) and np.array_equal(seen[3], at_b)
+    assert lagged.evaluations == 2
+    lagged.restart()
+    assert np.array_equal(dense(lagged(x, p, sigma, lam)), at_a) and lagged.evaluations == 3
+    with pytest.raises(ValueError, match="every is 0"):
+        LaggedHessian(hess, 0)

@@ -203,6 +203,62 @@ def on_demand(both: ca.Function, jac_only: ca.Function) -> ca.Function:
     return JacobianOnDemand(both, jac_only) if hasattr(both, "buffer") else both
 
 
+class LaggedHessian(ca.Callback):
+    """hess_lag: (x, p, lam_f, lam_g) -> the Lagrangian's Hessian, evaluated by ``hess`` at every
+    ``every``-th call since ``restart`` and the last one's values returned in between (a lagged
+    Hessian: IPOPT's step from a Hessian one iterate old, its gradient, rows and Jacobian exact,
+    so its optimum is the NLP's own).  Evaluated in place through CasADi's FunctionBuffer."""
+
+    def __init__(self, hess: ca.Function, every: int):
+        ca.Callback.__init__(self)
+        if every < 1:
+            raise ValueError(f"LaggedHessian: every is {every}; it must be at least 1")
+        self._hess, self.every = hess, int(every)
+        self._run = hess.buffer()
+        self._last = np.empty(hess.nnz_out(0))
+        self.calls = self.evaluations = 0
+        self.construct("hess_lag", {})
+
+    def restart(self) -> None:
+        """The next call evaluates (a new solve)."""
+        self.calls = 0
+
+    def get_n_in(self) -> int:
+        return 4
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return self._hess.name_in(i)
+
+    def get_name_out(self, i: int) -> str:
+        return "hess"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return self._hess.sparsity_in(i)
+
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        return self._hess.sparsity_out(0)
+
+    def has_eval_buffer(self) -> bool:
+        return True
+
+    def eval_buffer(self, arg, res) -> int:
+        if self.calls % self.every == 0:
+            buf, run = self._run
+            for i, a in enumerate(arg):
+                if a is not None:  # (p is empty: CasADi passes no buffer)
+                    buf.set_arg(i, a)
+            buf.set_res(0, memoryview(self._last))
+            run()
+            self.evaluations += 1
+        self.calls += 1
+        if res[0] is not None:
+            np.frombuffer(res[0], dtype=float)[:] = self._last
+        return 0
+
+
 class Oracle:
     """Functions for ``ca.nlpsol(..., "ipopt", ...)`` of a lifted NLP (see the module docstring).
 

@@ -72,21 +72,32 @@ class SolveResult:
     lam_g: np.ndarray | None = None  # IPOPT's constraint multipliers (ng,), for a warm start
 
 
-def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled: bool = True) -> ca.Function:
+def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled: bool = True,
+                hessian_every: int = 1) -> ca.Function:
     """The IPOPT solver of ``nlp``.  oracle (lifted NLPs only): exact derivatives from the
     structured oracle (``unigait.oracle``; compiled core functions unless ``compiled`` is False);
     else CasADi derives the whole NLP, expanded to one SX graph.  ``ipopt_options`` are IPOPT's own
-    (unigait's ``linear_solver`` "condensed" already resolved: ``unigait.linsol.ipopt_options``)."""
+    (unigait's ``linear_solver`` "condensed" already resolved: ``unigait.linsol.ipopt_options``).
+    hessian_every > 1 (oracle only): the Lagrangian's Hessian evaluated once every that many
+    iterations and the last one reused in between (``unigait.oracle.LaggedHessian``, the solver's
+    ``lagged``; ``_solve_once`` restarts it for each solve)."""
     if oracle and has_oracle(nlp):
         orc = oracle_of(nlp, compiled=compiled)
         # kept with the oracle, by its options: a re-plan on the same NLP (``GaitProblem.with_params``)
         # solves with the same solver instead of setting up another (1.4 ms of the dynamic re-plan)
-        key = tuple(sorted((k, repr(v)) for k, v in ipopt_options.items()))
+        key = (*sorted((k, repr(v)) for k, v in ipopt_options.items()), ("hessian_every", hessian_every))
         solvers = orc.solvers
         if key not in solvers:
+            derivs = orc.nlpsol_options()
+            lagged = None
+            if hessian_every > 1:
+                from unigait.oracle import LaggedHessian
+
+                lagged = derivs["hess_lag"] = LaggedHessian(derivs["hess_lag"], hessian_every)
             solver = ca.nlpsol("unigait", "ipopt", orc.nlpsol_input(),
-                               {"ipopt": ipopt_options, "print_time": False, **orc.nlpsol_options()})
+                               {"ipopt": ipopt_options, "print_time": False, **derivs})
             solver.oracle = orc  # its Python callbacks (unigait.assembly) live as long as the solver
+            solver.lagged = lagged
             solvers[key] = solver
         return solvers[key]
     # expand: the MX graph (mapped per-node functions) becomes one SX graph; its exact Hessian is
@@ -143,7 +154,7 @@ def screened_rows(nlp: NLP, names: tuple[str, ...]) -> np.ndarray:
 
 def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None = None,
           oracle: bool = True, lam_g0: np.ndarray | None = None, screen: tuple[str, ...] = (),
-          warm_screen: bool = False) -> SolveResult:
+          warm_screen: bool = False, warm_hessian_every: int = 1) -> SolveResult:
     """Run IPOPT from x0 (nx,).  verbose: IPOPT's iteration table (iter, objective, inf_pr, ...)
     live.  oracle: derivatives from ``unigait.oracle`` (False: CasADi on the expanded NLP, slow to
     set up); ``stats["t_setup"]`` is the set-up wall time [s].  lam_g0 (ng,): constraint
@@ -161,7 +172,10 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
     and multipliers).  warm_screen (with lam_g0): the first solve leaves out the two-sided rows
     far from their bounds at x0 as well (``far_rows``), screened as those named; their oracle is
     a view of the named rows' (``NLP.rows(..., view=True)``).  ``stats["screen"]``: rows left out
-    at the end (the far ones among them) and the rounds taken."""
+    at the end (the far ones among them) and the rounds taken.  warm_hessian_every (with
+    lam_g0, oracle): a warm start's IPOPT evaluates the Lagrangian's Hessian once every that
+    many iterations and reuses the last one in between (``unigait.oracle.LaggedHessian``);
+    ``stats["n_hessian_evaluations"]``."""
     lam_g0 = None if lam_g0 is None else np.asarray(lam_g0, dtype=float).ravel()
     if lam_g0 is not None and lam_g0.shape != (len(nlp.lbg),):
         raise ValueError(f"lam_g0 has {lam_g0.size} rows; the NLP has {len(nlp.lbg)}")
@@ -187,7 +201,8 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
             print(f"warm start: {int(far.sum())} rows at least {WARM_SCREEN_SLACK:g} of their width inside their "
                   "bounds at the guess left out of the first solve (checked at its solution)", flush=True)
     if not (named | far).any():
-        return _solve_rows(nlp, x0, verbose=verbose, ipopt=ipopt, oracle=oracle, lam_g0=lam_g0, v0=v0)
+        return _solve_rows(nlp, x0, verbose=verbose, ipopt=ipopt, oracle=oracle, lam_g0=lam_g0, v0=v0,
+                           hessian_every=warm_hessian_every)
     x, lam, total, failed = np.asarray(x0, dtype=float), lam_g0, None, 0
     for k in range(SCREEN_ROUNDS + 1):
         if k == SCREEN_ROUNDS:
@@ -197,7 +212,8 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
         sub = base.rows(~far[~named], view=True) if far.any() else base
         try:
             res = _solve_rows(sub, x, verbose=verbose, ipopt=ipopt, oracle=oracle,
-                              lam_g0=None if lam is None else lam[~out], v0=v0 if k == 0 else None)
+                              lam_g0=None if lam is None else lam[~out], v0=v0 if k == 0 else None,
+                              hessian_every=warm_hessian_every if lam_g0 is not None else 1)
         except SolveError as exc:
             if not out.any():
                 raise
@@ -263,11 +279,13 @@ def row_violation(nlp: NLP, x: np.ndarray, *, oracle: bool = False) -> float:
 
 
 def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, oracle: bool,
-                lam_g0: np.ndarray | None, v0: float | None = None) -> SolveResult:
+                lam_g0: np.ndarray | None, v0: float | None = None, hessian_every: int = 1) -> SolveResult:
     """One IPOPT solve of all of ``nlp``'s rows (see ``solve``).  With ``lam_g0``, a primal-dual
-    warm start capped at ``WARM_MAX_ITER`` iterations; where it fails or reaches the cap, the
-    same x0 is solved again without the multipliers (``stats["warm_fallback"]``: what the
-    primal-dual attempt did; its iterations and wall time are in the result's)."""
+    warm start capped at ``WARM_MAX_ITER`` iterations, its Hessian evaluated once every
+    ``hessian_every`` iterations (``make_solver``); where it fails or reaches the cap, the
+    same x0 is solved again without the multipliers and with the Hessian at every iteration
+    (``stats["warm_fallback"]``: what the primal-dual attempt did; its iterations and wall time
+    are in the result's)."""
     from unigait.warm import WARM_INFEASIBLE_IPOPT, WARM_INFEASIBLE_TOL, WARM_IPOPT, WARM_MAX_ITER
 
     cold = {**DEFAULT_IPOPT, **(ipopt or {})}
@@ -280,9 +298,13 @@ def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, 
     opts = {**DEFAULT_IPOPT, **WARM_IPOPT, **(WARM_INFEASIBLE_IPOPT if v0 > WARM_INFEASIBLE_TOL else {}),
             **(ipopt or {})}
     opts["max_iter"] = min(int(opts["max_iter"]), WARM_MAX_ITER)
+    if verbose and hessian_every > 1 and oracle and has_oracle(nlp):
+        print(f"warm start: the Lagrangian's Hessian evaluated once every {hessian_every} iterations, "
+              "the last one reused in between", flush=True)
     t0 = time.perf_counter()
     try:
-        res = _solve_once(nlp, x0, verbose=verbose, opts=opts, oracle=oracle, lam_g0=lam_g0)
+        res = _solve_once(nlp, x0, verbose=verbose, opts=opts, oracle=oracle, lam_g0=lam_g0,
+                          hessian_every=hessian_every)
         res.stats["warm_guess_violation"] = v0
         res.stats["t_setup"] += t_oracle
         return res
@@ -299,9 +321,9 @@ def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, 
 
 
 def _solve_once(nlp: NLP, x0: np.ndarray, *, verbose: bool, opts: dict, oracle: bool,
-                lam_g0: np.ndarray | None = None) -> SolveResult:
+                lam_g0: np.ndarray | None = None, hessian_every: int = 1) -> SolveResult:
     """IPOPT with the options ``opts`` from x0 (and the multipliers lam_g0); SolveError unless it
-    converged to a feasible point."""
+    converged to a feasible point.  hessian_every: ``make_solver``'s."""
     from unigait import linsol
 
     given = dict(opts)
@@ -310,8 +332,12 @@ def _solve_once(nlp: NLP, x0: np.ndarray, *, verbose: bool, opts: dict, oracle: 
     opts["print_level"] = 5 if verbose else 0
     opts["sb"] = "yes"
     t_setup = time.perf_counter()
-    solver = make_solver(nlp, opts, oracle=oracle)
+    solver = make_solver(nlp, opts, oracle=oracle, hessian_every=hessian_every)
     t_setup = time.perf_counter() - t_setup
+    lagged = getattr(solver, "lagged", None)
+    if lagged is not None:
+        lagged.restart()
+        evaluated = lagged.evaluations
     condensed = opts.get("hsllib") if given.get("linear_solver") == linsol.NAME else None  # its library
     refused = linsol.refusals(condensed) if condensed else 0
     if condensed:  # its factorisation on both cores unless side-by-side solves have them
@@ -341,12 +367,13 @@ def _solve_once(nlp: NLP, x0: np.ndarray, *, verbose: bool, opts: dict, oracle: 
         warnings.warn(f"unigait's condensed KKT solver refused IPOPT's matrix ({status} after {iters} "
                       "iterations); solving again with MUMPS")
         res = _solve_once(nlp, x0, verbose=verbose, opts={**given, "linear_solver": "mumps"}, oracle=oracle,
-                          lam_g0=lam_g0)
+                          lam_g0=lam_g0, hessian_every=hessian_every)
         res.stats["linear_solver_fallback"] = {"status": status, "iterations": iters, "wall_time_s": wall}
         return res
     if not ok:
         raise SolveError(status, worst, iters)
     return SolveResult(x, status, iters, wall, float(sol["f"]), maxv,
                        {"t_setup": t_setup, "warm_start": lam_g0 is not None, "linear_solver": used,
+                        "n_hessian_evaluations": (lagged.evaluations - evaluated) if lagged is not None else iters,
                         **{k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))}},
                        np.array(sol["lam_g"]).ravel())

@@ -214,12 +214,15 @@ def warm_record(stats: dict) -> dict:
     """What a warm-started solve did with the previous multipliers, for plan.json: used or not,
     the largest violation of a row at the guess (in that row's unit; above
     ``WARM_INFEASIBLE_TOL`` the slacks start ``WARM_INFEASIBLE_IPOPT`` inside their bounds), and
-    what the primal-dual attempt did where it was given up (``unigait.solve``)."""
+    what the primal-dual attempt did where it was given up (``unigait.solve``), and how many
+    times IPOPT's Lagrangian Hessian was evaluated (``GaitProblem.warm_hessian_every``)."""
     out = {"multipliers": bool(stats.get("warm_start"))}
     if "warm_guess_violation" in stats:
         out["guess_violation"] = float(stats["warm_guess_violation"])
     if "warm_fallback" in stats:
         out["given_up"] = stats["warm_fallback"]
+    if "n_hessian_evaluations" in stats:
+        out["hessian_evaluations"] = int(stats["n_hessian_evaluations"])
     return out
 
 

@@ -95,6 +95,10 @@ class GaitProblem:
     #: from their bounds at its guess too (``unigait.solve.far_rows``); not unless a kind measured
     #: a gain
     warm_screened = False
+    #: a warm start's IPOPT evaluates the Lagrangian's Hessian once every this many iterations and
+    #: reuses the last one in between (``unigait.oracle.LaggedHessian``); 1 unless a kind measured
+    #: a gain
+    warm_hessian_every = 1
 
     #: parameters a re-plan may change on the same NLP, at another time scale (``with_params``),
     #: where the schedule they give is the built one stretched in time
@@ -233,7 +237,8 @@ class GaitProblem:
             raise ValueError("rows without bounds yet (a SequenceProblem's state not set: set_ends)")
         x0 = self.initial_guess() if x0 is None else x0
         res = solve(self.nlp, x0, verbose=verbose, ipopt=self.ipopt(ipopt), lam_g0=lam_g0,
-                    screen=self.screened_rows, warm_screen=self.warm_screened)
+                    screen=self.screened_rows, warm_screen=self.warm_screened,
+                    warm_hessian_every=self.warm_hessian_every)
         # rows dropped as dependent before their bounds were known: did they hold after all?
         bad = self.nlp.dropped_violation(res.x) if self.drop_unchecked else []
         if bad:

@@ -51,6 +51,12 @@ class CyclicProblem(GaitProblem):
     # solve broke 41 left-out velocity limits by up to 5.2 rad/s, and three rounds took 49
     # iterations instead of 13
     warm_screened = True
+    # a warm re-plan's Hessian evaluated at every second iteration (the step of the others from
+    # one an iterate old): over 16 guesses perturbed at rounding level, interleaved, the dynamic
+    # preset after +10 % speed 157.4 -> 136.5 ms in IPOPT (16.38 -> 17.06 iterations), the static
+    # one 151.4 -> 111.9 ms (18.38 -> 15.12); every third from the eighth on, or none after the
+    # tenth, was no faster and took the static preset 17.7 and 78.6 iterations
+    warm_hessian_every = 2
     # every duration is a share of the period: another speed stretches the schedule in time
     retime_fields = ("speed",)
     # the step height is the apex row's value (``row_values``)
