@@ -57,13 +57,28 @@ def boxed(lo: float, hi: float) -> NLP:
 def test_far_rows_are_the_two_sided_rows_a_tenth_of_their_width_inside():
     from unigait.warm import WARM_SCREEN_SLACK
 
-    nlp = toy(1.0)  # one-sided rows and an equality: never far
+    nlp = toy(1.0)  # one-sided rows each the only one of its kind (no spread), and an equality: never far
     assert not far_rows(nlp, np.array([-100.0, -100.0, 0.0])).any()
     nlp = boxed(-1.0, 1.0)
     edge = 1.0 - 2.0 * WARM_SCREEN_SLACK  # where the box's slack is that fraction of its width 2
     assert far_rows(nlp, np.array([edge - 0.01, 0.0, 0.0])).tolist() == [True, True, False]
     assert far_rows(nlp, np.array([edge + 0.01, 2.9, 0.0])).tolist() == [False, False, False]
     assert far_rows(nlp, np.array([1.5, -3.5, 0.0])).tolist() == [False, False, False]  # broken rows are near
+
+
+def test_one_sided_rows_are_far_a_twentieth_of_their_kinds_spread_inside():
+    from unigait.warm import WARM_SCREEN_SPREAD
+
+    x = ca.MX.sym("x", 4)
+    nlp = NLP(x)
+    nlp.minimize(ca.sumsqr(x))
+    nlp.add("floor", x[:3], 0.0, np.inf, t=np.zeros(3), phase="all")  # three rows, lower bounds
+    nlp.add("ceiling", x[3], -np.inf, 1.0, t=0.0, phase="all")  # one row: no spread
+    step = 2.0 * WARM_SCREEN_SPREAD  # the floor rows' spread at each g below is 2
+    assert far_rows(nlp, np.array([0.0, step - 0.01, 2.0, -5.0])).tolist() == [False, False, True, False]
+    assert far_rows(nlp, np.array([0.0, step + 0.01, 2.0, -5.0])).tolist() == [False, True, True, False]
+    # a broken row is never far
+    assert far_rows(nlp, np.array([-0.5, 0.5, 1.5, -5.0])).tolist() == [False, True, True, False]
 
 
 def test_a_warm_start_leaves_far_rows_out_and_takes_in_the_ones_it_breaks():

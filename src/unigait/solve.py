@@ -245,16 +245,41 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
 
 
 def far_rows(nlp: NLP, g: np.ndarray) -> np.ndarray:
-    """Mask (ng,) of the two-sided inequality rows (finite lb < ub) that are at least
-    ``unigait.warm.WARM_SCREEN_SLACK`` of their width (ub - lb) inside both bounds at the rows
-    g (ng,): the rows a warm start leaves out of its first solve (``solve``)."""
-    from unigait.warm import WARM_SCREEN_SLACK
+    """Mask (ng,) of the inequality rows far from their bounds at the rows g (ng,): the rows a warm
+    start leaves out of its first solve (``solve``).  A two-sided row (finite lb < ub) is far at
+    least ``unigait.warm.WARM_SCREEN_SLACK`` of its width (ub - lb) inside both bounds; a
+    one-sided row at least ``unigait.warm.WARM_SCREEN_SPREAD`` of its kind's spread at g (the
+    largest less the smallest value of the one-sided rows of its name) inside its bound.  A
+    row that g breaks is never far, nor is a kind of one-sided rows without spread (one row)."""
+    from unigait.warm import WARM_SCREEN_SLACK, WARM_SCREEN_SPREAD
 
     lb, ub = nlp.lbg, nlp.ubg
     width = ub - lb
     two = (width > 0) & np.isfinite(width)
     with np.errstate(invalid="ignore"):
-        return two & (np.minimum(g - lb, ub - g) >= WARM_SCREEN_SLACK * np.where(two, width, np.inf))
+        far = two & (np.minimum(g - lb, ub - g) >= WARM_SCREEN_SLACK * np.where(two, width, np.inf))
+    one = np.isfinite(lb) ^ np.isfinite(ub)
+    if one.any():
+        kind = row_kinds(nlp)[one]
+        v = np.asarray(g, dtype=float)[one]
+        hi, lo = np.full(kind.max() + 1, -np.inf), np.full(kind.max() + 1, np.inf)
+        np.maximum.at(hi, kind, v)
+        np.minimum.at(lo, kind, v)
+        spread = (hi - lo)[kind]
+        inside = np.where(np.isfinite(lb[one]), v - lb[one], ub[one] - v)  # to the finite bound
+        far[one] = (spread > 0) & (inside >= WARM_SCREEN_SPREAD * spread)
+    return far
+
+
+def row_kinds(nlp: NLP) -> np.ndarray:
+    """Each row's kind (ng,): the index of its name among the NLP's row names (kept by the NLP's
+    rows for the next call: ``NLP.shared``)."""
+    key = ("row kinds", tuple(id(b.expr) for b in nlp.blocks))
+    hit = nlp.shared.get(key)
+    if hit is None:
+        hit = nlp.shared[key] = (np.unique(np.array(nlp.names), return_inverse=True)[1].ravel(),
+                                 [b.expr for b in nlp.blocks])
+    return hit[0]
 
 
 def _add_round(a: SolveResult, b: SolveResult) -> SolveResult:

@@ -78,6 +78,15 @@ WARM_INFEASIBLE_TOL = 1e-3
 #: 1.5 us per iteration.  If one of them is violated at the solution, it is taken in and the
 #: solve repeated from there (constraint screening, ``unigait.solve.solve``).
 WARM_SCREEN_SLACK = 0.1
+#: ... and the one-sided inequality rows that are at least this fraction of their kind's spread
+#: at the guess (the largest less the smallest value of the one-sided rows of one name) inside
+#: their bound: on 24 guesses of each preset's re-plan after +10 % speed perturbed at rounding
+#: level, interleaved (``benchmarks/solve.py``'s jitter), the dynamic re-plan left out 2923
+#: rows instead of 2430 and took 127.6 -> 111.0 ms in all (17.00 -> 17.67 iterations of 7.31 ->
+#: 5.62 ms), the static one 128.4 -> 104.2 ms (15.29 -> 15.04 iterations); every re-plan one
+#: round.  0.03: 105.3 and 109.8 ms; 0.1 and 0.2 (16 guesses): the static re-plan 19.81 and
+#: 20.31 iterations, and at 0.2 some dynamic ones took a second round (56 iterations)
+WARM_SCREEN_SPREAD = 0.05
 #: Iterations a primal-dual warm start may take before it is given up for a primal-only one from
 #: the same guess (``unigait.solve``).  The previous multipliers can mislead: the dynamic walk's
 #: stop gait after a step-length change (0.20 -> 0.18 m) took 355 iterations with them, 24
