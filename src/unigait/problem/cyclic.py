@@ -52,10 +52,13 @@ class CyclicProblem(GaitProblem):
     # iterations instead of 13
     warm_screened = True
     # a warm re-plan's Hessian evaluated at every second iteration (the step of the others from
-    # one an iterate old): over 16 guesses perturbed at rounding level, interleaved, the dynamic
-    # preset after +10 % speed 157.4 -> 136.5 ms in IPOPT (16.38 -> 17.06 iterations), the static
-    # one 151.4 -> 111.9 ms (18.38 -> 15.12); every third from the eighth on, or none after the
-    # tenth, was no faster and took the static preset 17.7 and 78.6 iterations
+    # one an iterate old).  Over 16 guesses perturbed at rounding level, interleaved, with the far
+    # one-sided rows left out: the dynamic preset after +10 % speed 100.8 -> 89.5 ms in all
+    # (16.94 -> 17.56 iterations), the static one 150.6 -> 102.8 ms (18.44 -> 15.75).  Every
+    # third iteration was faster still on those (76.3 and 83.7 ms) but not on harder re-plans:
+    # from 0.52 to 0.572 m/s (two screening rounds) 222.5 ms against 244.1 ms, and one of six
+    # guesses gave up its multipliers after 60 iterations; 0.56 m/s in ``plan cyclic --sweep``
+    # likewise (119 iterations against 39)
     warm_hessian_every = 2
     # every duration is a share of the period: another speed stretches the schedule in time
     retime_fields = ("speed",)
