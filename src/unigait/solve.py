@@ -196,10 +196,11 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
         v0 = float(nlp.row_violation(g0)[~(named | far)].max(initial=0.0))
         t_far = time.perf_counter() - t_far
         if verbose and far.any():
-            from unigait.warm import WARM_SCREEN_SLACK
+            from unigait.warm import WARM_SCREEN_SLACK, WARM_SCREEN_SPREAD
 
-            print(f"warm start: {int(far.sum())} rows at least {WARM_SCREEN_SLACK:g} of their width inside their "
-                  "bounds at the guess left out of the first solve (checked at its solution)", flush=True)
+            print(f"warm start: {int(far.sum())} rows far from their bounds at the guess (two-sided rows "
+                  f"{WARM_SCREEN_SLACK:g} of their width inside, one-sided {WARM_SCREEN_SPREAD:g} of their kind's "
+                  "spread) left out of the first solve (checked at its solution)", flush=True)
     if not (named | far).any():
         return _solve_rows(nlp, x0, verbose=verbose, ipopt=ipopt, oracle=oracle, lam_g0=lam_g0, v0=v0,
                            hessian_every=warm_hessian_every)
@@ -232,8 +233,10 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
         if not late.any():
             break
         if verbose:
-            print(f"screening: {int(late.sum())} left-out rows violated (worst {viol[late].max():.3g}); "
-                  "solving again with them", flush=True)
+            kinds = ", ".join(f"{n} {c}" for n, c in zip(*np.unique(np.array(nlp.names)[late], return_counts=True)))
+            w = nlp.violations(np.where(late, g, np.clip(g, nlp.lbg, nlp.ubg)), limit=1)[0]  # of the late rows
+            print(f"screening: {int(late.sum())} left-out rows violated ({kinds}; worst {w['name']} by "
+                  f"{w['violation']:.3g} {w['unit']}); solving again with them", flush=True)
         named &= ~late
         far &= ~late
     worst = nlp.violations(g, limit=WORST)
