@@ -218,11 +218,14 @@ def test_misleading_multipliers_are_given_up(kid13, static_plan_dir, monkeypatch
     problem = CyclicProblem(kid13, params_of(static_plan_dir))
     x0, lam = WarmStart.from_dir(static_plan_dir).guess(problem)
     monkeypatch.setattr(unigait.warm, "WARM_MAX_ITER", 2)
-    r = solve(problem.nlp, x0, verbose=False, lam_g0=-100.0 * lam)  # wrong signs, far too large
+    # wrong signs, far too large; the warm attempt's Hessian at every second iteration
+    r = solve(problem.nlp, x0, verbose=False, lam_g0=-100.0 * lam, warm_hessian_every=2)
     fb = r.stats["warm_fallback"]
     assert fb["status"] == "Maximum_Iterations_Exceeded" and fb["iterations"] == 2
     assert r.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and not r.stats["warm_start"]
     assert r.iterations > fb["iterations"] and r.max_violation < 1e-6
+    # the cold solve's Hessian at every iteration, the given-up attempt's at its first of two
+    assert r.stats["n_hessian_evaluations"] == r.iterations - fb["iterations"] + 1
 
 
 def test_row_violation_is_the_worst_broken_row():

@@ -206,8 +206,9 @@ def on_demand(both: ca.Function, jac_only: ca.Function) -> ca.Function:
 class LaggedHessian(ca.Callback):
     """hess_lag: (x, p, lam_f, lam_g) -> the Lagrangian's Hessian, evaluated by ``hess`` at every
     ``every``-th call since ``restart`` and the last one's values returned in between (a lagged
-    Hessian: IPOPT's step from a Hessian one iterate old, its gradient, rows and Jacobian exact,
-    so its optimum is the NLP's own).  Evaluated in place through CasADi's FunctionBuffer."""
+    Hessian: IPOPT's steps in between from a Hessian up to every - 1 iterates old; its gradient,
+    rows and Jacobian stay exact, so its convergence test and optimum are the NLP's own).
+    Evaluated in place through CasADi's FunctionBuffer."""
 
     def __init__(self, hess: ca.Function, every: int):
         ca.Callback.__init__(self)

@@ -169,9 +169,9 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
     after a screened round that fails, one of every row from the same start).
     A KKT point of the screened problem that satisfies the left-out rows is one of the whole
     problem, with zero multipliers on them: the result is for the whole NLP (its rows, violations
-    and multipliers).  warm_screen (with lam_g0): the first solve leaves out the two-sided rows
-    far from their bounds at x0 as well (``far_rows``), screened as those named; their oracle is
-    a view of the named rows' (``NLP.rows(..., view=True)``).  ``stats["screen"]``: rows left out
+    and multipliers).  warm_screen (with lam_g0): the first solve leaves out the rows far from
+    their bounds at x0 as well (``far_rows``: two-sided and one-sided), screened as those named;
+    their oracle is a view of the named rows' (``NLP.rows(..., view=True)``).  ``stats["screen"]``: rows left out
     at the end (the far ones among them) and the rounds taken.  warm_hessian_every (with
     lam_g0, oracle): a warm start's IPOPT evaluates the Lagrangian's Hessian once every that
     many iterations and reuses the last one in between (``unigait.oracle.LaggedHessian``);
@@ -343,7 +343,9 @@ def _solve_rows(nlp: NLP, x0: np.ndarray, *, verbose: bool, ipopt: dict | None, 
                   "solving again from the same guess without them", flush=True)
         res = _solve_once(nlp, x0, verbose=verbose, opts=cold, oracle=oracle)
         stats = {**res.stats, "warm_guess_violation": v0,
-                 "warm_fallback": {"status": exc.status, "iterations": exc.iterations, "wall_time_s": spent}}
+                 "warm_fallback": {"status": exc.status, "iterations": exc.iterations, "wall_time_s": spent},
+                 "n_hessian_evaluations": res.stats["n_hessian_evaluations"]
+                 + getattr(exc, "hessian_evaluations", exc.iterations)}
         return SolveResult(res.x, res.status, res.iterations + exc.iterations, res.wall_time + spent,
                            res.objective, res.max_violation, stats, res.lam_g)
 
@@ -398,10 +400,13 @@ def _solve_once(nlp: NLP, x0: np.ndarray, *, verbose: bool, opts: dict, oracle: 
                           lam_g0=lam_g0, hessian_every=hessian_every)
         res.stats["linear_solver_fallback"] = {"status": status, "iterations": iters, "wall_time_s": wall}
         return res
+    hessians = (lagged.evaluations - evaluated) if lagged is not None else iters
     if not ok:
-        raise SolveError(status, worst, iters)
+        err = SolveError(status, worst, iters)
+        err.hessian_evaluations = hessians  # (for the result of the solve that follows: ``_solve_rows``)
+        raise err
     return SolveResult(x, status, iters, wall, float(sol["f"]), maxv,
                        {"t_setup": t_setup, "warm_start": lam_g0 is not None, "linear_solver": used,
-                        "n_hessian_evaluations": (lagged.evaluations - evaluated) if lagged is not None else iters,
+                        "n_hessian_evaluations": hessians,
                         **{k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))}},
                        np.array(sol["lam_g"]).ravel())
