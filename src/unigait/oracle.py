@@ -512,15 +512,12 @@ class Oracle:
     def rows_of(self, nlp: NLP, x: np.ndarray, p) -> np.ndarray:
         """The rows (ng_nlp,) of ``nlp``, an NLP with this oracle's lifting (the screened solve's
         whole NLP), at x and p: the cores' values through this oracle's compiled cores, the rows
-        by an SX Function of (x, Y, p) made once for nlp's rows (kept in ``nlp.shared``): the
+        by an SX Function of (x, Y, p) made once for nlp's rows (``NLP.per_rows``): the
         dynamic step's whole rows 3.6 -> 0.5 ms against ``NLP.rows_at``."""
         if nlp.lifting is not self.nlp.lifting:
             raise ValueError("rows_of: the NLP has another lifting than the oracle's")
-        key = ("light_rows", tuple(id(b.expr) for b in nlp.blocks))
-        hit = nlp.shared.get(key)
-        if hit is None:
-            hit = nlp.shared[key] = (self._light_function(nlp, [nlp.g_lifted]), [b.expr for b in nlp.blocks])
-        return np.array(hit[0](x, self._values(x, p), p)).ravel()
+        rows = nlp.per_rows(("light_rows",), lambda: self._light_function(nlp, [nlp.g_lifted]))
+        return np.array(rows(x, self._values(x, p), p)).ravel()
 
     # ---------------------------------------------------------------- nlpsol
     def nlpsol_input(self) -> dict:

@@ -144,12 +144,9 @@ SCREEN_TOL = 1e-8
 
 def screened_rows(nlp: NLP, names: tuple[str, ...]) -> np.ndarray:
     """Mask (ng,) of the inequality rows named in ``names`` (kept by the NLP's rows for the next
-    solve: ``NLP.shared``)."""
-    key = ("screened", tuple(id(b.expr) for b in nlp.blocks), tuple(names))
-    named = nlp.shared.get(key)
-    if named is None:
-        named = nlp.shared[key] = (np.array([n in names for n in nlp.names], dtype=bool), [b.expr for b in nlp.blocks])
-    return named[0] & ~(nlp.lbg == nlp.ubg)
+    solve: ``NLP.per_rows``)."""
+    named = nlp.per_rows(("screened", tuple(names)), lambda: np.array([n in names for n in nlp.names], dtype=bool))
+    return named & ~(nlp.lbg == nlp.ubg)
 
 
 def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None = None,
@@ -276,13 +273,8 @@ def far_rows(nlp: NLP, g: np.ndarray) -> np.ndarray:
 
 def row_kinds(nlp: NLP) -> np.ndarray:
     """Each row's kind (ng,): the index of its name among the NLP's row names (kept by the NLP's
-    rows for the next call: ``NLP.shared``)."""
-    key = ("row kinds", tuple(id(b.expr) for b in nlp.blocks))
-    hit = nlp.shared.get(key)
-    if hit is None:
-        hit = nlp.shared[key] = (np.unique(np.array(nlp.names), return_inverse=True)[1].ravel(),
-                                 [b.expr for b in nlp.blocks])
-    return hit[0]
+    rows for the next call: ``NLP.per_rows``)."""
+    return nlp.per_rows(("row kinds",), lambda: np.unique(np.array(nlp.names), return_inverse=True)[1].ravel())
 
 
 def _add_round(a: SolveResult, b: SolveResult) -> SolveResult:

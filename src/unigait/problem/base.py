@@ -91,9 +91,9 @@ class GaitProblem:
     #: inequality rows left out of the first solve and checked at its solution (``solve``'s
     #: ``screen``: constraint screening); none unless a kind measured a gain
     screened_rows: tuple[str, ...] = ()
-    #: a warm start (``solve``'s ``lam_g0``) leaves out of its first solve the two-sided rows far
-    #: from their bounds at its guess too (``unigait.solve.far_rows``); not unless a kind measured
-    #: a gain
+    #: a warm start (``solve``'s ``lam_g0``) leaves out of its first solve the rows far from their
+    #: bounds at its guess too (two-sided and one-sided: ``unigait.solve.far_rows``); not unless a
+    #: kind measured a gain
     warm_screened = False
     #: a warm start's IPOPT evaluates the Lagrangian's Hessian once every this many iterations and
     #: reuses the last one in between (``unigait.oracle.LaggedHessian``); 1 unless a kind measured

@@ -207,13 +207,11 @@ class NLP:
     def rows_at(self, x: np.ndarray) -> np.ndarray:
         """The rows g (ng,) at x (nx,) and the parameters ``p_value``, by a Function of (x, p)
         built once for these rows (kept in ``shared``: views at other parameters use it too)."""
-        key = ("rows_at", tuple(id(b.expr) for b in self.blocks))
-        fn = self.shared.get(key)
-        if fn is None:
+        def make() -> ca.Function:
             p = ca.MX.sym("p", self.p.numel())
-            g = self._x_only([self.g_lifted], p)[0]
-            fn = self.shared[key] = (ca.Function("rows_at", [self.x, p], [g]), [b.expr for b in self.blocks])
-        return np.array(fn[0](x, self.p_value)).ravel()
+            return ca.Function("rows_at", [self.x, p], [self._x_only([self.g_lifted], p)[0]])
+
+        return np.array(self.per_rows(("rows_at",), make)(x, self.p_value)).ravel()
 
     def _x_only(self, exprs: list[ca.MX], p=None) -> list[ca.MX]:
         """exprs of (x, p, Y...) as expressions of x at the parameters p (default ``p_value``), or of
@@ -404,6 +402,16 @@ class NLP:
         if view:
             out.view_of = (self, keep.copy())  # (the caller's mask may change after the call)
         return out
+
+    def per_rows(self, key: tuple, make):
+        """``make()``, made once for this NLP's rows and kept in ``shared`` under ``key`` and the
+        rows' expressions (kept alive with it, so that their ids stay theirs): NLPs that share
+        their caches (``at``, ``rows``) and rows share it."""
+        full = (*key, tuple(id(b.expr) for b in self.blocks))
+        hit = self.shared.get(full)
+        if hit is None:
+            hit = self.shared[full] = (make(), [b.expr for b in self.blocks])
+        return hit[0]
 
     @property
     def names(self) -> list[str]:
