@@ -112,21 +112,22 @@ def test_a_warm_replan_leaves_out_the_rows_far_from_their_bounds(kid13, static_p
 
 
 def test_a_warm_replan_lags_its_hessian_to_the_same_optimum(kid13, static_plan_dir):
-    """10 % faster: IPOPT's Hessian evaluated at every second iteration (the cyclic kind's
+    """10 % faster: IPOPT's Hessian evaluated at every third iteration (the cyclic kind's
     ``warm_hessian_every``) and at every one reach the same optimum, every row met; the lagged
-    solve evaluates it about half as often as it iterates."""
+    solve evaluates it about a third as often as it iterates."""
     from unigait.solve import solve
 
     built = CyclicProblem(kid13, params_of(static_plan_dir))
     problem = built.with_params(params_of(static_plan_dir, speed=1.1 * params_of(static_plan_dir).speed))
     x0, lam = WarmStart.from_dir(static_plan_dir).guess(problem)
-    assert problem.warm_hessian_every == 2
+    every = problem.warm_hessian_every
+    assert every == 3
     lagged = problem.solve(x0, verbose=False, lam_g0=lam)
     exact = solve(problem.nlp, x0, verbose=False, lam_g0=lam, ipopt=problem.ipopt(), screen=problem.screened_rows,
                   warm_screen=True)
     assert exact.stats["n_hessian_evaluations"] == exact.iterations
     n = lagged.stats["n_hessian_evaluations"]
-    assert (lagged.iterations + 1) // 2 <= n <= lagged.iterations // 2 + 1
+    assert -(-lagged.iterations // every) <= n <= lagged.iterations // every + 1
     assert lagged.objective == pytest.approx(exact.objective, rel=1e-5)
     assert lagged.max_violation <= 1e-6
 

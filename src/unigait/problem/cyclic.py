@@ -51,15 +51,17 @@ class CyclicProblem(GaitProblem):
     # solve broke 41 left-out velocity limits by up to 5.2 rad/s, and three rounds took 49
     # iterations instead of 13
     warm_screened = True
-    # a warm re-plan's Hessian evaluated at every second iteration (the step of the others from
-    # one an iterate old).  Over 16 guesses perturbed at rounding level, interleaved, with the far
-    # one-sided rows left out: the dynamic preset after +10 % speed 100.8 -> 89.5 ms in all
-    # (16.94 -> 17.56 iterations), the static one 150.6 -> 102.8 ms (18.44 -> 15.75).  Every
-    # third iteration was faster still on those (76.3 and 83.7 ms) but not on harder re-plans:
-    # from 0.52 to 0.572 m/s (two screening rounds) 222.5 ms against 244.1 ms, and one of six
-    # guesses gave up its multipliers after 60 iterations; 0.56 m/s in ``plan cyclic --sweep``
-    # likewise (119 iterations against 39)
-    warm_hessian_every = 2
+    # a warm re-plan's Hessian evaluated at every third iteration (the steps of the others from
+    # one up to two iterates old).  Over 16 guesses perturbed at rounding level, interleaved:
+    # the dynamic preset after +10 % speed 128.7 -> 109.7 ms in all against every second
+    # iteration (17.38 -> 16.06 iterations), the static one 76.5 -> 65.5 ms (14.06 -> 13.50);
+    # every iteration was 100.8 and 150.6 ms where every second took 89.5 and 102.8.  Over 16
+    # other re-plans (dynamic 0.3-0.52 m/s and static 0.12-0.18 m/s, +-10 % speed, 3-4 guesses
+    # each, interleaved; most of them two screening rounds) about the same as every second
+    # iteration: sums of medians 4497 -> 4385 ms and 3078 -> 3095 ms in two runs, no warm start
+    # given up.  Single re-plans move both ways (0.52 -> 0.56 m/s in ``plan cyclic --sweep``: 69
+    # against 108 iterations in one chain, 97 against 42 from another plan)
+    warm_hessian_every = 3
     # every duration is a share of the period: another speed stretches the schedule in time
     retime_fields = ("speed",)
     # the step height is the apex row's value (``row_values``)
