@@ -68,10 +68,8 @@ typedef struct {
     int *jd_ptr, *jd_col; /* Jd by row; columns as new M indices, descending */
     double *val;          /* one array: jd_val (nslot), kss, kdd, ksd (nd each), env, diag (m) */
     double *jd_val, *kss, *kdd, *ksd, *env, *diag, *pd;
-    long ngather;         /* val[t] = a[gsrc[t]] for t < ngather (gsrc -1: zero) */
-    int *gsrc;
-    long nextra, *xoff;   /* then val[xoff[e]] += a[xsrc[e]]: M's entries and repeated triplets */
-    int *xsrc;
+    long nval;            /* val's size; each factorisation clears it, then val[dst[k]] += a[k] in */
+    int *dst;             /* the triplets' order (repeated triplets of one slot summed in that order) */
     int ngroup, *g_ptr, *g_rows; /* rows with the same columns: rows g_rows[g_ptr[g] .. g_ptr[g + 1]) */
     int *iperm;           /* iperm[old M index] = new index */
     int *first;           /* first column of row i of the envelope (new order) */
@@ -97,7 +95,7 @@ int unigait_condensed_refusals(void) { return refusals; }
 
 static void release(State *st) {
     free(st->kind); free(st->tgt); free(st->jd_ptr); free(st->jd_col); free(st->val); free(st->pd);
-    free(st->gsrc); free(st->xoff); free(st->xsrc); free(st->g_ptr); free(st->g_rows);
+    free(st->dst); free(st->g_ptr); free(st->g_rows);
     free(st->iperm); free(st->first); free(st->rowstart); free(st->work); free(st->lwork); free(st->buf); free(st->blk); free(st->offd);
     free(st->irn); free(st->icn);
     memset(st, 0, sizeof(*st));
@@ -452,11 +450,8 @@ static int analyse(State *st, int n, int nz, const int *irn, const int *icn, int
     st->val = malloc(sizeof(double) * (nval + 1));
     st->jd_val = st->val; st->kss = st->val + nslot; st->kdd = st->kss + nd; st->ksd = st->kdd + nd;
     st->env = st->ksd + nd; st->diag = st->env + st->envsize;
-    st->ngather = nslot + 3L * nd;
-    st->gsrc = malloc(sizeof(int) * (st->ngather + 1));
-    for (long t = 0; t < st->ngather; t++) st->gsrc[t] = -1;
-    st->xoff = malloc(sizeof(long) * (nz + 1)); st->xsrc = malloc(sizeof(int) * (nz + 1));
-    st->nextra = 0;
+    st->nval = nval;
+    st->dst = malloc(sizeof(int) * ((long)nz + 1));
     for (int k = 0; k < nz; k++) {
         long t = st->tgt[k], off;
         switch (st->kind[k]) {
@@ -467,8 +462,7 @@ static int analyse(State *st, int n, int nz, const int *irn, const int *icn, int
         case K_MDIAG: off = st->diag - st->val + t; break;
         default: off = t >= 0 ? st->env - st->val + t : st->diag - st->val + (-1 - t); break;
         }
-        if (off < st->ngather && st->gsrc[off] < 0) st->gsrc[off] = k;
-        else { st->xoff[st->nextra] = off; st->xsrc[st->nextra] = k; st->nextra++; }
+        st->dst[k] = (int)off;
     }
     free(st->kind); free(st->tgt); st->kind = NULL; st->tgt = NULL;
     st->pd = malloc(sizeof(double) * (nd + 1));
@@ -686,9 +680,11 @@ static void ldl_rows(void *arg, int t) {
 
 static int factor(State *st, const double *a, int *negs) {
     int nd = st->nd, m = st->m;
-    for (long t = 0; t < st->ngather; t++) st->val[t] = st->gsrc[t] >= 0 ? a[st->gsrc[t]] : 0.0;
-    memset(st->env, 0, sizeof(double) * (st->envsize + m));
-    for (long e = 0; e < st->nextra; e++) st->val[st->xoff[e]] += a[st->xsrc[e]];
+    /* the triplets into Jd, the slacks' and rows' pivots and M, in IPOPT's order: its Jacobian
+       comes by columns and Jd is kept by rows, and read in this order the writes stay within a
+       line per row (the paper walk's start gait: a third of the factorisation, as a gather) */
+    memset(st->val, 0, sizeof(double) * st->nval);
+    for (int k = 0; k < st->nz; k++) st->val[st->dst[k]] += a[k];
     /* the slacks' and inequality rows' pivots, and Jd^T E Jd added to M, a group at a time:
        buf (k x k, upper) gathers the group's rank-one terms before they go to the envelope */
     int neg = 0;
