@@ -52,8 +52,10 @@
    table is not thread-safe) */
 #define SLOTS 4
 #define SINGULAR_TOL 1e-12
-/* rows of the factor computed together, left of their block (ldl_block) */
+/* rows of the factor computed together, left of their block (ldl_block; its sums are written
+   out for four) */
 #define BLOCK 4
+_Static_assert(BLOCK == 4, "block_ld_wait's sums are written out for four rows");
 /* zeros after each row of the envelope: sums over a row run in whole vectors of this many */
 #define PAD 8
 
@@ -530,10 +532,10 @@ static inline int to_l(const State *st, int r, int upto, const double *ld, doubl
    ascending column order.  The rows go in blocks of BLOCK consecutive rows: first the block's
    L D left of its first row, the BLOCK rows' sums over each row of L they read side by side
    (each row of L loaded once for the block, and BLOCK chains of dependent sums in flight
-   instead of one: the dynamic step's factorisations 1.87 -> 1.36 ms on one thread), then each
+   instead of one: the dynamic step's factorisation 1.87 -> 1.36 ms on one thread), then each
    row's columns inside the block and its pivot, one row after another.  Each sum runs over
    whole vectors of PAD entries: every row of the envelope is followed by PAD zeros, so no sum
-   has a scalar remainder (1.36 -> about 1.2 ms).
+   has a scalar remainder (14 % faster again).
 
    A second thread can work on the next block up to the last final row while the first finishes
    its own.  Each thread takes the next block from a counter and waits, column by column, for
@@ -680,9 +682,9 @@ static void ldl_rows(void *arg, int t) {
 
 static int factor(State *st, const double *a, int *negs) {
     int nd = st->nd, m = st->m;
-    /* the triplets into Jd, the slacks' and rows' pivots and M, in IPOPT's order: its Jacobian
-       comes by columns and Jd is kept by rows, and read in this order the writes stay within a
-       line per row (the paper walk's start gait: a third of the factorisation, as a gather) */
+    /* the triplets into Jd, the slacks' and rows' pivots and M, read in IPOPT's order (its
+       Jacobian comes by columns, Jd is kept by rows): the same sums as gathered in Jd's order,
+       the default walk's largest factorisation 2.27 -> 2.11 ms */
     memset(st->val, 0, sizeof(double) * st->nval);
     for (int k = 0; k < st->nz; k++) st->val[st->dst[k]] += a[k];
     /* the slacks' and inequality rows' pivots, and Jd^T E Jd added to M, a group at a time:
@@ -729,8 +731,9 @@ static int factor(State *st, const double *a, int *negs) {
             for (int s = p + 1; s < k; s++) row[c[s]] += bp[s];
         }
     }
-    /* L D L^T inside the envelope, row by row, with D of 1x1 and 2x2 blocks (the rows' work
-       zero: a sum's last vector reads entries past its end, times the row of L's zeros) */
+    /* L D L^T inside the envelope, a block of rows at a time, with D of 1x1 and 2x2 blocks (the
+       rows' work zero: a sum's last vector reads entries past its end, times the row of L's
+       zeros) */
     memset(st->lwork, 0, sizeof(double) * 2 * BLOCK * ((long)m + BLOCK + PAD));
     Ldl L = {st, 0, 0, 0, {0, 0}, {0, 0}};
     if (pool_run && pool_threads > 1 && st->m >= pool_rows) pool_run(ldl_rows, &L, pool_threads);
