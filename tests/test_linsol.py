@@ -182,12 +182,11 @@ def test_dependent_equality_rows():
     assert flag == -5
 
 
-def _two_by_two_case(rng):
-    """(irn, icn, vals) of a KKT matrix with a variable the Hessian and the inequality rows
-    leave alone, fixed by an equality row of its own (``kkt``'s sizes)."""
+def _two_by_two_case(rng, free: int = 0):
+    """(irn, icn, vals) of a KKT matrix with a variable (``free``) the Hessian and the inequality
+    rows leave alone, fixed by an equality row of its own (``kkt``'s sizes)."""
     K, irn, icn, vals, rows = kkt(rng)
     nx, nd = 40, 90
-    free = 0
     touching = (np.minimum(irn, icn) == free + 1) & (np.maximum(irn, icn) != free + 1)
     assert touching.any()
     # x0 alone in the first equality row; nothing else touches it, and W has nothing on it
@@ -215,6 +214,41 @@ def test_a_direction_of_no_curvature_takes_a_2x2_pivot():
     assert negs == int((np.linalg.eigvalsh(K) < 0).sum()) == rows
     rhs = rng.normal(size=len(K))
     np.testing.assert_allclose(solver.solve(rhs), np.linalg.solve(K, rhs), rtol=1e-7, atol=1e-9)
+
+
+def test_2x2_pivots_anywhere_in_a_block_of_rows():
+    """The factor goes a block of four rows at a time (condensed.c); a 2x2 pivot takes the row
+    after its own, in the same block or the next one (which the other thread may hold).  Ten
+    free variables land its rows at different places in the blocks: each factor takes the 2x2
+    pivot or none (where the order puts the variable after its row), has the dense matrix's
+    inertia and solves like it, the same to the bit on one thread or two."""
+    from unigait.assembly import batch
+
+    lib = str(linsol.library())
+    n, rows = 40 + 2 * 90 + 6, 6 + 90
+    took = 0
+    try:
+        for free in range(0, 40, 4):
+            rng = np.random.default_rng(100 + free)
+            irn, icn, vals = _two_by_two_case(rng, free)
+            K = np.zeros((n, n))
+            np.add.at(K, (irn - 1, icn - 1), vals)
+            K = K + K.T - np.diag(np.diag(K))
+            rhs = rng.normal(size=n)
+            got = []
+            for threads in (1, 2) if batch.library() is not None else (1,):
+                linsol.set_threads(lib, threads, min_rows=0)
+                solver = MA27(n, irn, icn)
+                flag, negs, blocks = solver.factor(vals)
+                assert flag == 0 and negs == rows, free
+                took += blocks > 0
+                x = solver.solve(rhs)
+                np.testing.assert_allclose(x, np.linalg.solve(K, rhs), rtol=1e-7, atol=1e-9)
+                got.append(x)
+            assert all(np.array_equal(g, got[0]) for g in got[1:]), free
+    finally:
+        linsol.set_threads(lib, 1)
+    assert took >= 5
 
 
 def test_refuses_a_matrix_without_inequality_rows():
