@@ -13,6 +13,7 @@ side by side in one run.
     .venv/bin/python benchmarks/solve.py --assembly [--repeats 5]     # the oracle's variants: threads, maps, CasADi's products
     .venv/bin/python benchmarks/solve.py --code-warming [--repeats 5] # the batch worker's code warming off / on
     .venv/bin/python benchmarks/solve.py --lagged-hessian [--repeats 16]  # a warm re-plan's Hessian at every iteration / lagged
+    .venv/bin/python benchmarks/solve.py --replans [--repeats 3] [--lags 2 3]  # sixteen warm re-plans around the presets
 
 For each preset: problem build + solver set-up time (the compiled oracle, cached on disk after
 the first run), IPOPT wall time, iterations and time per iteration (medians over the repeats), and IPOPT's own split between
@@ -169,6 +170,12 @@ def main() -> None:
                     help="instead: each preset's warm re-plan after +10 %% speed with the Lagrangian's Hessian at "
                          "every iteration and at the problem kind's warm_hessian_every, interleaved, from guesses "
                          "perturbed at rounding level")
+    ap.add_argument("--replans", action="store_true",
+                    help="instead: the sixteen warm cyclic re-plans of REPLANS (the presets' and speeds around "
+                         "them, +-10 %%), from --repeats guesses perturbed at rounding level each")
+    ap.add_argument("--lags", nargs="+", type=int, default=None, metavar="K",
+                    help="with --replans: IPOPT's Hessian at every K-th iteration for each K, interleaved "
+                         "(default: CyclicProblem.warm_hessian_every)")
     ap.add_argument("--assembly", action="store_true",
                     help="instead: the oracle's products by unigait.assembly's compiled kernels against "
                          "CasADi's, solves interleaved, for each preset and the paper walk's start gait")
@@ -178,6 +185,7 @@ def main() -> None:
              (args.assembly, lambda: assemblies(args.presets, args.repeats)),
              (args.code_warming, lambda: code_warming(args.presets, args.repeats)),
              (args.lagged_hessian, lambda: lagged_hessian(args.presets, args.repeats)),
+             (args.replans, lambda: replans(args.repeats, args.lags)),
              (args.warm_grid, lambda: warm_grid(args.options)),
              (bool(args.options), lambda: option_grid(args.options, args.repeats)),
              (args.hessian, lambda: hessians(args.presets, args.repeats)),
@@ -257,24 +265,25 @@ def hessians(presets: list[str], repeats: int) -> None:
             print(f"{name:<8s} {label:<15s} {wall:6.2f} s {its:6.0f} {runs[0][2]:10.4f}  {runs[0][3]}", flush=True)
 
 
-def previous_plan(robot, name: str, *, problem: bool = False, change: tuple[str, float] = ("speed", 1.1)):
-    """(WarmStart of a cold plan of preset ``name``, the parameters of that preset with
-    ``change`` (name, factor): 1.1 x its speed by default): the re-plan that ``warm`` and
-    ``breakdown`` time; with ``problem``, the planned problem as well (its NLP is the one
-    ``GaitProblem.with_params`` re-plans)."""
+def previous_plan(robot, name: str, *, problem: bool = False, change: tuple[str, float] = ("speed", 1.1),
+                  base: dict | None = None):
+    """(WarmStart of a cold plan of preset ``name`` (with the overrides ``base``), the parameters of
+    that plan with ``change`` (name, factor): 1.1 x its speed by default): the re-plan that
+    ``warm`` and ``breakdown`` time; with ``problem``, the planned problem as well (its NLP is the
+    one ``GaitProblem.with_params`` re-plans)."""
     import tempfile
     from pathlib import Path
 
     from unigait.plan import plan
     from unigait.warm import WarmStart
 
-    p0 = make_params(name)
+    p0 = make_params(name, overrides=base)
     built = CyclicProblem(robot, p0)
     with tempfile.TemporaryDirectory() as tmp:
         plan(robot, built, Path(tmp) / "p0", verbose=False,
              gait={"kind": "cyclic", "preset": name, "parameters": p0.model_dump()})
         ws = WarmStart.from_dir(Path(tmp) / "p0")
-    p1 = make_params(name, overrides={change[0]: change[1] * getattr(p0, change[0])})
+    p1 = make_params(name, overrides={**(base or {}), change[0]: change[1] * getattr(p0, change[0])})
     return (ws, p1, built) if problem else (ws, p1)
 
 
@@ -562,6 +571,62 @@ def lagged_hessian(presets: list[str], repeats: int) -> None:
             print(f"{name:<8s} {label:<14s} {np.mean(its):6.2f} {np.mean(ev):6.2f} {1e3 * statistics.median(wall):6.1f} ms "
                   f"{1e3 * statistics.median(total):6.1f} ms {1e3 * statistics.median(per):6.2f} ms "
                   f"{base / statistics.median(total):6.2f} {statistics.median(cost):12.6f}", flush=True)
+
+
+#: Warm re-plans of ``replans``: (preset, the first plan's speed [m/s], the re-plan's speed factor).
+#: The presets' own first, then speeds around them; most of the others take two screening rounds.
+REPLANS = (("dynamic", 0.4, 1.1), ("static", 0.15, 1.1),
+           ("dynamic", 0.3, 1.1), ("dynamic", 0.3, 0.9), ("dynamic", 0.35, 1.1), ("dynamic", 0.35, 0.9),
+           ("dynamic", 0.45, 1.1), ("dynamic", 0.45, 0.9), ("dynamic", 0.5, 1.1), ("dynamic", 0.5, 0.9),
+           ("static", 0.12, 1.1), ("static", 0.18, 1.1), ("static", 0.18, 0.9),
+           ("dynamic", 0.52, 1.1), ("dynamic", 0.48, 1.1), ("dynamic", 0.4, 0.9))
+
+
+def replans(repeats: int, lags: list[int] | None = None) -> None:
+    """The warm cyclic re-plans of ``REPLANS``, each from a cold plan at its first speed, on that
+    plan's NLP (its rows' view built anew each time), from ``repeats`` guesses with every entry
+    times (1 + 1e-13 e), e standard normal; with ``lags``, IPOPT's Hessian at every lag-th
+    iteration (``warm_hessian_every``) for each, interleaved.  Iterations and screening rounds:
+    means; times: medians; the sums of the medians last (a measure over speeds, where the
+    presets' re-plans alone can mislead)."""
+    lags = lags or [CyclicProblem.warm_hessian_every]
+    robot = load_robot("kid13")
+    print(f"kid13 warm re-plans, {platform.machine()}, {os.cpu_count()} cores, {repeats} guesses each; per "
+          "Hessian lag: iterations (mean), screening rounds (mean), IPOPT and in all (medians)")
+    print(f"{'preset':<8s} {'speed [m/s]':>14s}" + "".join(f" | lag {k}: {'iters':>6s} {'rounds':>6s} {'IPOPT':>9s} "
+                                                      f"{'in all':>9s}" for k in lags))
+    sums = {k: [0.0, 0.0] for k in lags}
+    given_up = {k: 0 for k in lags}
+    for name, v0, factor in REPLANS:
+        ws, p1, built = previous_plan(robot, name, problem=True, change=("speed", factor), base={"speed": v0})
+        problem = built.with_params(p1)
+        x0, lam = ws.guess(problem)
+        rng = np.random.default_rng(1)
+        runs = {k: [] for k in lags}
+        try:
+            for _ in range(repeats):
+                xj = x0 * (1 + 1e-13 * rng.standard_normal(x0.size))
+                for k in lags:
+                    problem.warm_hessian_every = k
+                    forget_views(problem.nlp)
+                    t0 = time.perf_counter()
+                    r = problem.solve(xj, verbose=False, lam_g0=lam)
+                    runs[k].append((r.iterations, r.stats.get("screen", {}).get("rounds", 1), r.wall_time,
+                                    time.perf_counter() - t0))
+                    given_up[k] += "warm_fallback" in r.stats
+        finally:
+            del problem.warm_hessian_every  # the kind's own again
+        line = f"{name:<8s} {v0:6.3f} -> {p1.speed:5.3f}"
+        for k, v in runs.items():
+            its, rounds, wall, total = zip(*v)
+            w, t = statistics.median(wall), statistics.median(total)
+            sums[k][0] += w
+            sums[k][1] += t
+            line += f" | lag {k}: {np.mean(its):6.2f} {np.mean(rounds):6.2f} {1e3 * w:6.1f} ms {1e3 * t:6.1f} ms"
+        print(line, flush=True)
+    print(f"{'sums':<23s}" + "".join(f" | lag {k}: {'':13s} {1e3 * w:6.0f} ms {1e3 * t:6.0f} ms"
+                                     for k, (w, t) in sums.items()))
+    print("warm starts given up (a cold solve after): " + ", ".join(f"lag {k}: {n}" for k, n in given_up.items()))
 
 
 def warm_walks(steps: list[int], repeats: int) -> None:

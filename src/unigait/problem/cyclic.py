@@ -59,8 +59,9 @@ class CyclicProblem(GaitProblem):
     # other re-plans (dynamic 0.3-0.52 m/s and static 0.12-0.18 m/s, +-10 % speed, 3-4 guesses
     # each, interleaved; most of them two screening rounds) about the same as every second
     # iteration: sums of medians 4497 -> 4385 ms and 3078 -> 3095 ms in two runs, no warm start
-    # given up.  Single re-plans move both ways (0.52 -> 0.56 m/s in ``plan cyclic --sweep``: 69
-    # against 108 iterations in one chain, 97 against 42 from another plan)
+    # given up; ``benchmarks/solve.py --replans --lags 2 3`` (those re-plans, 3 guesses each):
+    # 3917 -> 3572 ms.  Single re-plans move both ways (0.52 -> 0.56 m/s in ``plan cyclic
+    # --sweep``: 69 against 108 iterations in one chain, 97 against 42 from another plan)
     warm_hessian_every = 3
     # every duration is a share of the period: another speed stretches the schedule in time
     retime_fields = ("speed",)
