@@ -95,6 +95,27 @@ def test_a_warm_start_leaves_far_rows_out_and_takes_in_the_ones_it_breaks():
         assert "screen" not in solve(boxed(-1.0, 1.0), np.zeros(2), verbose=False, **kw).stats
 
 
+def test_a_warm_start_takes_in_a_broken_named_rows_kind_through_a_view():
+    """Three "cap" rows (x0 <= 1, 8, 9) and an "other" row, all named: the first solve breaks
+    x0 <= 1.  The rows' oracle of the second takes in every cap row (one oracle per set of
+    kinds, for later re-plans), and the two caps that hold stay out of IPOPT's rows through its
+    view; the result holds every row."""
+    x = ca.MX.sym("x", 2)
+    nlp = NLP(x)
+    nlp.minimize((x[0] - 2) ** 2 + (x[1] - 2) ** 2)
+    for cap in (1.0, 8.0, 9.0):
+        nlp.add("cap", x[0], -np.inf, cap, t=0.0, phase="all")
+    nlp.add("other", x[1], -np.inf, 9.0, t=0.0, phase="all")
+    nlp.equal("tie", x[1] - 2.0, t=0.0, phase="all")
+    res = solve(nlp, np.zeros(2), verbose=False, lam_g0=np.zeros(5), screen=("cap", "other"), warm_screen=True)
+    assert res.x == pytest.approx([1.0, 2.0], abs=5e-5)
+    assert res.stats["screen"]["rounds"] == 2 and res.stats["screen"]["rows_left_out"] == 3
+    assert res.lam_g[0] > 0.1 and (res.lam_g[1:4] == 0.0).all()
+    assert res.max_violation <= 1e-8
+    kinds_in = np.array([True, True, True, False, True]).tobytes()  # every cap row and the tie
+    assert [key[1] for key in nlp.shared["subsets"]].count(kinds_in) == 1
+
+
 def test_only_inequality_rows_of_the_named_kinds_are_screened():
     nlp = toy(1.0)
     assert screened_rows(nlp, ("cap", "tie")).tolist() == [True, False, False]

@@ -168,8 +168,10 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
     problem, with zero multipliers on them: the result is for the whole NLP (its rows, violations
     and multipliers).  warm_screen (with lam_g0): the first solve leaves out the rows far from
     their bounds at x0 as well (``far_rows``: two-sided and one-sided), screened as those named;
-    their oracle is a view of the named rows' (``NLP.rows(..., view=True)``).  ``stats["screen"]``: rows left out
-    at the end (the far ones among them) and the rounds taken.  warm_hessian_every (with
+    their oracle is a view of the named rows' (``NLP.rows(..., view=True)``); a named row it breaks
+    brings its whole kind into that oracle, the kind's other rows left out through the view.
+    ``stats["screen"]``: rows left out at the end (those through the view among them) and the
+    rounds taken.  warm_hessian_every (with
     lam_g0, oracle): a warm start's IPOPT evaluates the Lagrangian's Hessian once every that
     many iterations and reuses the last one in between (``unigait.oracle.LaggedHessian``);
     ``stats["n_hessian_evaluations"]``."""
@@ -234,6 +236,17 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
             w = nlp.violations(np.where(late, g, np.clip(g, nlp.lbg, nlp.ubg)), limit=1)[0]  # of the late rows
             print(f"screening: {int(late.sum())} left-out rows violated ({kinds}; worst {w['name']} by "
                   f"{w['violation']:.3g} {w['unit']}); solving again with them", flush=True)
+        if lam_g0 is not None and warm_screen and (late & named).any():
+            # a warm start takes named rows into its rows' oracle a kind at a time, the kind's
+            # rows not broken left out through the view as the far ones are (IPOPT's rows the
+            # same): one oracle per set of kinds, kept on the NLP for the next re-plan, where one
+            # per set of broken rows took 0.2-0.4 s to build at each re-plan that broke others
+            # (nine re-plans from one dynamic plan at 0.5 m/s, to 0.45-0.58 m/s: 1.66-1.93 ->
+            # 1.30 s in all; 2-5 % more per iteration in the rounds after)
+            kind = row_kinds(nlp)
+            whole = named & np.isin(kind, np.unique(kind[late & named]))
+            named &= ~whole
+            far |= whole
         named &= ~late
         far &= ~late
     worst = nlp.violations(g, limit=WORST)
