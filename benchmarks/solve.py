@@ -14,6 +14,7 @@ side by side in one run.
     .venv/bin/python benchmarks/solve.py --code-warming [--repeats 5] # the batch worker's code warming off / on
     .venv/bin/python benchmarks/solve.py --lagged-hessian [--repeats 16]  # a warm re-plan's Hessian at every iteration / lagged
     .venv/bin/python benchmarks/solve.py --replans [--repeats 3] [--lags 2 3]  # sixteen warm re-plans around the presets
+    .venv/bin/python benchmarks/solve.py --sequence [--repeats 3]    # nine re-plans one after another on one NLP
 
 For each preset: problem build + solver set-up time (the compiled oracle, cached on disk after
 the first run), IPOPT wall time, iterations and time per iteration (medians over the repeats), and IPOPT's own split between
@@ -176,6 +177,9 @@ def main() -> None:
     ap.add_argument("--lags", nargs="+", type=int, default=None, metavar="K",
                     help="with --replans: IPOPT's Hessian at every K-th iteration for each K, interleaved "
                          "(default: CyclicProblem.warm_hessian_every)")
+    ap.add_argument("--sequence", action="store_true",
+                    help="instead: nine dynamic re-plans one after another on one plan's NLP (SEQUENCE), as "
+                         "a process re-planning online pays them")
     ap.add_argument("--assembly", action="store_true",
                     help="instead: the oracle's products by unigait.assembly's compiled kernels against "
                          "CasADi's, solves interleaved, for each preset and the paper walk's start gait")
@@ -186,6 +190,7 @@ def main() -> None:
              (args.code_warming, lambda: code_warming(args.presets, args.repeats)),
              (args.lagged_hessian, lambda: lagged_hessian(args.presets, args.repeats)),
              (args.replans, lambda: replans(args.repeats, args.lags)),
+             (args.sequence, lambda: replan_sequence(args.repeats)),
              (args.warm_grid, lambda: warm_grid(args.options)),
              (bool(args.options), lambda: option_grid(args.options, args.repeats)),
              (args.hessian, lambda: hessians(args.presets, args.repeats)),
@@ -627,6 +632,39 @@ def replans(repeats: int, lags: list[int] | None = None) -> None:
     print(f"{'sums':<23s}" + "".join(f" | lag {k}: {'':13s} {1e3 * w:6.0f} ms {1e3 * t:6.0f} ms"
                                      for k, (w, t) in sums.items()))
     print("warm starts given up (a cold solve after): " + ", ".join(f"lag {k}: {n}" for k, n in given_up.items()))
+
+
+#: ``replan_sequence``'s re-plans, one after another from one dynamic plan at 0.5 m/s [m/s].
+SEQUENCE = (0.53, 0.54, 0.55, 0.56, 0.57, 0.58, 0.47, 0.46, 0.45)
+
+
+def replan_sequence(repeats: int) -> None:
+    """Re-plans of the dynamic preset at each speed of ``SEQUENCE``, one after another on the NLP of
+    one cold plan at 0.5 m/s, each warm-started from that plan: what a process re-planning online
+    pays, its caches (the rows' oracles of the screening rounds, the views) as the earlier
+    re-plans left them.  ``repeats`` such sequences, each on an NLP of its own; medians."""
+    from unigait.gait.params import make_params as params_of
+
+    robot = load_robot("kid13")
+    rows = []
+    for _ in range(repeats):
+        ws, _, built = previous_plan(robot, "dynamic", problem=True, change=("speed", 1.0), base={"speed": 0.5})
+        seq = []
+        for v in SEQUENCE:
+            t0 = time.perf_counter()
+            problem = built.with_params(params_of("dynamic", overrides={"speed": v}))
+            x0, lam = ws.guess(problem)
+            r = problem.solve(x0, verbose=False, lam_g0=lam)
+            seq.append((time.perf_counter() - t0, r.wall_time, r.iterations, r.stats.get("screen", {}).get("rounds", 1)))
+        rows.append(seq)
+    print(f"kid13 dynamic re-plans one after another from one plan at 0.5 m/s, {platform.machine()}, "
+          f"{os.cpu_count()} cores, {repeats} sequences (medians)")
+    print(f"{'speed':>6s} {'in all':>9s} {'IPOPT':>9s} {'iters':>6s} {'rounds':>6s}")
+    for i, v in enumerate(SEQUENCE):
+        tot, wall, its, rounds = (statistics.median(seq[i][k] for seq in rows) for k in range(4))
+        print(f"{v:6.2f} {1e3 * tot:6.1f} ms {1e3 * wall:6.1f} ms {its:6.0f} {rounds:6.0f}", flush=True)
+    print(f"{'sum':>6s} {statistics.median(sum(x[0] for x in seq) for seq in rows):7.3f} s "
+          f"{statistics.median(sum(x[1] for x in seq) for seq in rows):7.3f} s")
 
 
 def warm_walks(steps: list[int], repeats: int) -> None:
