@@ -140,10 +140,10 @@ typedef struct {
     /* per block: its H_YY entries (ascending) hb_t[hb_ptr[b] ..], its H_C nonzeros (key, index
        into Hc[key]) hc_k / hc_i[hc_ptr[b] ..] */
     int *hb_ptr, *hb_t, *hc_ptr, *hc_k, *hc_i;
-    /* H's entries [0, out_split) are the first half's: the scatter entries p of each half,
-       ascending, in sc_list (the first sc_split of them the first half's); the Jacobians'
-       scatter splits at jd_split */
-    int *sc_list, sc_split, out_split, jd_split;
+    /* H's entries [0, out_split) are the first half's.  contrib holds the scatter entries by H's
+       entry, each entry's in ascending order of p: entry o's at optr[o] .. optr[o + 1], entry
+       p at qpos[p] (nopt: H's entries with any); the Jacobians' scatter splits at jd_split */
+    int *qpos, *optr, nopt, out_split, jd_split;
     double *Kb, *contrib, *W[2], *X[2];
 } Plan;
 
@@ -191,7 +191,7 @@ static void counts_to_ptr(int *ptr, int n) {
     for (int i = 0; i < n; i++) ptr[i + 1] += ptr[i];
 }
 
-/* The tasks' lists (Plan.hb_*, hc_*, sc_list and the splits).  0 if memory ran out or an entry
+/* The tasks' lists (Plan.hb_*, hc_*, qpos, optr and the splits).  0 if memory ran out or an entry
    lies outside every block. */
 static int tasks_take(Arena *A, Plan *P, int nkeys) {
     int B = P->nblk, *of = (int *)malloc(sizeof(int) * (size_t)(P->nKb > 0 ? P->nKb : 1)), ok = 1;
@@ -201,7 +201,7 @@ static int tasks_take(Arena *A, Plan *P, int nkeys) {
     P->hc_ptr = (int *)keep(A, calloc((size_t)B + 1, sizeof(int)));
     P->hc_k = (int *)keep(A, malloc(sizeof(int) * (size_t)(nh > 0 ? nh : 1)));
     P->hc_i = (int *)keep(A, malloc(sizeof(int) * (size_t)(nh > 0 ? nh : 1)));
-    P->sc_list = (int *)keep(A, malloc(sizeof(int) * (size_t)(P->nsc > 0 ? P->nsc : 1)));
+    P->qpos = (int *)keep(A, malloc(sizeof(int) * (size_t)(P->nsc > 0 ? P->nsc : 1)));
     if (!of || A->failed) { free(of); return 0; }
     for (long i = 0; i < P->nKb; i++) of[i] = -1;
     for (int b = 0; b < B; b++) {  /* each block's region of Kb: M (nz_f, nz_e) */
@@ -239,20 +239,19 @@ static int tasks_take(Arena *A, Plan *P, int nkeys) {
     /* H's entries split where about half the scatter entries lie on each side */
     int maxo = 0;
     for (int p = 0; p < P->nsc; p++) if (P->sc_out[p] + 1 > maxo) maxo = P->sc_out[p] + 1;
-    int *cnt = (int *)calloc((size_t)maxo + 1, sizeof(int));
-    if (!cnt) return 0;
-    for (int p = 0; p < P->nsc; p++) cnt[P->sc_out[p]]++;
-    long acc = 0;
+    P->nopt = maxo;
+    P->optr = (int *)keep(A, calloc((size_t)maxo + 1, sizeof(int)));
+    if (A->failed) return 0;
+    for (int p = 0; p < P->nsc; p++) P->optr[P->sc_out[p] + 1]++;
+    counts_to_ptr(P->optr, maxo);
     P->out_split = maxo;
-    for (int o = 0; o < maxo; o++) {
-        acc += cnt[o];
-        if (2 * acc >= P->nsc) { P->out_split = o + 1; break; }
-    }
-    free(cnt);
-    int n0 = 0;
-    for (int p = 0; p < P->nsc; p++) if (P->sc_out[p] < P->out_split) P->sc_list[n0++] = p;
-    P->sc_split = n0;
-    for (int p = 0; p < P->nsc; p++) if (P->sc_out[p] >= P->out_split) P->sc_list[n0++] = p;
+    for (int o = 0; o < maxo; o++)
+        if (2L * P->optr[o + 1] >= P->nsc) { P->out_split = o + 1; break; }
+    int *fill = (int *)malloc(sizeof(int) * (size_t)(maxo > 0 ? maxo : 1));
+    if (!fill) return 0;
+    for (int o = 0; o < maxo; o++) fill[o] = P->optr[o];
+    for (int p = 0; p < P->nsc; p++) P->qpos[p] = fill[P->sc_out[p]]++;
+    free(fill);
     P->jd_split = P->ev.jptr[nkeys] / 2;
     return 1;
 }
@@ -377,7 +376,7 @@ static void hess_block(const Plan *P, int b, int t, const double *const *Hc, con
         int na = diag ? cl + 1 : ce;
         for (int al = 0; al < na; al++) Xc[al] = column_dot(Wc, P->crow, P->cval, cp[al], cp[al + 1]);
     }
-    for (int p = P->bk_ptr[b]; p < P->bk_ptr[b + 1]; p++) P->contrib[p] = X[P->sc_local[p]];
+    for (int p = P->bk_ptr[b]; p < P->bk_ptr[b + 1]; p++) P->contrib[P->qpos[p]] = X[P->sc_local[p]];
 }
 
 typedef void (*pool_fn)(void *arg, int thread);
@@ -420,11 +419,11 @@ static void hess_tasks(void *arg, int t) {
             wait_for(&R->blocks_done, B);
             int half = task - 2 - B;
             int o0 = half ? P->out_split : 0, o1 = half ? R->nout : P->out_split;
-            if (o1 > o0) memset(R->out + o0, 0, sizeof(double) * (size_t)(o1 - o0));
-            int q0 = half ? P->sc_split : 0, q1 = half ? P->nsc : P->sc_split;
-            for (int q = q0; q < q1; q++) {
-                int p = P->sc_list[q];
-                R->out[P->sc_out[p]] += P->contrib[p];
+            for (int o = o0; o < o1; o++) {  /* (one sum per entry, read in order) */
+                double sum = 0.0;
+                if (o < P->nopt)
+                    for (int q = P->optr[o]; q < P->optr[o + 1]; q++) sum += P->contrib[q];
+                R->out[o] = sum;
             }
         }
     }
