@@ -116,9 +116,12 @@ static void evals_scatter(Evals *V, const double *const *J) {
    (the pool runner Python hands over, unigait.assembly.batch), each task taken from a counter:
      0, 1    the Jacobians' scatter into Jd, in two halves;
      2 ..    one per block b (after both halves): its block of K (H_C's entries, then H_YY's,
-             in ascending order), W, X, and X's entries in the scatter's order (contrib);
-     last 2  H's entries in two halves of its pattern (after every block), each adding the
-             contributions to its entries in ascending order.
+             in ascending order), W, X, and X's entries into contrib, each where its entry of H
+             sums it;
+     last 2  H's entries in two halves of its pattern (after every block), each the sum of its
+             contributions in ascending order, read from contrib in order (read through the
+             scatter list instead, the dynamic step's Hessian took 2.0-3.9 ms against 2.0-2.6 ms
+             in slower spells).
    Every sum is taken in the same order however the tasks are shared, so one thread or two give
    the same bits (tests/test_assembly.py).  A thread that takes a task waits only for tasks
    already taken, so the calling thread finishes alone where the worker never comes. */
@@ -302,7 +305,7 @@ void *unigait_hess_plan_new(const int *sizes, const int *jptr, const int *jsrc, 
 
 /* Block b's task on thread t: its block M of K (H_C's entries, then K_ef += h J_e[r]^T J_f[s]
    over its H_YY entries, stored as M[b][a] += h J_f[s][b] J_e[r][a]), W = M S_f, X = S_e^T W,
-   and X's entries in the scatter's order into contrib. */
+   and X's entries into contrib where their entries of H sum them (Plan.qpos). */
 static void hess_block(const Plan *P, int b, int t, const double *const *Hc, const double *hyy) {
     const double *Jd = P->ev.Jd;
     double *W = P->W[t], *X = P->X[t];
