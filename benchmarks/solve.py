@@ -538,6 +538,28 @@ def code_warming(presets: list[str], repeats: int) -> None:
         warm_code(True)
 
 
+def lag_runs(problem, x0: np.ndarray, lam: np.ndarray, lags: list[int], repeats: int) -> dict[int, list]:
+    """``problem``'s warm re-plan from (x0, lam) with IPOPT's Hessian at every k-th iteration for
+    each k in ``lags`` (``warm_hessian_every``), interleaved, from ``repeats`` guesses with every
+    entry times (1 + 1e-13 e), e standard normal, each re-plan's rows' view built anew
+    (``forget_views``): {k: [(SolveResult, its wall time in all [s]), ...]}.  The kind's own lag
+    is restored after."""
+    rng = np.random.default_rng(1)
+    runs = {k: [] for k in lags}
+    try:
+        for _ in range(repeats):
+            xj = x0 * (1 + 1e-13 * rng.standard_normal(x0.size))
+            for k in runs:
+                problem.warm_hessian_every = k
+                forget_views(problem.nlp)
+                t0 = time.perf_counter()
+                r = problem.solve(xj, verbose=False, lam_g0=lam)
+                runs[k].append((r, time.perf_counter() - t0))
+    finally:
+        del problem.warm_hessian_every  # the kind's own again
+    return runs
+
+
 def lagged_hessian(presets: list[str], repeats: int) -> None:
     """Each preset's re-plan at 1.1 x its speed on its first plan's NLP, warm-started from that
     plan (as ``warm``'s 'reused', the rows' view built anew each time), with IPOPT's Hessian at
@@ -554,21 +576,9 @@ def lagged_hessian(presets: list[str], repeats: int) -> None:
         ws, p1, built = previous_plan(robot, name, problem=True)
         problem = built.with_params(p1)
         x0, lam = ws.guess(problem)
-        every = problem.warm_hessian_every
-        rng = np.random.default_rng(1)
-        runs = {1: [], every: []}
-        try:
-            for _ in range(repeats):
-                xj = x0 * (1 + 1e-13 * rng.standard_normal(x0.size))
-                for k in runs:
-                    problem.warm_hessian_every = k
-                    forget_views(problem.nlp)
-                    t0 = time.perf_counter()
-                    r = problem.solve(xj, verbose=False, lam_g0=lam)
-                    runs[k].append((r.iterations, r.stats["n_hessian_evaluations"], r.wall_time,
-                                    time.perf_counter() - t0, r.wall_time / r.iterations, r.objective))
-        finally:
-            del problem.warm_hessian_every  # the kind's own again
+        runs = {k: [(r.iterations, r.stats["n_hessian_evaluations"], r.wall_time, total, r.wall_time / r.iterations,
+                     r.objective) for r, total in v]
+                for k, v in lag_runs(problem, x0, lam, [1, problem.warm_hessian_every], repeats).items()}
         base = statistics.median(v[3] for v in runs[1])
         for k, v in runs.items():
             its, ev, wall, total, per, cost = zip(*v)
@@ -606,21 +616,10 @@ def replans(repeats: int, lags: list[int] | None = None) -> None:
         ws, p1, built = previous_plan(robot, name, problem=True, change=("speed", factor), base={"speed": v0})
         problem = built.with_params(p1)
         x0, lam = ws.guess(problem)
-        rng = np.random.default_rng(1)
-        runs = {k: [] for k in lags}
-        try:
-            for _ in range(repeats):
-                xj = x0 * (1 + 1e-13 * rng.standard_normal(x0.size))
-                for k in lags:
-                    problem.warm_hessian_every = k
-                    forget_views(problem.nlp)
-                    t0 = time.perf_counter()
-                    r = problem.solve(xj, verbose=False, lam_g0=lam)
-                    runs[k].append((r.iterations, r.stats.get("screen", {}).get("rounds", 1), r.wall_time,
-                                    time.perf_counter() - t0))
-                    given_up[k] += "warm_fallback" in r.stats
-        finally:
-            del problem.warm_hessian_every  # the kind's own again
+        runs = {}
+        for k, v in lag_runs(problem, x0, lam, lags, repeats).items():
+            runs[k] = [(r.iterations, r.stats.get("screen", {}).get("rounds", 1), r.wall_time, total) for r, total in v]
+            given_up[k] += sum("warm_fallback" in r.stats for r, _ in v)
         line = f"{name:<8s} {v0:6.3f} -> {p1.speed:5.3f}"
         for k, v in runs.items():
             its, rounds, wall, total = zip(*v)
