@@ -40,6 +40,7 @@
    restoration phase reduces its systems to the original problem's blocks before they come
    here. */
 
+#include <limits.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -446,9 +447,10 @@ static int analyse(State *st, int n, int nz, const int *irn, const int *icn, int
         }
     }
     free(where); free(slot_of);
-    /* one value array; each triplet's offset in it; the gather of the first triplet of each
-       slot of Jd, kss, kdd and ksd, and the rest added (M's entries and repeated triplets) */
+    /* one value array, and each triplet's offset in it (dst: every triplet added there, in
+       IPOPT's order, after a clear) */
     long nval = nslot + 3L * nd + st->envsize + m;
+    if (nval >= INT_MAX) return fail(info, "the factor's arrays exceed the int offsets of the triplets' targets");
     st->val = malloc(sizeof(double) * (nval + 1));
     st->jd_val = st->val; st->kss = st->val + nslot; st->kdd = st->kss + nd; st->ksd = st->kdd + nd;
     st->env = st->ksd + nd; st->diag = st->env + st->envsize;
