@@ -135,6 +135,13 @@ def test_jacobian_kernel_equals_dense_numpy(case):
     assert np.max(np.abs(np.array(ca.densify(J)) - want)) <= 1e-12 * np.max(np.abs(want))
     structural = (_b(GXmask) + _b(GYmask) @ _b(c["JCmask"]) @ _b(c["Smask"])) > 0
     assert np.array_equal(np.array(ca.DM(J.sparsity(), 1).full()) > 0, structural)
+    # the kernel of some rows alone (a row view's): those rows, to the bits, with their pattern
+    keep = np.zeros(ng, dtype=bool)
+    keep[[0, 1, 4, 5, 9]] = True
+    part = asm.of_rows(keep)
+    Jk = _call(part, *c["Jins"], _dm(GXmask, GX), _dm(GYmask, GY))
+    assert Jk.sparsity() == J[np.flatnonzero(keep).tolist(), :].sparsity()
+    assert np.array_equal(np.array(ca.densify(Jk)), np.array(ca.densify(J))[keep])
 
 
 def _toy_nlp():

@@ -150,6 +150,9 @@ def test_rows_view_is_the_parents_rows_selected(oracle, point):
     gv, Jv = view.jac_g(x, p)
     assert np.array_equal(dense(gv).ravel(), dense(g).ravel()[keep])
     assert np.array_equal(dense(Jv), dense(J)[keep])
+    assert Jv.sparsity() == J[np.flatnonzero(keep).tolist(), :].sparsity()
+    if oracle.assembly:  # its own kernel of the rows kept (no products of the others)
+        assert view._jac_kernel.plan.nnz == Jv.nnz() < J.nnz()
     assert np.array_equal(view.rows(x, p), dense(g).ravel()[keep])
     Hv = view.hess_lag(x, p, sigma, lam[keep])
     H = oracle.hess_lag(x, p, sigma, np.where(keep, lam, 0.0))
@@ -159,7 +162,9 @@ def test_rows_view_is_the_parents_rows_selected(oracle, point):
     inner = np.zeros(keep.sum(), dtype=bool)
     inner[::2] = True  # a view of the view: the rows of both selections
     both = np.flatnonzero(keep)[inner]
-    assert np.array_equal(dense(RowsView(view, inner).jac_g(x, p)[1]), dense(J)[both])
+    inner_view = RowsView(view, inner)
+    assert inner_view.parent is oracle and np.array_equal(inner_view.rows_kept, both)
+    assert np.array_equal(dense(inner_view.jac_g(x, p)[1]), dense(J)[both])
 
 
 def test_oracle_jacobian_against_finite_differences(oracle, point):

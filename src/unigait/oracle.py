@@ -437,7 +437,8 @@ class Oracle:
             ev = Evaluations(blocks, S, used_rows(lay.nY, GY.sparsity().T, HYY.sparsity()))
         if blocks and GY.nnz():
             self._jac_kernel = JacobianAssembly(blocks, Gx.sparsity(), GY.sparsity(), S, nx, ev)  # kept alive here
-            jac = self._jac_kernel(*Jk, Gx, GY)
+            self._jac_args = (*Jk, Gx, GY)  # (a view's kernel of its rows: ``RowsView``)
+            jac = self._jac_kernel(*self._jac_args)
         else:
             jac = Gx + ca.mtimes(ca.mtimes(GY, JC()), S)
         both = ca.Function("jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac"])
@@ -543,24 +544,37 @@ class Oracle:
 class RowsView:
     """The oracle of the rows ``keep`` (ng,) of ``parent``'s NLP (``NLP.rows(keep, view=True)``):
     ``parent``'s functions, their rows selected and the others' multipliers zero, built in about
-    3 ms where an ``Oracle`` of the rows' own takes 0.2 s.  Each evaluation computes all of the
-    parent's rows: about 0.5 ms more per iteration of the dynamic re-plan (its rows near their
-    bounds) than an oracle of their own.  The same attributes and methods as an ``Oracle`` for
+    2 to 4 ms where an ``Oracle`` of the rows' own takes 0.2 s.  Its Jacobian is the parent's
+    kernel's of these rows alone (``JacobianAssembly.of_rows``, where the parent has one); its
+    rows and Hessian evaluate all of the parent's (the others' multipliers zero).  A view of a
+    view is one of the first parent.  The same attributes and methods as an ``Oracle`` for
     ``unigait.solve``."""
 
-    def __init__(self, parent: Oracle, keep: np.ndarray):
+    def __init__(self, parent: Oracle | RowsView, keep: np.ndarray):
         idx = np.flatnonzero(np.asarray(keep, dtype=bool))
+        if isinstance(parent, RowsView):  # a view of a view: the same rows of the first parent
+            idx, parent = parent.rows_kept[idx], parent.parent
         self.parent, self.rows_kept = parent, idx
         self.solvers: dict[tuple, ca.Function] = {}
         x, p = self.x, self.p = parent.x, parent.p
         sel = ca.DM(idx.tolist())
         self.g, self.f = parent.g[sel], parent.f
-        # one row slice of the parent's Jacobian (1.5 ms to build), the rows apart
-        J = parent.jac_functions[1](x, p)[sel, :]
+        kernel = getattr(parent, "_jac_kernel", None)
+        if kernel is not None:  # the Jacobian kernel of these rows alone, on the parent's inputs
+            # (the dynamic re-plan's view keeps 472 of its parent's 3395 rows: IPOPT's Jacobian
+            # 0.96 -> 0.71 ms per call, the view's set-up 0.7 ms longer, the re-plan in all 86.2
+            # -> 77.5 ms; the same bits)
+            keep = np.zeros(parent.ng, dtype=bool)
+            keep[idx] = True
+            self._jac_kernel = kernel.of_rows(keep)
+            J = self._jac_kernel(*parent._jac_args)
+        else:  # one row slice of the parent's Jacobian (1.5 ms to build), the rows apart
+            J = parent.jac_functions[1](x, p)[sel, :]
         self.jac_functions = (ca.Function("jac_g", [x, p], [parent.rows_function()(x, p)[sel], J], ["x", "p"],
                                           ["g", "jac"]),
                               ca.Function("jac_g_jac", [x, p], [J]))
         self.jac_g = on_demand(*self.jac_functions)
+        self.jac_g.kernel = (getattr(self, "_jac_kernel", None),)
         lam_f, lam = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", idx.size)
         lam_all = ca.MX(parent.ng, 1)
         lam_all[sel] = lam

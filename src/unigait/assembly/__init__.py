@@ -297,19 +297,53 @@ class JacobianPlan:
         xr, xc = _triplets(gx)
         self.sparsity, index = _ccs(np.concatenate([xr, rows_of]), np.concatenate([xc, cols_of]), (ng, nx))
         gx_out, sc_out = index[:len(xr)], index[len(xr):]
-        self.nnz = self.sparsity.nnz()
+        sc_local = np.concatenate(sc_local) if sc_local else np.zeros(0, np.int64)
+        self._ev, self._parts = ev, (pr_r, pr_e, gptr, sptr, nzi, gy_joff, sc_local, sc_out, xr, gx_out)
+        self._out = None  # (rows, cols) of the output's nonzeros, for ``of_rows``
+        self._set(self.sparsity, pr_e, gptr, sptr, nzi, gy_joff, sc_local, sc_out, np.arange(len(xr)), gx_out,
+                  len(blocks))
+
+    def _set(self, sparsity, pr_e, gptr, sptr, gy_nz, gy_joff, sc_local, sc_out, gx_in, gx_out, nkeys) -> None:
+        ev = self._ev
+        self.sparsity, self.nnz = sparsity, sparsity.nnz()
         self.arrays = {
-            "sizes": _i32([len(blocks), len(pr_e), ev.joff[-1], max(ev.nz), max(ev.ncol), ev.E, len(ev.srow),
-                           len(ev.scol), len(r), len(sc_out), len(gx_out)]),
-            **ev.arrays(), "gx_out": _i32(gx_out), "pairs": _i32(np.concatenate([pr_e, gptr, sptr])),
-            "gy": _i32(np.concatenate([nzi, gy_joff])),
-            "sc_local": _i32(np.concatenate(sc_local) if sc_local else np.zeros(0)),
-            "sc_out": _i32(sc_out)}
+            "sizes": _i32([nkeys, len(pr_e), ev.joff[-1], max(ev.nz), max(ev.ncol), ev.E, len(ev.srow),
+                           len(ev.scol), len(gy_nz), len(sc_out), len(gx_out)]),
+            **ev.arrays(), "gx": _i32(np.concatenate([gx_in, gx_out])),
+            "pairs": _i32(np.concatenate([pr_e, gptr, sptr])), "gy": _i32(np.concatenate([gy_nz, gy_joff])),
+            "sc_local": _i32(sc_local), "sc_out": _i32(sc_out)}
+
+    def of_rows(self, keep: np.ndarray) -> "JacobianPlan":
+        """The plan of the rows ``keep`` (ng,) alone (of the same inputs, the pairs of the other
+        rows left out): its output is this plan's rows ``keep``, in order, with their nonzeros
+        (the sparsity of ``self.sparsity[keep, :]``, the same values to the bit)."""
+        keep = np.asarray(keep, dtype=bool)
+        pr_r, pr_e, gptr, sptr, gy_nz, gy_joff, sc_local, sc_out, xr, gx_out = self._parts
+        nx = self.sparsity.size2()
+        if self._out is None:  # (kept for the next view: 2.3 ms on the dynamic step)
+            self._out = _triplets(self.sparsity)
+        out_r, out_c = self._out
+        kept_nz = keep[out_r]
+        renum = np.cumsum(kept_nz) - 1  # a kept nonzero's index among the kept (CCS order stays)
+        new_row = np.cumsum(keep) - 1
+        colind = np.concatenate([[0], np.cumsum(np.bincount(out_c[kept_nz], minlength=nx))])
+        sparsity = ca.Sparsity.compressed(np.concatenate([[int(keep.sum()), nx], colind,
+                                                          new_row[out_r[kept_nz]]]).tolist())
+        q = keep[pr_r]
+        t = np.repeat(q, np.diff(gptr))
+        s = np.repeat(q, np.diff(sptr))
+        x = keep[xr]
+        plan = object.__new__(JacobianPlan)
+        plan._ev, plan._parts = self._ev, None
+        plan._set(sparsity, pr_e[q], np.concatenate([[0], np.cumsum(np.diff(gptr)[q])]),
+                  np.concatenate([[0], np.cumsum(np.diff(sptr)[q])]), gy_nz[t], gy_joff[t], sc_local[s],
+                  renum[sc_out[s]], np.flatnonzero(x), renum[gx_out[x]], int(self.arrays["sizes"][0]))
+        return plan
 
 
 HESS_ORDER = ("sizes", "jptr", "jsrc", "jpos", "hptr", "hpos", "hyy", "ev", "srow", "scol", "sval", "bk", "bk_ptr",
               "sc_local", "sc_out")
-JAC_ORDER = ("sizes", "jptr", "jsrc", "jpos", "gx_out", "pairs", "gy", "ev", "srow", "scol", "sval", "sc_local", "sc_out")
+JAC_ORDER = ("sizes", "jptr", "jsrc", "jpos", "gx", "pairs", "gy", "ev", "srow", "scol", "sval", "sc_local", "sc_out")
 
 
 class _Kernel(ca.Callback):
@@ -392,9 +426,17 @@ class JacobianAssembly(_Kernel):
     kind, order = "jac", JAC_ORDER
 
     def __init__(self, blocks: list[Block], gx: ca.Sparsity, gy: ca.Sparsity, S: ca.DM, nx: int,
-                 ev: Evaluations | None = None):
-        super().__init__("jacobian_assembly", JacobianPlan(blocks, gx, gy, S, nx, ev),
+                 ev: Evaluations | None = None, *, plan: JacobianPlan | None = None):
+        self._made = (blocks, gx, gy, S, nx)
+        super().__init__("jacobian_assembly", plan or JacobianPlan(blocks, gx, gy, S, nx, ev),
                          [b.jac for b in blocks] + [gx, gy], len(blocks))
+
+    def of_rows(self, keep: np.ndarray) -> "JacobianAssembly":
+        """The kernel of this one's rows ``keep`` (ng,) alone, of the same inputs: (J_1 .. J_K,
+        G_x, G_Y) -> (G_x + G_Y J_C S)[keep, :], without the products of the other rows
+        (``JacobianPlan.of_rows``; a warm start's view of its rows near their bounds keeps about
+        one in seven of the dynamic step's)."""
+        return JacobianAssembly(*self._made, plan=self.plan.of_rows(keep))
 
     def eval_buffer(self, arg, res) -> int:
         addr, out = self._addresses(arg, res)

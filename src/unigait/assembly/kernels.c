@@ -456,17 +456,18 @@ typedef struct {
     Arena mem;
     Evals ev;
     int npair, ngx;
-    int *gx_out, *pr_e, *pr_gptr, *gy_nz, *gy_joff, *pr_sptr, *sc_local, *sc_out;
+    int *gx_in, *gx_out, *pr_e, *pr_gptr, *gy_nz, *gy_joff, *pr_sptr, *sc_local, *sc_out;
     double *v, *acc;
 } JPlan;
 
 void unigait_jac_plan_free(void *handle) { plan_free(handle); }
 
 /* sizes: nkeys, npair, nJd, maxz, maxc, neval, nsrow, nsnz, ngy, nsc, ngx.  pairs: pr_e (npair),
-   pr_gptr (npair + 1), pr_sptr (npair + 1) side by side; gy: gy_nz, gy_joff (ngy each); gx_out:
-   where G_x's nonzeros go in the output. */
+   pr_gptr (npair + 1), pr_sptr (npair + 1) side by side; gy: gy_nz, gy_joff (ngy each); gx: gx_in,
+   gx_out (ngx each): the G_x nonzeros copied and where each goes in the output (a plan of some
+   of the rows, ``JacobianPlan.of_rows``, copies those in its rows). */
 void *unigait_jac_plan_new(const int *sizes, const int *jptr, const int *jsrc, const int *jpos,
-                           const int *gx_out, const int *pairs,
+                           const int *gx, const int *pairs,
                            const int *gy, const int *ev, const int *srow, const int *scol,
                            const double *sval, const int *sc_local, const int *sc_out) {
     JPlan *P = (JPlan *)calloc(1, sizeof(JPlan));
@@ -475,7 +476,8 @@ void *unigait_jac_plan_new(const int *sizes, const int *jptr, const int *jsrc, c
     int n = sizes[1], ngy = sizes[8], nsc = sizes[9];
     P->npair = n; P->ngx = sizes[10];
     evals_take(A, &P->ev, sizes[0], sizes[5], sizes[2], sizes[6], sizes[7], jptr, jsrc, jpos, ev, srow, scol, sval);
-    P->gx_out = take_int(A, gx_out, P->ngx);
+    P->gx_in = take_int(A, gx, P->ngx);
+    P->gx_out = take_int(A, gx + P->ngx, P->ngx);
     P->pr_e = take_int(A, pairs, n); P->pr_gptr = take_int(A, pairs + n, n + 1);
     P->pr_sptr = take_int(A, pairs + 2 * n + 1, n + 1);
     P->gy_nz = take_int(A, gy, ngy); P->gy_joff = take_int(A, gy + ngy, ngy);
@@ -497,7 +499,7 @@ void unigait_jac_assemble(void *handle, const double *const *J, const double *gx
     double *Jd = P->ev.Jd, *v = P->v, *acc = P->acc;
     evals_scatter(&P->ev, J);
     memset(out, 0, sizeof(double) * (size_t)nout);
-    for (int p = 0; p < P->ngx; p++) out[P->gx_out[p]] = gx[p];
+    for (int p = 0; p < P->ngx; p++) out[P->gx_out[p]] = gx[P->gx_in[p]];
     for (int q = 0; q < P->npair; q++) {
         int e = P->pr_e[q], ne = P->ev.ev_nz[e], ce = P->ev.ev_ncol[e];
         const int *re = P->ev.srow + P->ev.ev_row[e];
