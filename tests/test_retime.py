@@ -51,7 +51,11 @@ def test_a_speed_change_reuses_the_nlp_at_another_time_scale(retimed):
     np.testing.assert_allclose(view.tr.knots, fresh.tr.knots, rtol=0, atol=1e-15)
     assert view.schedule.events == pytest.approx(fresh.schedule.events, abs=1e-15)
     assert view.tr.unloaded == fresh.tr.unloaded
-    np.testing.assert_array_equal(view.initial_guess(), fresh.initial_guess())
+    # (the view's splines keep the built problem's bases, the fresh one's are its own: the same
+    # up to rounding, and view.tr's are exactly those of the NLP it solves)
+    assert all(a._local is b._local for a, b in zip(view.tr._splines, built.tr._splines))
+    x_fresh = fresh.initial_guess()
+    np.testing.assert_allclose(view.initial_guess(), x_fresh, rtol=0, atol=1e-12 * np.abs(x_fresh).max())
 
 
 def test_the_retimed_nlp_is_the_nlp_built_at_the_new_speed(retimed, rng):
@@ -127,7 +131,7 @@ def test_a_step_height_change_sets_the_apex_rows_value_on_the_same_nlp(retimed, 
     assert view.built is built and view.nlp.shared is built.nlp.shared
     before = built.nlp.lbg.copy()
     x = fresh.initial_guess()
-    np.testing.assert_array_equal(view.initial_guess(), x)
+    np.testing.assert_allclose(view.initial_guess(), x, rtol=0, atol=1e-12 * np.abs(x).max())  # (the bases' rounding)
     _assert_same_rows(view, fresh, x)
     np.testing.assert_array_equal(built.nlp.lbg, before)
     assert not np.array_equal(view.nlp.lbg, before)

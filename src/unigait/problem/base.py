@@ -137,10 +137,11 @@ class GaitProblem:
 
     @classmethod
     def transcription(cls, robot: Robot, params: CyclicParams, schedule: Schedule, nodefns: NodeFunctions, *,
-                      lifted: bool = True) -> Transcription:
+                      lifted: bool = True, like: Transcription | None = None) -> Transcription:
         """The transcription (variables, splines, nodes) this kind of problem builds on ``schedule``:
         the same x layout as the problem's, without its rows (a ``Solution`` of a problem solved
-        in another process)."""
+        in another process).  like: a transcription whose spline bases this one's share where its
+        knots are theirs stretched (``Transcription``)."""
         p = params
         # sections per phase: the parameter, or more where a phase is long (a weight shift, a
         # settle): at most 0.12 s per section in single support, 0.15 s in double support (long
@@ -163,7 +164,7 @@ class GaitProblem:
                 end = 3 if (flat or ph.kind == "ds_heel" or (i == len(schedule.phases) - 1 and cls.fixed_ends[1])) else 2
                 contact_nodes[ph.name] = 2 * sections[ph.name] + 3 - start - end
         return Transcription(robot, schedule, nodefns, sections=sections, gl_points=p.nodes,
-                             contact_nodes=contact_nodes, lifted=lifted, basis=cls.spline_basis)
+                             contact_nodes=contact_nodes, lifted=lifted, basis=cls.spline_basis, like=like)
 
     def with_params(self, params: CyclicParams) -> GaitProblem:
         """This kind of problem for ``params``.  Where they differ from the built problem's only
@@ -184,7 +185,8 @@ class GaitProblem:
             return self.rebuilt(params)
         schedule = self.schedule_for(params)
         s = retime_factor(built.schedule, schedule)
-        tr = None if s is None else self.transcription(self.robot, params, schedule, built.fns, lifted=False)
+        tr = None if s is None else self.transcription(self.robot, params, schedule, built.fns, lifted=False,
+                                                       like=built.tr)
         if tr is None or tr.knots.shape != built.tr.knots.shape or not np.allclose(
                 tr.knots, s * built.tr.knots, rtol=0, atol=1e-12) or tr.offsets.tolist() != built.tr.offsets.tolist():
             return self.rebuilt(params)  # e.g. a longer phase cut into more sections
