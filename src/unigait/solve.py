@@ -181,8 +181,14 @@ def solve(nlp: NLP, x0: np.ndarray, *, verbose: bool = True, ipopt: dict | None 
     ng = len(nlp.lbg)
     named = screened_rows(nlp, tuple(screen)) if screen else np.zeros(ng, dtype=bool)
 
+    made = {}
+
     def named_out() -> NLP:  # the NLP without the named rows still left out (its oracle their own)
-        return nlp.rows(~named) if named.any() else nlp
+        key = named.tobytes()
+        if key not in made:  # (once per set of named rows: 0.3 ms each)
+            made.clear()
+            made[key] = nlp.rows(~named) if named.any() else nlp
+        return made[key]
 
     far, v0, t_far = np.zeros(ng, dtype=bool), None, 0.0
     if lam_g0 is not None and warm_screen:  # a warm start: the rows far from their bounds out too
