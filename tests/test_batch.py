@@ -153,13 +153,19 @@ def test_the_memo_answers_the_same_point_and_only_it(oracles, monkeypatch, memcm
     from unigait.assembly.batch import CoreBatch
 
     plain = next(f for f in batches._batches if f.name() == "core_hessians")
-    kept = CoreBatch("kept_hessians", plain._jobs, plain.size1_in(0), plain.size1_in(1), memo=True, nP=1)
+    kept = CoreBatch("kept_hessians", plain._jobs, plain._nZ, plain.size1_in(1), memo=True, nP=1, smap=plain.smap)
     z = rng.standard_normal(plain.size1_in(0))
     w1, w2 = rng.standard_normal(plain.size1_in(1)), rng.standard_normal(plain.size1_in(1))
     for w in (w1, w2, w1, w1):
         for a, b in zip(plain(z, w, 1.0), kept(z, w, 1.0)):
             assert np.array_equal(np.array(ca.DM(a).nonzeros()), np.array(ca.DM(b).nonzeros()))
     assert kept.hits == 1
+    # the spline map inside the batch (``smap``): the same bits as CasADi's S x + c fed to a batch of Z
+    S, c = plain.smap.S, plain.smap.c
+    of_z = CoreBatch("of_z", plain._jobs, plain._nZ, plain.size1_in(1), nP=1)
+    Z = ca.mtimes(S, ca.DM(z)) + ca.DM(c)
+    for a, b in zip(plain(z, w1, 1.0), of_z(Z, w1, 1.0)):
+        assert np.array_equal(np.array(ca.DM(a).nonzeros()), np.array(ca.DM(b).nonzeros()))
 
 
 def _code_segments(paths) -> int:

@@ -398,8 +398,8 @@ class Oracle:
         if threaded:  # the same blocks, the maps' calls shared by two threads (unigait.assembly.batch)
             # kept by x: asked for again at the same x in one iteration (``CoreBatch``'s memo), so
             # that the Hessian's batch evaluates the cores' Hessians alone
-            Yk = self._batch("core_values", Z, [("y", M) for M in Yk], memo=True)
-            Jk = self._batch("core_jacobians", Z, [("jac", J) for J in Jk], memo=True)
+            Yk = self._batch("core_values", x, [("y", M) for M in Yk], memo=True)
+            Jk = self._batch("core_jacobians", x, [("jac", J) for J in Jk], memo=True)
         Y = ca.vertcat(*[ca.vec(M) for M in Yk])
         self._values = ca.Function("core_values", [x, p], [Y])  # (``rows_of``)
 
@@ -424,7 +424,7 @@ class Oracle:
 
         gk = self._cores_at(Z, vjp_part)
         if threaded:
-            gk = self._batch("core_vjps", Z, [("vjp", M) for M in gk], fY)
+            gk = self._batch("core_vjps", x, [("vjp", M) for M in gk], fY)
         gZ = ca.vertcat(*[ca.vec(M) for M in gk])
         self.grad_f = ca.Function("grad_f", [x, p], [fc, fx + ca.mtimes(S.T, gZ)], ["x", "p"], ["f", "grad"])
         Hxx, HxY, HYY, mu = self.light_second(x, Y, p, lam_f, lam_g)
@@ -456,7 +456,7 @@ class Oracle:
 
         HCk = self._cores_at(Z, hess_over)
         if threaded:  # the Hessians alone: the Jacobians at this x are jac_g's, kept by the memo
-            HCk = self._batch("core_hessians", Z, [("hess", H) for H in HCk], mu)
+            HCk = self._batch("core_hessians", x, [("hess", H) for H in HCk], mu)
         # the light part's own curvature in x (none in the gaits so far: their rows reach x
         # through the cores only)
         Hx = Hxx
@@ -484,10 +484,11 @@ class Oracle:
         return all(runnable(getattr(self.cores[k], kind)) for k in self.layout.keys
                    for kind in ("y", "jac", "hess", "vjp"))
 
-    def _batch(self, name: str, Z: ca.MX, outs: list[tuple[str, ca.MX]], W: ca.MX | None = None, *,
+    def _batch(self, name: str, x: ca.MX, outs: list[tuple[str, ca.MX]], W: ca.MX | None = None, *,
                memo: bool = False) -> list[ca.MX]:
         """The core derivatives ``outs`` ((kind, the map's MX) in the order of the layout's keys,
-        per kind) as the outputs of one ``CoreBatch`` of (Z, W): the same sparsities and values."""
+        per kind) as the outputs of one ``CoreBatch`` of (x, W), which makes Z = S x + c itself
+        (its ``smap``): the same sparsities and values."""
         from unigait.assembly.batch import CoreBatch, Job
 
         lay, lift = self.layout, self.nlp.lifting
@@ -501,9 +502,14 @@ class Oracle:
                             np.asarray(lift.parameters(k), dtype=float).reshape(-1, lay.n[k]), M.sparsity(),
                             ny if w else 0, int(lay.y_offset[k]) if w else 0, lift.param_rows(k)))
         nP = self.p.numel() if any(j.param_rows for j in jobs) else 0
-        fn = CoreBatch(name, jobs, Z.shape[0], 0 if W is None else W.shape[0], memo=memo, nP=nP)
+        if getattr(self, "_smap", None) is None:  # one for the oracle's batches (the last x's Z kept)
+            from unigait.assembly.batch import SplineMap
+
+            self._smap = SplineMap(lay.S, lay.c)
+        fn = CoreBatch(name, jobs, lay.S.size1(), 0 if W is None else W.shape[0], memo=memo, nP=nP,
+                       smap=self._smap)
         self._batches.append(fn)  # kept alive here (a Python callback)
-        out = fn(*[Z] + ([] if W is None else [W]) + ([self.p] if nP else []))
+        out = fn(*[x] + ([] if W is None else [W]) + ([self.p] if nP else []))
         return list(out) if isinstance(out, (list, tuple)) else [out]
 
     def rows(self, x: np.ndarray, p) -> np.ndarray:

@@ -351,6 +351,19 @@ void unigait_pool_run(pool_fn fn, void *arg, int threads) {
 
 /* Evaluate every job on `threads` threads (1 or 2): Z (all the cores' inputs), W (the third
    inputs, or NULL), out[j] job j's output (N_j out_nnz_j values). */
+/* y (n) = A x + c: A in compressed rows (ptr (n + 1), idx and val (ptr[n])), c (n) or NULL.  A
+   batch's spline map Z = S x + c (unigait.assembly.batch.CoreBatch with ``smap``): each y[i] sums
+   c[i], then its row's terms in column order, the order of CasADi's sparse product it replaces
+   (the same bits, without the product's copies of S into its work vector at every call). */
+void unigait_spmv(int n, const int *ptr, const int *idx, const double *val, const double *x, const double *c,
+                  double *y) {
+    for (int i = 0; i < n; i++) {
+        double s = c ? c[i] : 0.0;
+        for (int k = ptr[i]; k < ptr[i + 1]; k++) s += val[k] * x[idx[k]];
+        y[i] = s;
+    }
+}
+
 void unigait_batch_run(Plan *pl, const double *Z, const double *W, double **out, int threads) {
     pl->Z = Z; pl->W = W; pl->out = out; pl->next = 0;
     unigait_pool_run(drain, pl, pl->ntask > 1 ? threads : 1);

@@ -39,6 +39,7 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.unigait_batch_warm_add.argtypes = [ctypes.c_void_p]
     lib.unigait_batch_warm_enable.argtypes = [ctypes.c_int]
     lib.unigait_batch_warm_bytes.restype = lib.unigait_batch_warm_read.restype = ctypes.c_long
+    lib.unigait_spmv.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 6
 
 
 #: () -> the compiled runner (cached like the derivative libraries), None without a C compiler or
@@ -120,22 +121,63 @@ def runnable(fn: ca.Function) -> bool:
     return getattr(fn, "library", None) is not None and library() is not None
 
 
+class SplineMap:
+    """Z = S x + c (S (nZ, nx) sparse, c (nZ,)) for the batches of one oracle (``CoreBatch``'s
+    ``smap``), made in C (``unigait_spmv``) and kept for the last x: the batches of one oracle
+    call (the values, Jacobians, vector-Jacobian products, Hessians) take the same x."""
+
+    def __init__(self, S: ca.DM, c: np.ndarray):
+        lib = library()
+        if lib is None:
+            raise RuntimeError("a spline map needs the compiled batch runner")
+        if np.size(c) != S.size1():
+            raise ValueError(f"a spline map of {S.size1()} rows with c of {np.size(c)}")
+        self._lib, self.S, self.c, self.nZ, self.nx = lib, S, np.ascontiguousarray(c, dtype=float).ravel(), S.size1(), S.size2()
+        T = S.T  # its compressed columns are S's compressed rows
+        self._csr = (np.asarray(T.colind(), dtype=np.int32), np.asarray(T.row(), dtype=np.int32),
+                     np.asarray(T.nonzeros(), dtype=float))
+        self._Z, self._x = np.empty(self.nZ), np.empty(self.nx)
+        self._args = [a.ctypes.data for a in self._csr] + [self.c.ctypes.data, self._Z.ctypes.data]
+        self._x_at, self._known = self._x.ctypes.data, False
+
+    def at(self, x: int) -> int:
+        """The address of Z for the nx numbers at address x (made again where they differ from
+        the last ones' bytes)."""
+        if not (self._known and _same_bytes(x, self._x_at, 8 * self.nx)):
+            ptr, idx, val, c, Z = self._args
+            self._lib.unigait_spmv(self.nZ, ptr, idx, val, x, c, Z)
+            ctypes.memmove(self._x_at, x, 8 * self.nx)
+            self._known = True
+        return self._args[-1]
+
+
 class CoreBatch(ca.Callback):
     """(Z (nZ,), W (nW,) where a job has multipliers, p (nP,) where ``nP``) -> one output per job
     (see the module).  p: the parameters the jobs' ``param_rows`` read, written into their P
-    when they change (between solves: a call compares nP numbers).
+    when they change (between solves: a call compares nP numbers).  ``smap`` (a ``SplineMap``,
+    or its (S (nZ, nx), c (nZ,))): the first input is x (nx,) instead, and the batch makes
+    Z = S x + c itself (``unigait_spmv``: the same bits as CasADi's product, which copied S's
+    15 522 nonzeros into its work vector at every oracle call of the dynamic step: 19 us a
+    product there).
 
     ``memo``: the batch keeps its last inputs and outputs, and a call with the same inputs, to
     the bit, copies its outputs instead of evaluating again.  An IPOPT iteration asks for the
     cores' values at one x in up to five oracle calls (the rows, the cost, the gradient, the
     Jacobian, the Hessian) and for their Jacobians in two (the Jacobian, then the Hessian)."""
 
-    def __init__(self, name: str, jobs: list[Job], nZ: int, nW: int = 0, *, memo: bool = False, nP: int = 0):
+    def __init__(self, name: str, jobs: list[Job], nZ: int, nW: int = 0, *, memo: bool = False, nP: int = 0,
+                 smap: SplineMap | tuple[ca.DM, np.ndarray] | None = None):
         ca.Callback.__init__(self)
         lib = library()
         if lib is None or not all(runnable(j.fn) for j in jobs):
             raise RuntimeError(f"{name} needs the compiled lane functions and a C compiler")
         self._lib, self._jobs, self._nZ, self._nW, self._nP = lib, jobs, nZ, nW, nP
+        self._nin = nZ  # the first input's size: Z's, or x's with a spline map
+        self.smap = smap if smap is None or isinstance(smap, SplineMap) else SplineMap(*smap)
+        if self.smap is not None:
+            if self.smap.nZ != nZ:
+                raise ValueError(f"{name}: a spline map of {self.smap.nZ} rows for Z of {nZ}")
+            self._nin = self.smap.nx
         if any(not 0 <= i < nP for j in jobs for i in j.param_rows.values()):
             raise ValueError(f"{name}: a job's param_rows index past p's {nP} entries")
         self._dlls = [ctypes.CDLL(str(j.fn.library)) for j in jobs]  # kept open while the plan lives
@@ -171,8 +213,8 @@ class CoreBatch(ca.Callback):
         self._bytes = [8 * j.sparsity.nnz() for j in jobs]  # each output's size [bytes]
         self.memo = memo
         self.hits = 0  # calls answered from the memo (tests, benchmarks)
-        if memo:  # the last inputs (Z, then W) and every output, with their addresses
-            self._last_in = np.empty(nZ + nW)
+        if memo:  # the last inputs (Z or x, then W) and every output, with their addresses
+            self._last_in = np.empty(self._nin + nW)
             self._last_out = [np.empty(b // 8) for b in self._bytes]
             self._last_in_at = self._last_in.ctypes.data
             self._last_out_at = [a.ctypes.data for a in self._last_out]
@@ -191,7 +233,7 @@ class CoreBatch(ca.Callback):
         return len(self._jobs)
 
     def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        sizes = [self._nZ] + ([self._nW] if self._nW else []) + ([self._nP] if self._nP else [])
+        sizes = [self._nin] + ([self._nW] if self._nW else []) + ([self._nP] if self._nP else [])
         return ca.Sparsity.dense(sizes[i], 1)
 
     def get_sparsity_out(self, i: int) -> ca.Sparsity:
@@ -236,7 +278,10 @@ class CoreBatch(ca.Callback):
         return 0
 
     def _run(self, Z: int, W: int | None) -> None:
-        """Every job at the inputs at addresses Z and W into the outputs ``self._outs`` points to."""
+        """Every job at the inputs at addresses Z (or x, with a spline map) and W into the outputs
+        ``self._outs`` points to."""
+        if self.smap is not None:
+            Z = self.smap.at(Z)
         self._lib.unigait_batch_run(self._handle, Z, W, ctypes.addressof(self._outs), self.threads or threads())
 
     def forget(self) -> None:
@@ -248,7 +293,7 @@ class CoreBatch(ca.Callback):
         found there) and copied into CasADi's."""
         Z = buffer_address(arg[0])
         W = buffer_address(arg[1]) if self._nW else None
-        nz, nw = 8 * self._nZ, 8 * self._nW
+        nz, nw = 8 * self._nin, 8 * self._nW
         last = self._last_in_at
         if self._known and _same_bytes(Z, last, nz) and (W is None or _same_bytes(W, last + nz, nw)):
             self.hits += 1
