@@ -151,7 +151,9 @@ class JacobianOnDemand(ca.Callback):
     def __init__(self, both: ca.Function, jac_only: ca.Function):
         ca.Callback.__init__(self)
         self._both = both  # its sparsities (each FunctionBuffer keeps its own Function)
-        self._run_both, self._run_jac = both.buffer(), jac_only.buffer()
+        # the Jacobian's buffer now; the rows' with it where a caller first asks for them (IPOPT
+        # never does: a buffer and its work vector less per view)
+        self._run_both, self._run_jac = None, jac_only.buffer()
         self._spare: np.ndarray | None = None  # the Jacobian where a caller asks for g alone
         self.construct("jac_g", {})
 
@@ -183,6 +185,8 @@ class JacobianOnDemand(ca.Callback):
                 return 0
             buf.set_res(0, res[1])
         else:
+            if self._run_both is None:
+                self._run_both = self._both.buffer()
             buf, run = self._run_both
             if res[1] is None:
                 if self._spare is None:
