@@ -349,8 +349,6 @@ void unigait_pool_run(pool_fn fn, void *arg, int threads) {
     }
 }
 
-/* Evaluate every job on `threads` threads (1 or 2): Z (all the cores' inputs), W (the third
-   inputs, or NULL), out[j] job j's output (N_j out_nnz_j values). */
 /* y (n) = A x + c: A in compressed rows (ptr (n + 1), idx and val (ptr[n])), c (n) or NULL.  A
    batch's spline map Z = S x + c (unigait.assembly.batch.CoreBatch with ``smap``): each y[i] sums
    c[i], then its row's terms in column order, the order of CasADi's sparse product it replaces
@@ -364,6 +362,8 @@ void unigait_spmv(int n, const int *ptr, const int *idx, const double *val, cons
     }
 }
 
+/* Evaluate every job on `threads` threads (1 or 2): Z (all the cores' inputs), W (the third
+   inputs, or NULL), out[j] job j's output (N_j out_nnz_j values). */
 void unigait_batch_run(Plan *pl, const double *Z, const double *W, double **out, int threads) {
     pl->Z = Z; pl->W = W; pl->out = out; pl->next = 0;
     unigait_pool_run(drain, pl, pl->ntask > 1 ? threads : 1);

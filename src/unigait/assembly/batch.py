@@ -1,6 +1,7 @@
 """The core functions' evaluations of one oracle call on two threads (``batch.c``).
 
-``CoreBatch`` is a CasADi Function (Z (nZ,), [W (nW,)]) -> the blocks of each job, the same
+``CoreBatch`` is a CasADi Function (Z (nZ,) or x (nx,) with Z = S x + c made inside by a
+``SplineMap``, [W (nW,)]) -> the blocks of each job, the same
 values, to the bit, as the ``CoreDerivatives.over`` maps it replaces: a job is one compiled lane
 function (``unigait.codegen.cached_functions``, which notes its ``.library``) at the N columns of
 its core's inputs in Z (and, for a Hessian or a vector-Jacobian product, its multipliers in W).
@@ -132,7 +133,8 @@ class SplineMap:
             raise RuntimeError("a spline map needs the compiled batch runner")
         if np.size(c) != S.size1():
             raise ValueError(f"a spline map of {S.size1()} rows with c of {np.size(c)}")
-        self._lib, self.S, self.c, self.nZ, self.nx = lib, S, np.ascontiguousarray(c, dtype=float).ravel(), S.size1(), S.size2()
+        self._lib, self.S, self.nZ, self.nx = lib, S, S.size1(), S.size2()
+        self.c = np.ascontiguousarray(c, dtype=float).ravel()
         T = S.T  # its compressed columns are S's compressed rows
         self._csr = (np.asarray(T.colind(), dtype=np.int32), np.asarray(T.row(), dtype=np.int32),
                      np.asarray(T.nonzeros(), dtype=float))
