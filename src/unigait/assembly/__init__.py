@@ -303,13 +303,14 @@ class JacobianPlan:
         self._set(self.sparsity, pr_e, gptr, sptr, nzi, gy_joff, sc_local, sc_out, np.arange(len(xr)), gx_out,
                   len(blocks))
 
-    def _set(self, sparsity, pr_e, gptr, sptr, gy_nz, gy_joff, sc_local, sc_out, gx_in, gx_out, nkeys) -> None:
+    def _set(self, sparsity, pr_e, gptr, sptr, gy_nz, gy_joff, sc_local, sc_out, gx_in, gx_out, nkeys,
+             scatter: dict | None = None) -> None:
         ev = self._ev
         self.sparsity, self.nnz = sparsity, sparsity.nnz()
         self.arrays = {
             "sizes": _i32([nkeys, len(pr_e), ev.joff[-1], max(ev.nz), max(ev.ncol), ev.E, len(ev.srow),
                            len(ev.scol), len(gy_nz), len(sc_out), len(gx_out)]),
-            **ev.arrays(), "gx": _i32(np.concatenate([gx_in, gx_out])),
+            **ev.arrays(), **(scatter or {}), "gx": _i32(np.concatenate([gx_in, gx_out])),
             "pairs": _i32(np.concatenate([pr_e, gptr, sptr])), "gy": _i32(np.concatenate([gy_nz, gy_joff])),
             "sc_local": _i32(sc_local), "sc_out": _i32(sc_out)}
 
@@ -337,8 +338,24 @@ class JacobianPlan:
         plan._ev, plan._parts = self._ev, None
         plan._set(sparsity, pr_e[q], np.concatenate([[0], np.cumsum(np.diff(gptr)[q])]),
                   np.concatenate([[0], np.cumsum(np.diff(sptr)[q])]), gy_nz[t], gy_joff[t], sc_local[s],
-                  renum[sc_out[s]], np.flatnonzero(x), renum[gx_out[x]], int(self.arrays["sizes"][0]))
+                  renum[sc_out[s]], np.flatnonzero(x), renum[gx_out[x]], int(self.arrays["sizes"][0]),
+                  self._scatter_of(gy_joff[t], np.repeat(pr_e[q], np.diff(gptr)[q])))
         return plan
+
+    def _scatter_of(self, joff: np.ndarray, e: np.ndarray) -> dict:
+        """The Jacobians' scatter (``Evaluations``' jptr, jsrc, jpos) into the rows of Jd that start
+        at ``joff`` (each the row of evaluation ``e``, nz_e long) alone: a plan of some rows reads
+        only those (the dynamic re-plan's view: the scatter was 55 of its kernel's 100 us)."""
+        ev = self._ev
+        lens = ev.nz[e]
+        starts = np.repeat(joff - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens)
+        read = np.zeros(int(ev.joff[-1]), bool)
+        read[starts + np.arange(int(lens.sum()))] = True
+        kept = read[ev.jpos]
+        nkeys = len(ev.jptr) - 1
+        per_key = np.bincount(np.repeat(np.arange(nkeys), np.diff(ev.jptr))[kept], minlength=nkeys)
+        return {"jptr": _i32(np.concatenate([[0], np.cumsum(per_key)])), "jsrc": _i32(ev.jsrc[kept]),
+                "jpos": _i32(ev.jpos[kept])}
 
 
 HESS_ORDER = ("sizes", "jptr", "jsrc", "jpos", "hptr", "hpos", "hyy", "ev", "srow", "scol", "sval", "bk", "bk_ptr",
