@@ -142,6 +142,12 @@ def test_jacobian_kernel_equals_dense_numpy(case):
     Jk = _call(part, *c["Jins"], _dm(GXmask, GX), _dm(GYmask, GY))
     assert Jk.sparsity() == J[np.flatnonzero(keep).tolist(), :].sparsity()
     assert np.array_equal(np.array(ca.densify(Jk)), np.array(ca.densify(J))[keep])
+    # ... and their scatter of J_C only (a row in x alone: none of it)
+    assert part.plan.arrays["jpos"].size < asm.plan.arrays["jpos"].size
+    x_only = asm.of_rows(np.arange(ng) == 1)
+    assert x_only.plan.arrays["jpos"].size == 0
+    J1 = _call(x_only, *c["Jins"], _dm(GXmask, GX), _dm(GYmask, GY))
+    assert np.array_equal(np.array(ca.densify(J1)), np.array(ca.densify(J))[1:2])
 
 
 def _toy_nlp():
