@@ -183,6 +183,22 @@ class Evaluations:
         """J_e's pattern, 1.0 where an entry can be nonzero (ny_e, nz_e)."""
         return self.jpat[self.joff[e]: self.joff[e + 1]].reshape(self.ny[e], self.nz[e]).astype(float)
 
+    def scatter_of(self, starts: np.ndarray, lens: np.ndarray) -> dict:
+        """``arrays()``' scatter of the Jacobian inputs (jptr, jsrc, jpos) into the rows of Jd that
+        start at ``starts``, ``lens`` long (rows of the J_e) alone, for a kernel
+        that reads only those (entries it does not read stay 0 in its Jd): a row view's
+        Jacobian kernel (the dynamic re-plan's: the scatter was 55 of its 100 us).  (The Hessian
+        kernel's, to H_YY's rows: 33 972 -> 23 610 entries, the same time: 2217 against 2244 us.)"""
+        lens = np.asarray(lens, dtype=np.int64)
+        first = np.repeat(starts - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens)
+        read = np.zeros(int(self.joff[-1]), bool)
+        read[first + np.arange(int(lens.sum()))] = True
+        kept = read[self.jpos]
+        nkeys = len(self.jptr) - 1
+        per_key = np.bincount(np.repeat(np.arange(nkeys), np.diff(self.jptr))[kept], minlength=nkeys)
+        return {"jptr": _i32(np.concatenate([[0], np.cumsum(per_key)])), "jsrc": _i32(self.jsrc[kept]),
+                "jpos": _i32(self.jpos[kept])}
+
     def arrays(self) -> dict:
         return {"jptr": _i32(self.jptr), "jsrc": _i32(self.jsrc), "jpos": _i32(self.jpos), "srow": _i32(self.srow),
                 "scol": _i32(self.scol), "sval": self.sval,
@@ -339,23 +355,9 @@ class JacobianPlan:
         plan._set(sparsity, pr_e[q], np.concatenate([[0], np.cumsum(np.diff(gptr)[q])]),
                   np.concatenate([[0], np.cumsum(np.diff(sptr)[q])]), gy_nz[t], gy_joff[t], sc_local[s],
                   renum[sc_out[s]], np.flatnonzero(x), renum[gx_out[x]], int(self.arrays["sizes"][0]),
-                  self._scatter_of(gy_joff[t], np.repeat(pr_e[q], np.diff(gptr)[q])))
+                  self._ev.scatter_of(gy_joff[t], self._ev.nz[np.repeat(pr_e[q], np.diff(gptr)[q])]))
         return plan
 
-    def _scatter_of(self, joff: np.ndarray, e: np.ndarray) -> dict:
-        """The Jacobians' scatter (``Evaluations``' jptr, jsrc, jpos) into the rows of Jd that start
-        at ``joff`` (each the row of evaluation ``e``, nz_e long) alone: a plan of some rows reads
-        only those (the dynamic re-plan's view: the scatter was 55 of its kernel's 100 us)."""
-        ev = self._ev
-        lens = ev.nz[e]
-        starts = np.repeat(joff - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens)
-        read = np.zeros(int(ev.joff[-1]), bool)
-        read[starts + np.arange(int(lens.sum()))] = True
-        kept = read[ev.jpos]
-        nkeys = len(ev.jptr) - 1
-        per_key = np.bincount(np.repeat(np.arange(nkeys), np.diff(ev.jptr))[kept], minlength=nkeys)
-        return {"jptr": _i32(np.concatenate([[0], np.cumsum(per_key)])), "jsrc": _i32(ev.jsrc[kept]),
-                "jpos": _i32(ev.jpos[kept])}
 
 
 HESS_ORDER = ("sizes", "jptr", "jsrc", "jpos", "hptr", "hpos", "hyy", "ev", "srow", "scol", "sval", "bk", "bk_ptr",
