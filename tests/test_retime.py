@@ -53,7 +53,7 @@ def test_a_speed_change_reuses_the_nlp_at_another_time_scale(retimed):
     assert view.tr.unloaded == fresh.tr.unloaded
     # (the view's splines keep the built problem's bases, the fresh one's are its own: the same
     # up to rounding, and view.tr's are exactly those of the NLP it solves)
-    assert all(a._local is b._local for a, b in zip(view.tr._splines, built.tr._splines))
+    assert all(a.local_basis() is b.local_basis() for a, b in zip(view.tr._splines, built.tr._splines))
     x_fresh = fresh.initial_guess()
     np.testing.assert_allclose(view.initial_guess(), x_fresh, rtol=0, atol=1e-12 * np.abs(x_fresh).max())
 

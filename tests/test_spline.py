@@ -64,6 +64,19 @@ def test_nullspace_orthonormal_and_complete(continuity):
 
 
 
+def test_a_stretched_spline_shares_the_basis_it_would_make():
+    """``share_basis``: knots stretched by one factor (and shifted) take the other's basis, which
+    is the one they would make up to rounding; other knots, sections or continuity do not."""
+    base = QuarticSpline([0.0, 0.1, 0.25, 0.3, 0.5], 2)
+    stretched = QuarticSpline(0.2 + 1.1 * base.knots, 2)
+    assert stretched.share_basis(base) and stretched.local_basis() is base.local_basis()
+    np.testing.assert_allclose(QuarticSpline(stretched.knots, 2).local_basis(), base.local_basis(), atol=1e-12)
+    uneven = QuarticSpline([0.0, 0.1, 0.2, 0.3, 0.5], 2)
+    assert not uneven.share_basis(base) and uneven.local_basis() is not base.local_basis()
+    assert not QuarticSpline(base.knots, 2, continuity=1).share_basis(base)
+    assert not QuarticSpline(base.knots[:-1], 2).share_basis(base)
+
+
 @pytest.mark.parametrize("continuity", [0, 1, 2, 3])
 def test_local_basis_is_a_banded_basis_of_the_continuous_splines(continuity, rng):
     """Every column is continuous, the columns span all continuous splines (as many as the null

@@ -402,6 +402,9 @@ class Oracle:
         if threaded:  # the same blocks, the maps' calls shared by two threads (unigait.assembly.batch)
             # kept by x: asked for again at the same x in one iteration (``CoreBatch``'s memo), so
             # that the Hessian's batch evaluates the cores' Hessians alone
+            from unigait.assembly.batch import SplineMap
+
+            self._smap = SplineMap(lay.S, lay.c)  # Z for all the batches (the last x's kept)
             Yk = self._batch("core_values", x, [("y", M) for M in Yk], memo=True)
             Jk = self._batch("core_jacobians", x, [("jac", J) for J in Jk], memo=True)
         Y = ca.vertcat(*[ca.vec(M) for M in Yk])
@@ -506,10 +509,6 @@ class Oracle:
                             np.asarray(lift.parameters(k), dtype=float).reshape(-1, lay.n[k]), M.sparsity(),
                             ny if w else 0, int(lay.y_offset[k]) if w else 0, lift.param_rows(k)))
         nP = self.p.numel() if any(j.param_rows for j in jobs) else 0
-        if getattr(self, "_smap", None) is None:  # one for the oracle's batches (the last x's Z kept)
-            from unigait.assembly.batch import SplineMap
-
-            self._smap = SplineMap(lay.S, lay.c)
         fn = CoreBatch(name, jobs, lay.S.size1(), 0 if W is None else W.shape[0], memo=memo, nP=nP,
                        smap=self._smap)
         self._batches.append(fn)  # kept alive here (a Python callback)

@@ -302,6 +302,19 @@ class QuarticSpline:
             self._local = L
         return self._local
 
+    def share_basis(self, other: "QuarticSpline") -> bool:
+        """Take ``other``'s :meth:`local_basis` where this spline's knots are ``other``'s stretched
+        by one factor (the same sections and continuity): each section's basis in its
+        normalised time is then the same, up to rounding.  Returns whether it did."""
+        if self.n_sections != other.n_sections or self.continuity != other.continuity:
+            return False
+        k = self.duration / other.duration
+        if not np.allclose(self.knots - self.knots[0], k * (other.knots - other.knots[0]), rtol=0.0,
+                           atol=1e-12 * self.duration):
+            return False
+        self._local = other.local_basis()
+        return True
+
     def _extended_knots(self) -> np.ndarray:
         mult = DEGREE - self.continuity
         return np.concatenate([[self.knots[0]] * _NC, np.repeat(self.knots[1:-1], mult), [self.knots[-1]] * _NC])

@@ -156,8 +156,8 @@ class SplineMap:
 class CoreBatch(ca.Callback):
     """(Z (nZ,), W (nW,) where a job has multipliers, p (nP,) where ``nP``) -> one output per job
     (see the module).  p: the parameters the jobs' ``param_rows`` read, written into their P
-    when they change (between solves: a call compares nP numbers).  ``smap`` (a ``SplineMap``,
-    or its (S (nZ, nx), c (nZ,))): the first input is x (nx,) instead, and the batch makes
+    when they change (between solves: a call compares nP numbers).  ``smap`` (a ``SplineMap``
+    of S (nZ, nx) and c (nZ,)): the first input is x (nx,) instead, and the batch makes
     Z = S x + c itself (``unigait_spmv``: the same bits as CasADi's product, which copied S's
     15 522 nonzeros into its work vector at every oracle call of the dynamic step: 19 us a
     product there).
@@ -168,18 +168,18 @@ class CoreBatch(ca.Callback):
     Jacobian, the Hessian) and for their Jacobians in two (the Jacobian, then the Hessian)."""
 
     def __init__(self, name: str, jobs: list[Job], nZ: int, nW: int = 0, *, memo: bool = False, nP: int = 0,
-                 smap: SplineMap | tuple[ca.DM, np.ndarray] | None = None):
+                 smap: SplineMap | None = None):
         ca.Callback.__init__(self)
         lib = library()
         if lib is None or not all(runnable(j.fn) for j in jobs):
             raise RuntimeError(f"{name} needs the compiled lane functions and a C compiler")
         self._lib, self._jobs, self._nZ, self._nW, self._nP = lib, jobs, nZ, nW, nP
         self._nin = nZ  # the first input's size: Z's, or x's with a spline map
-        self.smap = smap if smap is None or isinstance(smap, SplineMap) else SplineMap(*smap)
-        if self.smap is not None:
-            if self.smap.nZ != nZ:
-                raise ValueError(f"{name}: a spline map of {self.smap.nZ} rows for Z of {nZ}")
-            self._nin = self.smap.nx
+        self.smap = smap
+        if smap is not None:
+            if smap.nZ != nZ:
+                raise ValueError(f"{name}: a spline map of {smap.nZ} rows for Z of {nZ}")
+            self._nin = smap.nx
         if any(not 0 <= i < nP for j in jobs for i in j.param_rows.values()):
             raise ValueError(f"{name}: a job's param_rows index past p's {nP} entries")
         self._dlls = [ctypes.CDLL(str(j.fn.library)) for j in jobs]  # kept open while the plan lives

@@ -99,21 +99,6 @@ def wrench_intervals(schedule: Schedule) -> list[WrenchInterval]:
     return out
 
 
-def _share_bases(splines: list, like: list) -> None:
-    """Give each spline the B-spline basis (``QuarticSpline.local_basis``) of the spline at its
-    place in ``like`` where its knots are that one's stretched by one factor: the basis in each
-    section's normalised time is then the same (up to rounding), and that one's is the one its
-    NLP was built with (``GaitProblem.with_params``: 1.1 of its 3.6 ms saved)."""
-    if len(splines) != len(like):
-        return
-    for s, o in zip(splines, like):
-        if s.n_sections != o.n_sections or s.continuity != o.continuity or o._local is None:
-            continue
-        k = s.duration / o.duration
-        if np.allclose(s.knots - s.knots[0], k * (o.knots - o.knots[0]), rtol=0.0, atol=1e-12 * s.duration):
-            s._local = o._local
-
-
 class Transcription:
     """Variables, splines and nodes of one motion."""
 
@@ -152,8 +137,10 @@ class Transcription:
         # continuity() adds the equalities that join them (twice the variables)
         self._splines = [self.spline] + self.wsplines
         self._dims = [self.n] + [len(iv.components) for iv in self.intervals]
-        if like is not None and basis == "bspline":
-            _share_bases(self._splines, like._splines)
+        if like is not None and basis == "bspline" and len(like._splines) == len(self._splines):
+            # the bases of the NLP built on ``like`` (``GaitProblem.with_params``: 1.1 of its 3.6 ms)
+            for mine, theirs in zip(self._splines, like._splines):
+                mine.share_basis(theirs)
         self._maps = [s.local_basis() if basis == "bspline" else None for s in self._splines]
         sizes = [(s.n_free if L is not None else s.n_coeffs) * d
                  for s, d, L in zip(self._splines, self._dims, self._maps)]
