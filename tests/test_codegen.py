@@ -137,3 +137,29 @@ def test_c_source_inlines_local_includes_once(tmp_path):
     for lib in ("assembly/batch.c", "assembly/kernels.c", "linsol/condensed.c"):
         src = codegen.c_source(Path(codegen.__file__).parent / lib).decode()
         assert "cpu_relax(void)" in src and '#include "' not in src
+
+
+def test_buffered_calls_a_function_in_place_with_its_values():
+    """``Buffered(f)(*args)``: f's values (the same bits as f's own call), arrays of its own
+    overwritten by the next call, an empty input allowed, a wrong size refused by input."""
+    import casadi as ca
+    import numpy as np
+
+    from unigait.buffered import Buffered
+
+    x, y, p = ca.SX.sym("x", 3), ca.SX.sym("y", 2, 2), ca.SX.sym("p", 0)
+    f = ca.Function("f", [x, y, p], [ca.sin(x) * ca.sum1(ca.vec(y)), ca.mtimes(y, y)])
+    call = Buffered(f)
+    a, b = np.array([0.1, 0.2, 0.3]), np.array([[1.0, 2.0], [3.0, 4.0]])
+    out = call(a, b, np.zeros(0))
+    want = f(a, b, ca.DM(0, 1))
+    assert np.array_equal(out[0].ravel(), np.array(want[0]).ravel())
+    assert np.array_equal(out[1], np.array(want[1])) and out[1].shape == (2, 2)
+    again = call(2 * a, b, np.zeros(0))
+    assert again[0] is out[0] and np.array_equal(again[0].ravel(), np.array(f(2 * a, b, ca.DM(0, 1))[0]).ravel())
+    call.ins[0][:, 0] = a  # in place, then run
+    assert np.array_equal(call.run()[0].ravel(), np.array(want[0]).ravel())
+    with pytest.raises(ValueError, match="input 1 has 4 entries, not 3"):
+        call(a, a, np.zeros(0))
+    with pytest.raises(ValueError, match="sparse"):
+        Buffered(ca.Function("s", [x], [ca.diag(x)]))

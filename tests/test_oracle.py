@@ -276,3 +276,25 @@ def test_lagged_hessian_reuses_the_last_evaluation_until_its_turn(oracle, point)
     assert np.array_equal(dense(lagged(x, p, sigma, lam)), at_a) and lagged.evaluations == 3
     with pytest.raises(ValueError, match="every is 0"):
         LaggedHessian(hess, 0)
+
+
+def test_a_views_lagged_hessian_scatters_its_rows_multipliers(oracle, point):
+    """A ``RowsView``'s lagged Hessian (``nlpsol_options(3)``) is the parent's with the other rows'
+    multipliers zero, to the bit, as the view's own MX Function; it shares the parent's buffer."""
+    from unigait.oracle import LaggedHessian, RowsView
+
+    x, lam, sigma = point
+    p = oracle.nlp.p_value
+    keep = np.random.default_rng(5).random(lam.size) < 0.3
+    view = RowsView(oracle, keep)
+    lagged = view.nlpsol_options(3)["hess_lag"]
+    assert isinstance(lagged, LaggedHessian) and "hess_lag" not in view.__dict__  # no MX Function made
+    H = dense(oracle.hess_lag(x, p, sigma, np.where(keep, lam, 0.0)))
+    assert np.array_equal(dense(lagged(x, p, sigma, lam[keep])), H)
+    assert np.array_equal(dense(view.hess_lag(x, p, sigma, lam[keep])), H)
+    other = view.nlpsol_options(3)["hess_lag"]
+    assert other._run is lagged._run  # one buffer of the parent's Hessian
+    assert np.array_equal(dense(other(x * 1.01, p, sigma, lam[keep])),
+                          dense(oracle.hess_lag(x * 1.01, p, sigma, np.where(keep, lam, 0.0))))
+    with pytest.raises(ValueError, match="outside"):
+        LaggedHessian(oracle.hess_lag, 2, rows=np.array([lam.size]))

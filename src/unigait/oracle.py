@@ -33,6 +33,7 @@ from dataclasses import dataclass, replace
 import casadi as ca
 import numpy as np
 
+from unigait.buffered import Buffered
 from unigait.codegen import cached_functions
 from unigait.problem.nlp import NLP
 
@@ -212,15 +213,30 @@ class LaggedHessian(ca.Callback):
     ``every``-th call since ``restart`` and the last one's values returned in between (a lagged
     Hessian: IPOPT's steps in between from a Hessian up to every - 1 iterates old; its gradient,
     rows and Jacobian stay exact, so its convergence test and optimum are the NLP's own).
-    Evaluated in place through CasADi's FunctionBuffer."""
+    Evaluated in place through CasADi's FunctionBuffer, one per ``hess`` (kept with it and shared
+    by its lagged Hessians: one solve at a time calls them).
 
-    def __init__(self, hess: ca.Function, every: int):
+    rows (indices into hess's lam_g): the Hessian of those rows of hess's alone, the others'
+    multipliers zero (a ``RowsView``'s): lam_g has their entries, scattered into hess's before an
+    evaluation; the same bits as an MX Function of the scatter, without building one and its
+    buffer for each view (0.7 ms of a warm re-plan's set-up)."""
+
+    def __init__(self, hess: ca.Function, every: int, *, rows: np.ndarray | None = None):
         ca.Callback.__init__(self)
         if every < 1:
             raise ValueError(f"LaggedHessian: every is {every}; it must be at least 1")
         self._hess, self.every = hess, int(every)
-        self._run = hess.buffer()
+        run = getattr(hess, "_lagged_buffer", None)
+        if run is None:
+            run = hess._lagged_buffer = hess.buffer()
+        self._run = run
         self._last = np.empty(hess.nnz_out(0))
+        self._rows = None if rows is None else np.asarray(rows, dtype=np.int64)
+        if self._rows is not None:
+            n = hess.nnz_in(3)
+            if self._rows.size and not (0 <= self._rows.min() and self._rows.max() < n):
+                raise ValueError(f"LaggedHessian: a row index outside hess's {n} rows")
+            self._lam_all = np.zeros(n)
         self.calls = self.evaluations = 0
         self.construct("hess_lag", {})
 
@@ -241,6 +257,8 @@ class LaggedHessian(ca.Callback):
         return "hess"
 
     def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        if i == 3 and self._rows is not None:
+            return ca.Sparsity.dense(self._rows.size, 1)
         return self._hess.sparsity_in(i)
 
     def get_sparsity_out(self, i: int) -> ca.Sparsity:
@@ -253,6 +271,10 @@ class LaggedHessian(ca.Callback):
         if self.calls % self.every == 0:
             buf, run = self._run
             for i, a in enumerate(arg):
+                if i == 3 and self._rows is not None:
+                    if a is not None:  # (no rows: nothing to scatter)
+                        self._lam_all[self._rows] = np.frombuffer(a, dtype=float, count=self._rows.size)
+                    a = memoryview(self._lam_all)
                 if a is not None:  # (p is empty: CasADi passes no buffer)
                     buf.set_arg(i, a)
             buf.set_res(0, memoryview(self._last))
@@ -288,6 +310,8 @@ class Oracle:
         self.nlp, self.times, self.assembly, self.batch = nlp, OracleTimes(), assembly, batch
         #: IPOPT solvers of this oracle's NLP by their options (``unigait.solve.make_solver``)
         self.solvers: dict[tuple, ca.Function] = {}
+        self._rows_call: Buffered | None = None  # ``rows`` and ``rows_of``'s core values, on first use
+        self._values_call: Buffered | None = None
         lift = nlp.lifting
         t0 = time.perf_counter()
         keys = lift.keys()
@@ -517,28 +541,36 @@ class Oracle:
 
     def rows(self, x: np.ndarray, p) -> np.ndarray:
         """The rows g (ng,) at x (nx,) and the parameters p, through the compiled cores."""
-        return np.array(self.rows_function()(x, p)).ravel()
+        if self._rows_call is None:
+            self._rows_call = Buffered(self.rows_function())
+        return self._rows_call(x, p)[0].ravel().copy()
 
     def rows_of(self, nlp: NLP, x: np.ndarray, p) -> np.ndarray:
         """The rows (ng_nlp,) of ``nlp``, an NLP with this oracle's lifting (the screened solve's
         whole NLP), at x and p: the cores' values through this oracle's compiled cores, the rows
         by an SX Function of (x, Y, p) made once for nlp's rows (``NLP.per_rows``): the
-        dynamic step's whole rows 3.6 -> 0.5 ms against ``NLP.rows_at``."""
+        dynamic step's whole rows 3.6 -> 0.5 ms against ``NLP.rows_at``; both called in place
+        (``unigait.buffered``: 0.70 -> 0.36 ms, the conversions of Y and the rows to and from
+        DM left out)."""
         if nlp.lifting is not self.nlp.lifting:
             raise ValueError("rows_of: the NLP has another lifting than the oracle's")
-        rows = nlp.per_rows(("light_rows",), lambda: self._light_function(nlp, [nlp.g_lifted]))
-        return np.array(rows(x, self._values(x, p), p)).ravel()
+        rows = nlp.per_rows(("light_rows",), lambda: Buffered(self._light_function(nlp, [nlp.g_lifted])))
+        if self._values_call is None:
+            self._values_call = Buffered(self._values)
+        return rows(x, self._values_call(x, p)[0], p)[0].ravel().copy()
 
     # ---------------------------------------------------------------- nlpsol
     def nlpsol_input(self) -> dict:
         """The NLP for ``ca.nlpsol``: x, p, f and g through the compiled cores (no expand)."""
         return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
 
-    def nlpsol_options(self) -> dict:
+    def nlpsol_options(self, hessian_every: int = 1) -> dict:
         """The derivative options of ``ca.nlpsol``.  CasADi's own gradient of the Lagrangian
         ("nlp_grad", for multipliers after the solve) cannot differentiate compiled cores: it is
-        not built; f, g and the multipliers come from IPOPT."""
-        return {"grad_f": self.grad_f, "jac_g": self.jac_g, "hess_lag": self.hess_lag,
+        not built; f, g and the multipliers come from IPOPT.  hessian_every > 1: the Hessian a
+        ``LaggedHessian`` (evaluated at every that many calls)."""
+        hess = self.hess_lag if hessian_every == 1 else LaggedHessian(self.hess_lag, hessian_every)
+        return {"grad_f": self.grad_f, "jac_g": self.jac_g, "hess_lag": hess,
                 "no_nlp_grad": True, "calc_lam_p": False, "calc_lam_x": False, "calc_f": False,
                 "calc_g": False}
 
@@ -584,12 +616,18 @@ class RowsView:
                               ca.Function("jac_g_jac", [x, p], [J]))
         self.jac_g = on_demand(*self.jac_functions)
         self.jac_g.kernel = (getattr(self, "_jac_kernel", None),)
-        lam_f, lam = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", idx.size)
-        lam_all = ca.MX(parent.ng, 1)
-        lam_all[sel] = lam
-        self.hess_lag = ca.Function("hess_lag", [x, p, lam_f, lam], [parent.hess_lag(x, p, lam_f, lam_all)],
-                                    ["x", "p", "lam_f", "lam_g"], ["hess"])
         self.ng = idx.size
+
+    @functools.cached_property
+    def hess_lag(self) -> ca.Function:
+        """(x, p, lam_f, lam_g (ng,)) -> the parent's Hessian with the other rows' multipliers
+        zero (made where asked: a lagged Hessian scatters them itself, ``nlpsol_options``)."""
+        parent, x, p = self.parent, self.x, self.p
+        lam_f, lam = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.ng)
+        lam_all = ca.MX(parent.ng, 1)
+        lam_all[ca.DM(self.rows_kept.tolist())] = lam
+        return ca.Function("hess_lag", [x, p, lam_f, lam], [parent.hess_lag(x, p, lam_f, lam_all)],
+                           ["x", "p", "lam_f", "lam_g"], ["hess"])
 
     def rows(self, x: np.ndarray, p) -> np.ndarray:
         """The rows (ng,) at x (nx,) and the parameters p."""
@@ -604,5 +642,9 @@ class RowsView:
     def nlpsol_input(self) -> dict:
         return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
 
-    def nlpsol_options(self) -> dict:
-        return {**self.parent.nlpsol_options(), "jac_g": self.jac_g, "hess_lag": self.hess_lag}
+    def nlpsol_options(self, hessian_every: int = 1) -> dict:
+        """``Oracle.nlpsol_options`` with this view's Jacobian and Hessian (a lagged one over the
+        parent's, scattering these rows' multipliers)."""
+        hess = (self.hess_lag if hessian_every == 1 else
+                LaggedHessian(self.parent.hess_lag, hessian_every, rows=self.rows_kept))
+        return {**self.parent.nlpsol_options(), "jac_g": self.jac_g, "hess_lag": hess}

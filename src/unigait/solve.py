@@ -88,12 +88,8 @@ def make_solver(nlp: NLP, ipopt_options: dict, *, oracle: bool = True, compiled:
         key = (*sorted((k, repr(v)) for k, v in ipopt_options.items()), ("hessian_every", hessian_every))
         solvers = orc.solvers
         if key not in solvers:
-            derivs = orc.nlpsol_options()
-            lagged = None
-            if hessian_every > 1:
-                from unigait.oracle import LaggedHessian
-
-                lagged = derivs["hess_lag"] = LaggedHessian(derivs["hess_lag"], hessian_every)
+            derivs = orc.nlpsol_options(hessian_every)
+            lagged = derivs["hess_lag"] if hessian_every > 1 else None
             solver = ca.nlpsol("unigait", "ipopt", orc.nlpsol_input(),
                                {"ipopt": ipopt_options, "print_time": False, **derivs})
             solver.oracle = orc  # its Python callbacks (unigait.assembly) live as long as the solver

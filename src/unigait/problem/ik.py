@@ -9,6 +9,7 @@ import weakref
 import casadi as ca
 import numpy as np
 
+from unigait.buffered import Buffered
 from unigait.codegen import saved_function
 from unigait.errors import UnigaitError
 from unigait.model.anchor import anchor_base_pose, flat_sole_pose
@@ -27,7 +28,7 @@ class PoseIK:
 
     def __init__(self, model: SymbolicModel):
         self.model = model
-        self._calls: dict[str, tuple] = {}
+        self._calls: dict[str, Buffered] = {}
 
     @property
     def residual(self) -> dict[str, ca.Function]:
@@ -39,27 +40,18 @@ class PoseIK:
                              for side in SIDES}
         return _RESIDUALS[self.model]
 
-    def _call(self, side: str):
-        """(inputs, outputs, evaluate) of ``residual[side]`` on fixed numpy buffers (column-major,
-        as CasADi stores them): a call costs about a microsecond instead of 45."""
+    def _call(self, side: str) -> Buffered:
+        """``residual[side]`` on fixed numpy buffers (``unigait.buffered``): a call costs about a
+        microsecond instead of 45."""
         if side not in self._calls:
-            f = self.residual[side]
-            flat_in = [np.zeros(f.numel_in(i)) for i in range(f.n_in())]
-            flat_out = [np.zeros(f.numel_out(i)) for i in range(f.n_out())]
-            buf, evaluate = f.buffer()
-            for i, a in enumerate(flat_in):
-                buf.set_arg(i, memoryview(a))
-            for i, a in enumerate(flat_out):
-                buf.set_res(i, memoryview(a))
-            ins = [a.reshape(f.size_in(i), order="F") for i, a in enumerate(flat_in)]  # views
-            outs = [a.reshape(f.size_out(i), order="F") for i, a in enumerate(flat_out)]
-            self._calls[side] = (ins, outs, evaluate, (buf, flat_in, flat_out))  # the buffers kept alive
+            self._calls[side] = Buffered(self.residual[side])
         return self._calls[side]
 
     def solve(self, anchor_side: str, anchor: np.ndarray, base: tuple, sole: tuple,
               q0: np.ndarray, *, lower=None, upper=None, tol: float = 1e-10, iters: int = 60) -> np.ndarray:
         """Joint angles (n,) [rad].  base, sole: (R (3, 3), p (3,)) world targets; q0: start."""
-        ins, (r_out, J_out), evaluate, _ = self._call(anchor_side)
+        call = self._call(anchor_side)
+        ins, (r_out, J_out), evaluate = call.ins, call.outs, call.run
         for a, v in zip(ins[1:], (anchor, base[0], base[1], sole[0], sole[1])):
             a[...] = np.reshape(v, a.shape)
         q = np.array(q0, dtype=float)

@@ -4,6 +4,7 @@ infeasible result and the printed problem can all say "zmp, ds_heel, t = 0.41 s,
 from __future__ import annotations
 
 import copy
+import operator
 from dataclasses import dataclass, field, replace
 
 import casadi as ca
@@ -28,12 +29,26 @@ class Block:
     #: ``NLP.linear_parts``' answer, once asked: (A, c), or False where the rows are not linear
     linear: tuple | bool | None = field(default=None, repr=False, compare=False)
 
-    def select(self, rows) -> Block:
-        """The block of only ``rows`` (indices into this block's rows, in order)."""
-        rows = [int(r) for r in rows]
-        lin = (self.linear[0][rows, :], self.linear[1][rows]) if self.linear else None
-        return Block([self.name[r] for r in rows], self.expr[rows], self.lb[rows], self.ub[rows], self.t[rows],
-                     [self.phase[r] for r in rows], [self.unit[r] for r in rows], self.time_power[rows], lin)
+    def select(self, rows, *, linear: bool = True) -> Block:
+        """The block of only ``rows`` (indices into this block's rows, in order).  linear: its
+        ``linear`` part sliced from this one's where known (False: left to be asked, as for a
+        view's rows, whose oracle is its parent's: 0.13 ms less for the 1158 joint velocity
+        limits of a warm start's view)."""
+        idx = np.asarray(rows, dtype=np.int64)
+        rows = idx.tolist()
+        pick = _picker(rows)
+        lin = (self.linear[0][rows, :], self.linear[1][idx]) if self.linear and linear else None
+        return Block(pick(self.name), self.expr[rows], self.lb[idx], self.ub[idx], self.t[idx],
+                     pick(self.phase), pick(self.unit), self.time_power[idx], lin)
+
+
+def _picker(rows: list[int]):
+    """seq -> [seq[r] for r in rows], by ``operator.itemgetter`` (a warm start's view selects
+    some 1000 rows of a block's names, phases and units: 0.43 -> 0.2 ms a block)."""
+    if len(rows) == 1:
+        return lambda seq: [seq[rows[0]]]
+    get = operator.itemgetter(*rows) if rows else None
+    return lambda seq: list(get(seq)) if get else []
 
 
 class Rows:
@@ -387,7 +402,7 @@ class NLP:
                 if len(rows) == k:
                     plan.append((bi, None, None))
                 elif len(rows):
-                    plan.append((bi, rows, b.select(rows)))
+                    plan.append((bi, rows, b.select(rows, linear=not view)))
             hit = (plan, {}, [b.expr for b in self.blocks])  # the exprs kept alive: their ids stay theirs
         subsets[key] = hit  # the most recent last
         if view:
