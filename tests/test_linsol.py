@@ -1,66 +1,13 @@
 """unigait's condensed KKT solver (``unigait.linsol``) against dense linear algebra, on matrices of
 IPOPT's augmented-system blocks, and inside IPOPT against MUMPS."""
 
-import ctypes
-
 import casadi as ca
 import numpy as np
 import pytest
 
 from unigait import linsol
+from unigait.linsol import MA27
 
-C_INT = ctypes.c_int
-C_DBL = ctypes.c_double
-
-
-class MA27:
-    """The library's MA27 entry points on one matrix (1-based triplets)."""
-
-    def __init__(self, n: int, irn: np.ndarray, icn: np.ndarray):
-        self.lib = ctypes.CDLL(str(linsol.library()))
-        self.lib.unigait_condensed_error.restype = ctypes.c_char_p
-        self.n, self.nz = n, len(irn)
-        self.irn, self.icn = np.ascontiguousarray(irn, np.int32), np.ascontiguousarray(icn, np.int32)
-        self.icntl, self.cntl, self.info = np.zeros(30, np.int32), np.zeros(5), np.zeros(20, np.int32)
-        self.iw, self.ikeep = np.zeros(16, np.int32), np.zeros(3 * n, np.int32)
-        self.lib.ma27id_(self._i(self.icntl), self._d(self.cntl))
-        nsteps, iflag, ops = C_INT(0), C_INT(0), C_DBL(0)
-        self.lib.ma27ad_(*self._ref(n, self.nz), self._i(self.irn), self._i(self.icn), self._i(self.iw),
-                         ctypes.byref(C_INT(16)), self._i(self.ikeep), self._i(np.zeros(2 * n, np.int32)),
-                         ctypes.byref(nsteps), ctypes.byref(iflag), self._i(self.icntl), self._d(self.cntl),
-                         self._i(self.info), ctypes.byref(ops))
-        self.analysed = int(self.info[0])
-        self.error = self.lib.unigait_condensed_error().decode()
-
-    @staticmethod
-    def _i(a):
-        return a.ctypes.data_as(ctypes.POINTER(C_INT))
-
-    @staticmethod
-    def _d(a):
-        return a.ctypes.data_as(ctypes.POINTER(C_DBL))
-
-    @staticmethod
-    def _ref(*ints):
-        return [ctypes.byref(C_INT(v)) for v in ints]
-
-    def factor(self, a: np.ndarray) -> tuple[int, int, int]:
-        """(IFLAG, negative eigenvalues, 2x2 pivots)."""
-        self.a = np.ascontiguousarray(a, float)
-        maxfrt = C_INT(0)
-        self.lib.ma27bd_(*self._ref(self.n, self.nz), self._i(self.irn), self._i(self.icn), self._d(self.a),
-                         ctypes.byref(C_INT(self.nz)), self._i(self.iw), ctypes.byref(C_INT(16)), self._i(self.ikeep),
-                         ctypes.byref(C_INT(1)), ctypes.byref(maxfrt), self._i(np.zeros(2 * self.n, np.int32)),
-                         self._i(self.icntl), self._d(self.cntl), self._i(self.info))
-        return int(self.info[0]), int(self.info[14]), int(self.info[1])
-
-    def solve(self, rhs: np.ndarray) -> np.ndarray:
-        x = np.ascontiguousarray(rhs, float).copy()
-        self.lib.ma27cd_(ctypes.byref(C_INT(self.n)), self._d(self.a), ctypes.byref(C_INT(self.nz)), self._i(self.iw),
-                         ctypes.byref(C_INT(16)), self._d(np.zeros(4)), ctypes.byref(C_INT(1)), self._d(x),
-                         self._i(np.zeros(4, np.int32)), ctypes.byref(C_INT(1)), self._i(self.icntl),
-                         self._i(self.info))
-        return x
 
 
 def kkt(rng, nx=40, nc=6, nd=90, *, band=4, convex=True, dc=0.0, dependent=False):
@@ -217,8 +164,8 @@ def test_a_direction_of_no_curvature_takes_a_2x2_pivot():
 
 
 def test_2x2_pivots_anywhere_in_a_block_of_rows():
-    """The factor goes a block of four rows at a time (condensed.c); a 2x2 pivot takes the row
-    after its own, in the same block or the next one (which the other thread may hold).  Ten
+    """The factor goes a block of eight rows at a time (condensed.c); a 2x2 pivot takes the row
+    after its own, in the same block or the next one (which the other thread may hold).  Thirteen
     free variables land its rows at different places in the blocks: each factor takes the 2x2
     pivot or none (where the order puts the variable after its row), has the dense matrix's
     inertia and solves like it, the same to the bit on one thread or two."""
@@ -228,7 +175,7 @@ def test_2x2_pivots_anywhere_in_a_block_of_rows():
     n, rows = 40 + 2 * 90 + 6, 6 + 90
     took = 0
     try:
-        for free in range(0, 40, 4):
+        for free in range(0, 39, 3):
             rng = np.random.default_rng(100 + free)
             irn, icn, vals = _two_by_two_case(rng, free)
             K = np.zeros((n, n))

@@ -23,6 +23,8 @@ import ctypes
 import warnings
 from pathlib import Path
 
+import numpy as np
+
 #: the name that selects this solver in unigait's IPOPT options
 NAME = "condensed"
 SOURCE = Path(__file__).with_name("condensed.c")
@@ -109,3 +111,59 @@ def ipopt_options(opts: dict, *, n_inequalities: int) -> dict:
                           "(slower on gait problems)")
         return {**out, "linear_solver": "mumps"}
     return {**IPOPT, "hsllib": str(lib), **out}
+
+
+class MA27:
+    """The solver's MA27 entry points on one matrix of n rows, its 1-based triplets (irn, icn)
+    (the lower or upper triangle, repeated entries summed), as IPOPT calls them: the analysis at
+    construction (``analysed``: its flag, 0 where taken; ``error``: the refusal's reason), then
+    ``factor`` and ``solve`` (tests, ``benchmarks/linsol.py``).  lib: another build of the solver
+    (default: ``library()``)."""
+
+    def __init__(self, n: int, irn: np.ndarray, icn: np.ndarray, lib: str | Path | None = None):
+        path = str(lib or library())
+        self.lib = ctypes.CDLL(path)
+        self.lib.unigait_condensed_error.restype = ctypes.c_char_p
+        self.n, self.nz = n, len(irn)
+        self.irn, self.icn = np.ascontiguousarray(irn, np.int32), np.ascontiguousarray(icn, np.int32)
+        self.icntl, self.cntl, self.info = np.zeros(30, np.int32), np.zeros(5), np.zeros(20, np.int32)
+        self.iw, self.ikeep = np.zeros(16, np.int32), np.zeros(3 * n, np.int32)
+        self.lib.ma27id_(_ip(self.icntl), _dp(self.cntl))
+        nsteps, iflag, ops = ctypes.c_int(0), ctypes.c_int(0), ctypes.c_double(0)
+        self.lib.ma27ad_(*_refs(n, self.nz), _ip(self.irn), _ip(self.icn), _ip(self.iw),
+                         ctypes.byref(ctypes.c_int(16)), _ip(self.ikeep), _ip(np.zeros(2 * n, np.int32)),
+                         ctypes.byref(nsteps), ctypes.byref(iflag), _ip(self.icntl), _dp(self.cntl),
+                         _ip(self.info), ctypes.byref(ops))
+        self.analysed = int(self.info[0])
+        self.error = self.lib.unigait_condensed_error().decode()
+
+    def factor(self, a: np.ndarray) -> tuple[int, int, int]:
+        """Factor the values a (nz,) at the triplets: (IFLAG, negative eigenvalues, 2x2 pivots)."""
+        self.a = np.ascontiguousarray(a, float)
+        maxfrt = ctypes.c_int(0)
+        self.lib.ma27bd_(*_refs(self.n, self.nz), _ip(self.irn), _ip(self.icn), _dp(self.a),
+                         ctypes.byref(ctypes.c_int(self.nz)), _ip(self.iw), ctypes.byref(ctypes.c_int(16)),
+                         _ip(self.ikeep), ctypes.byref(ctypes.c_int(1)), ctypes.byref(maxfrt),
+                         _ip(np.zeros(2 * self.n, np.int32)), _ip(self.icntl), _dp(self.cntl), _ip(self.info))
+        return int(self.info[0]), int(self.info[14]), int(self.info[1])
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """The solution (n,) of the last factored matrix times it = rhs (n,)."""
+        x = np.ascontiguousarray(rhs, float).copy()
+        self.lib.ma27cd_(ctypes.byref(ctypes.c_int(self.n)), _dp(self.a), ctypes.byref(ctypes.c_int(self.nz)),
+                         _ip(self.iw), ctypes.byref(ctypes.c_int(16)), _dp(np.zeros(4)), ctypes.byref(ctypes.c_int(1)),
+                         _dp(x), _ip(np.zeros(4, np.int32)), ctypes.byref(ctypes.c_int(1)), _ip(self.icntl),
+                         _ip(self.info))
+        return x
+
+
+def _ip(a: np.ndarray):
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
+
+
+def _dp(a: np.ndarray):
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+def _refs(*ints: int) -> list:
+    return [ctypes.byref(ctypes.c_int(v)) for v in ints]

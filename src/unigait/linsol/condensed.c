@@ -42,6 +42,7 @@
 
 #include <limits.h>
 #include <math.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -53,10 +54,11 @@
    table is not thread-safe) */
 #define SLOTS 4
 #define SINGULAR_TOL 1e-12
-/* rows of the factor computed together, left of their block (ldl_block; its sums are written
-   out for four) */
-#define BLOCK 4
-_Static_assert(BLOCK == 4, "block_ld_wait's sums are written out for four rows");
+/* rows of the factor computed together, left of their block (ldl_block): their L D side by
+   side in one vector (vrow) */
+#define BLOCK 8
+/* columns of a tile of block_ld_wait: the rows of L it reads at once */
+#define TILE 4
 /* zeros after each row of the envelope: sums over a row run in whole vectors of this many */
 #define PAD 8
 
@@ -79,8 +81,11 @@ typedef struct {
     long *rowstart;       /* row i's strict lower part: env[rowstart[i] .. + i - first[i]) */
     long envsize;
     double *work, *lwork, *buf; /* lwork: each thread's BLOCK rows of L D (factor) */
+    double *twork;        /* each thread's BLOCK rows of L D by column, side by side (block_ld_wait) */
+    double *zeros;        /* m of them (block_ld_wait) */
     unsigned char *blk;   /* D's blocks: 0 a 1x1 pivot, 1 and 2 the rows of a 2x2 one */
     double *offd;         /* a 2x2 block's off-diagonal, at its first row */
+    double *dinv;         /* 1 / D at a 1x1 pivot (L's rows from L D: products, not divisions) */
     int blocks;           /* 2x2 pivots in the last factorisation */
     int n, nz;            /* the analysed matrix's order and triplets, */
     int *irn, *icn;       /* and the triplets themselves (a later solve of the same structure reuses it) */
@@ -99,7 +104,7 @@ int unigait_condensed_refusals(void) { return refusals; }
 static void release(State *st) {
     free(st->kind); free(st->tgt); free(st->jd_ptr); free(st->jd_col); free(st->val); free(st->pd);
     free(st->dst); free(st->g_ptr); free(st->g_rows);
-    free(st->iperm); free(st->first); free(st->rowstart); free(st->work); free(st->lwork); free(st->buf); free(st->blk); free(st->offd);
+    free(st->iperm); free(st->first); free(st->rowstart); free(st->work); free(st->lwork); free(st->twork); free(st->zeros); free(st->buf); free(st->blk); free(st->offd); free(st->dinv);
     free(st->irn); free(st->icn);
     memset(st, 0, sizeof(*st));
 }
@@ -472,7 +477,10 @@ static int analyse(State *st, int n, int nz, const int *irn, const int *icn, int
     st->pd = malloc(sizeof(double) * (nd + 1));
     st->work = malloc(sizeof(double) * (m + 1));
     st->lwork = malloc(sizeof(double) * 2 * BLOCK * ((long)m + BLOCK + PAD));
+    st->twork = aligned_alloc(64, sizeof(double) * 2 * BLOCK * ((long)m + TILE + 8));
+    st->zeros = calloc((size_t)m + 1, sizeof(double));
     st->blk = calloc(m + 1, 1); st->offd = malloc(sizeof(double) * (m + 1));
+    st->dinv = malloc(sizeof(double) * (m + 1));
     st->buf = malloc(sizeof(double) * ((long)maxk * maxk + 1));
     return 0;
 }
@@ -512,8 +520,18 @@ static inline int to_l(const State *st, int r, int upto, const double *ld, doubl
         j++;
     }
     while (j < upto) {
-        if (st->blk[j] == 0) {
-            double l = ld[j] / st->diag[j];
+        uint64_t eight;
+        if (j + 8 <= upto && (memcpy(&eight, st->blk + j, 8), eight == 0)) { /* eight 1x1 pivots */
+            const double *y = ld + j, *w = st->dinv + j;
+            double *out = Lr + j;
+#pragma omp simd reduction(+ : s, g)
+            for (int q = 0; q < 8; q++) {
+                double l = y[q] * w[q], t = y[q] * l;
+                out[q] = l; s += t; g += fabs(t);
+            }
+            j += 8;
+        } else if (st->blk[j] == 0) {
+            double l = ld[j] * st->dinv[j];
             Lr[j] = l; s += ld[j] * l; g += fabs(ld[j] * l);
             j++;
         } else {
@@ -531,13 +549,16 @@ static inline int to_l(const State *st, int r, int upto, const double *ld, doubl
 /* ---- L D L^T, a block of rows at a time, on one thread or two ----
 
    Row i needs the rows before it final, and its own row of L D is a run of sums over them in
-   ascending column order.  The rows go in blocks of BLOCK consecutive rows: first the block's
-   L D left of its first row, the BLOCK rows' sums over each row of L they read side by side
-   (each row of L loaded once for the block, and BLOCK chains of dependent sums in flight
-   instead of one: the dynamic step's factorisation 1.87 -> 1.36 ms on one thread), then each
-   row's columns inside the block and its pivot, one row after another.  Each sum runs over
-   whole vectors of PAD entries: every row of the envelope is followed by PAD zeros, so no sum
-   has a scalar remainder (14 % faster again).
+   ascending column order.  The rows go in blocks of BLOCK consecutive rows, side by side: the
+   block's L D by column (T, BLOCK numbers a column, one vector), so that each sum over a row
+   of L is one vector's for the whole block, a product of T's column by one number of L, with
+   no sum across a vector's entries (block_ld_wait); then row by row, each row's pivot
+   (ldl_pivot) and, from its row of L, the block's later rows at its column.  Where one row at a
+   time summed over whole vectors of PAD entries of its row (every row of the envelope is
+   followed by PAD zeros, so no sum has a scalar remainder), BLOCK = 4 rows sharing each row of L
+   they read, the dynamic step's factorisation took 0.83 -> 0.52 ms on one thread and 0.61 ->
+   0.44 ms on two (medians of 400, the two interleaved; benchmarks/linsol.py); L from L D by
+   products with 1 / D.
 
    A second thread can work on the next block up to the last final row while the first finishes
    its own.  Each thread takes the next block from a counter and waits, column by column, for
@@ -574,50 +595,87 @@ static inline int wait_done(Ldl *L, int j, int *d) {
     return 0;
 }
 
-/* the rows i0 .. i0 + nb - 1 (nb <= BLOCK) of L D at the columns before i0, row b into lds[b]
-   (indexed by column; zero before the row's envelope), waiting for each row they read.  The
-   rows share each row of L they read: BLOCK sums over it at once, and BLOCK chains of
-   dependent sums (each column's sum reads the column before it) side by side */
-static inline int block_ld_wait(const State *st, Ldl *L, int i0, int nb, double *const *lds) {
+/* BLOCK rows' entries at one column, side by side (unaligned loads allowed) */
+typedef double vrow __attribute__((vector_size(BLOCK * sizeof(double)), aligned(8)));
+
+/* sum_k T[k] l[k], k from a to b - 1, in four chains of dependent sums */
+static inline vrow run_sum(const vrow *T, const double *l, int a, int b) {
+    vrow p0 = {0.0}, p1 = {0.0}, p2 = {0.0}, p3 = {0.0};
+    int k = a;
+    for (; k + 3 < b; k += 4) {
+        p0 += T[k] * l[k]; p1 += T[k + 1] * l[k + 1]; p2 += T[k + 2] * l[k + 2]; p3 += T[k + 3] * l[k + 3];
+    }
+    for (; k < b; k++) p0 += T[k] * l[k];
+    return (p0 + p1) + (p2 + p3);
+}
+
+/* the rows i0 .. i0 + nb - 1 (nb <= BLOCK) of L D at the columns before i0, into T (each
+   thread's, from twork; by column, the block's rows side by side), waiting for each row of L
+   they read:
+
+       T[j] = M[:, j] - sum_k T[k] L[j][k]        (k from row j's first column to j - 1).
+
+   TILE rows of L go together: over their common columns TILE sums side by side read each T[k]
+   once (and two columns at a time, eight chains of dependent sums in flight); each row then
+   adds its columns before the common ones, and its terms in the tile's earlier columns once
+   those are final.  *lo_out: the block's first column (T's first) */
+static inline int block_ld_wait(const State *st, Ldl *L, int i0, int nb, double *T, int *lo_out) {
     int lo = i0, d = __atomic_load_n(&L->done, __ATOMIC_ACQUIRE);
     for (int b = 0; b < nb; b++) lo = st->first[i0 + b] < lo ? st->first[i0 + b] : lo;
-    for (int b = 0; b < BLOCK; b++) /* zero up to the block's last row's vectors' ends */
-        memset(lds[b] + lo, 0, sizeof(double) * (i0 + BLOCK + PAD - lo));
+    vrow *Tv = (vrow *)T - lo; /* Tv[k]: column k */
     const double *M[BLOCK];
+    int fb[BLOCK];
     for (int b = 0; b < BLOCK; b++) {
         int r = i0 + (b < nb ? b : 0);
         M[b] = st->env + st->rowstart[r] - st->first[r];
+        fb[b] = b < nb ? st->first[r] : i0 + BLOCK; /* (a row past the matrix's end takes nothing) */
     }
-    const double *a0 = lds[0], *a1 = lds[1], *a2 = lds[2], *a3 = lds[3];
-    for (int j = lo; j < i0; j++) {
-        if (wait_done(L, j, &d)) return 1;
-        int fj = st->first[j], f = lo > fj ? lo : fj;
-        const double *Lj = st->env + st->rowstart[j] - fj;
-        double c0[PAD] = {0.0}, c1[PAD] = {0.0}, c2[PAD] = {0.0}, c3[PAD] = {0.0};
-        for (int k = f; k < j; k += PAD) /* past j - 1: the row's zeros */
-#pragma omp simd
-            for (int q = 0; q < PAD; q++) {
-                double l = Lj[k + q];
-                c0[q] += a0[k + q] * l; c1[q] += a1[k + q] * l; c2[q] += a2[k + q] * l; c3[q] += a3[k + q] * l;
+    for (int j = lo; j < i0; j += TILE) {
+        int nt = i0 - j < TILE ? i0 - j : TILE;
+        if (wait_done(L, j + nt - 1, &d)) return 1;
+        /* Lc[c]: row j + c of L by column; Lb[c]: the same where it has entries before j, else
+           zeros (a row whose envelope starts in the tile takes no part in the shared sums) */
+        const double *Lc[TILE], *Lb[TILE];
+        int fc[TILE], f = lo;
+        for (int c = 0; c < TILE; c++) {
+            int r = j + (c < nt ? c : 0), fr = st->first[r];
+            Lc[c] = st->env + st->rowstart[r] - fr;
+            fc[c] = fr > lo ? fr : lo;
+            Lb[c] = fc[c] < j ? Lc[c] : st->zeros;
+            if (c < nt && fc[c] < j && fc[c] > f) f = fc[c];
+        }
+        vrow acc[TILE];
+        for (int c = 0; c < TILE; c++) acc[c] = (vrow){0.0};
+        for (int c = 0; c < nt; c++) /* where the rows of L start apart: each its own columns */
+            acc[c] += run_sum(Tv, Lc[c], fc[c], f);
+        if (nt == TILE) { /* two columns at a time: eight chains of dependent sums in flight */
+            vrow odd[TILE] = {{0.0}, {0.0}, {0.0}, {0.0}};
+            int k = f;
+            for (; k + 1 < j; k += 2) {
+                vrow x = Tv[k], y = Tv[k + 1];
+                acc[0] += x * Lb[0][k]; acc[1] += x * Lb[1][k]; acc[2] += x * Lb[2][k]; acc[3] += x * Lb[3][k];
+                odd[0] += y * Lb[0][k + 1]; odd[1] += y * Lb[1][k + 1]; odd[2] += y * Lb[2][k + 1];
+                odd[3] += y * Lb[3][k + 1];
             }
-        double sb[BLOCK] = {0.0, 0.0, 0.0, 0.0};
-        for (int q = 0; q < PAD; q++) { sb[0] += c0[q]; sb[1] += c1[q]; sb[2] += c2[q]; sb[3] += c3[q]; }
-        for (int b = 0; b < nb; b++)
-            if (st->first[i0 + b] <= j) lds[b][j] = M[b][j] - sb[b];
+            if (k < j) {
+                vrow x = Tv[k];
+                acc[0] += x * Lb[0][k]; acc[1] += x * Lb[1][k]; acc[2] += x * Lb[2][k]; acc[3] += x * Lb[3][k];
+            }
+            for (int c = 0; c < TILE; c++) acc[c] += odd[c];
+        } else {
+            for (int c = 0; c < nt; c++) acc[c] += run_sum(Tv, Lb[c], f, j);
+        }
+        for (int c = 0; c < nt; c++) {
+            int col = j + c;
+            for (int k = j; k < col; k++) /* the tile's columns before this one, final by now */
+                if (k >= fc[c]) acc[c] += Tv[k] * Lc[c][k];
+            vrow m;
+            for (int b = 0; b < BLOCK; b++) m[b] = fb[b] <= col ? M[b][col] : 0.0;
+            Tv[col] = m - acc[c]; /* (zero for a row not yet in its envelope: its T is zero there) */
+        }
     }
+    *lo_out = lo;
     return 0;
-}
-
-/* the rest of row r of L D (its columns i0 .. r - 1, inside its block), waiting for each row it
-   reads */
-static inline int row_ld_rest(const State *st, Ldl *L, int r, int i0, double *ld) {
-    int fr = st->first[r], d = __atomic_load_n(&L->done, __ATOMIC_ACQUIRE);
-    const double *Lr = st->env + st->rowstart[r] - fr;
-    for (int j = fr > i0 ? fr : i0; j < r; j++) {
-        if (wait_done(L, j, &d)) return 1;
-        ld_entry(st, fr, j, Lr, ld);
-    }
-    return wait_done(L, r - 1, &d);
 }
 
 /* row i of the factor from its row of L D in ld (and row i + 1 with it, for a 2x2 pivot), the
@@ -630,7 +688,7 @@ static int ldl_pivot(State *st, Ldl *L, int i, double *ld, int t) {
     double d = st->diag[i] - sum;
     if (d != d) return 1; /* NaN */
     if (fabs(d) > SINGULAR_TOL * mag) {
-        st->diag[i] = d; st->blk[i] = 0;
+        st->diag[i] = d; st->dinv[i] = 1.0 / d; st->blk[i] = 0;
         if (d < 0) L->neg[t]++;
         __atomic_store_n(&L->done, i + 1, __ATOMIC_RELEASE);
         return 0;
@@ -657,12 +715,34 @@ static int ldl_pivot(State *st, Ldl *L, int i, double *ld, int t) {
 
 /* the rows of one block, i0 .. i0 + BLOCK - 1: their L D left of the block together, then row
    by row (each row's columns in the block, its pivot) */
-static int ldl_block(State *st, Ldl *L, int i0, double *const *lds, int t) {
-    int nb = st->m - i0 < BLOCK ? st->m - i0 : BLOCK;
-    if (block_ld_wait(st, L, i0, nb, lds)) return 1;
-    for (int b = 0; b < nb; b++) {
-        if (row_ld_rest(st, L, i0 + b, i0, lds[b])) return 1;
-        if (ldl_pivot(st, L, i0 + b, lds[b], t)) return 1;
+static int ldl_block(State *st, Ldl *L, int i0, double *const *lds, double *T, int t) {
+    int nb = st->m - i0 < BLOCK ? st->m - i0 : BLOCK, lo;
+    if (block_ld_wait(st, L, i0, nb, T, &lo)) return 1;
+    vrow *Tv = (vrow *)T - lo;
+    const double *M[BLOCK];
+    int fb[BLOCK];
+    for (int b = 0; b < BLOCK; b++) {
+        int r = i0 + (b < nb ? b : 0);
+        M[b] = st->env + st->rowstart[r] - st->first[r];
+        fb[b] = b < nb ? st->first[r] : INT_MAX;
+    }
+    int d = __atomic_load_n(&L->done, __ATOMIC_ACQUIRE);
+    for (int q = 0; q < nb; q++) {
+        /* row r's L D (T's entry q at each column; those in the block were computed below, as
+           the rows before it became final), its pivot, then the block's later rows' L D at
+           column r, side by side, from row r of L */
+        int r = i0 + q, fr = st->first[r];
+        double *ld = lds[q];
+        for (int k = fr; k < r; k++) ld[k] = Tv[k][q];
+        memset(ld + r, 0, sizeof(double) * (BLOCK + PAD)); /* (read by the vectors past a row's end) */
+        if (wait_done(L, r - 1, &d)) return 1;
+        if (ldl_pivot(st, L, r, ld, t)) return 1;
+        if (q + 1 < nb) {
+            int f = fr > lo ? fr : lo;
+            vrow acc = run_sum(Tv, st->env + st->rowstart[r] - fr, f, r), m;
+            for (int b = 0; b < BLOCK; b++) m[b] = b > q && fb[b] <= r ? M[b][r] : 0.0;
+            Tv[r] = m - acc; /* (rows up to q: not theirs; a row whose envelope starts later: zero) */
+        }
     }
     return 0;
 }
@@ -672,10 +752,11 @@ static void ldl_rows(void *arg, int t) {
     State *st = L->st;
     double *lds[BLOCK];
     for (int b = 0; b < BLOCK; b++) lds[b] = st->lwork + ((long)t * BLOCK + b) * ((long)st->m + BLOCK + PAD);
+    double *T = st->twork + (long)t * BLOCK * ((long)st->m + TILE + 8);
     for (;;) {
         int i0 = __atomic_fetch_add(&L->next, BLOCK, __ATOMIC_RELAXED);
         if (i0 >= st->m || __atomic_load_n(&L->failed, __ATOMIC_RELAXED)) return;
-        if (ldl_block(st, L, i0, lds, t)) {
+        if (ldl_block(st, L, i0, lds, T, t)) {
             __atomic_store_n(&L->failed, 1, __ATOMIC_RELEASE);
             return;
         }
