@@ -550,8 +550,8 @@ class Oracle:
         whole NLP), at x and p: the cores' values through this oracle's compiled cores, the rows
         by an SX Function of (x, Y, p) made once for nlp's rows (``NLP.per_rows``): the
         dynamic step's whole rows 3.6 -> 0.5 ms against ``NLP.rows_at``; both called in place
-        (``unigait.buffered``: 0.70 -> 0.36 ms, the conversions of Y and the rows to and from
-        DM left out)."""
+        (``unigait.buffered``: 477 -> 195 us at a new x, the conversions of Y and the rows to
+        and from DM left out)."""
         if nlp.lifting is not self.nlp.lifting:
             raise ValueError("rows_of: the NLP has another lifting than the oracle's")
         rows = nlp.per_rows(("light_rows",), lambda: Buffered(self._light_function(nlp, [nlp.g_lifted])))

@@ -32,8 +32,8 @@ class Block:
     def select(self, rows, *, linear: bool = True) -> Block:
         """The block of only ``rows`` (indices into this block's rows, in order).  linear: its
         ``linear`` part sliced from this one's where known (False: left to be asked, as for a
-        view's rows, whose oracle is its parent's: 0.13 ms less for the 1158 joint velocity
-        limits of a warm start's view)."""
+        view's rows, whose oracle is its parent's: 255 -> 101 us for 1158 of the dynamic
+        step's joint velocity limits)."""
         idx = np.asarray(rows, dtype=np.int64)
         rows = idx.tolist()
         pick = _picker(rows)
@@ -44,7 +44,8 @@ class Block:
 
 def _picker(rows: list[int]):
     """seq -> [seq[r] for r in rows], by ``operator.itemgetter`` (a warm start's view selects
-    some 1000 rows of a block's names, phases and units: 0.43 -> 0.2 ms a block)."""
+    some 1000 rows of a block's names, phases and units: with the rows' other fields, 471 -> 255
+    us for 1158 of the dynamic step's joint velocity limits)."""
     if len(rows) == 1:
         return lambda seq: [seq[rows[0]]]
     get = operator.itemgetter(*rows) if rows else None
