@@ -713,8 +713,8 @@ static int ldl_pivot(State *st, Ldl *L, int i, double *ld, int t) {
     return 0;
 }
 
-/* the rows of one block, i0 .. i0 + BLOCK - 1: their L D left of the block together, then row
-   by row (each row's columns in the block, its pivot) */
+/* the rows of one block, i0 .. i0 + BLOCK - 1: their L D left of the block together
+   (block_ld_wait), then row by row: its pivot, then the later rows' L D at its column */
 static int ldl_block(State *st, Ldl *L, int i0, double *const *lds, double *T, int t) {
     int nb = st->m - i0 < BLOCK ? st->m - i0 : BLOCK, lo;
     if (block_ld_wait(st, L, i0, nb, T, &lo)) return 1;
