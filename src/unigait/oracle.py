@@ -28,6 +28,7 @@ import functools
 import inspect
 import time
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import casadi as ca
@@ -146,14 +147,15 @@ class JacobianOnDemand(ca.Callback):
     caller asks for them.  IPOPT asks for the Jacobian alone (CasADi hands jac_g no buffer for g),
     and CasADi's virtual machine runs every node of a Function whatever its caller keeps: the
     dynamic preset's rows are 27 054 of the 41 900 light instructions a Jacobian ran before.
-    ``both``: (x, p) -> (g, jac); ``jac_only``: (x, p) -> jac, both through the same nodes (the
-    same bits); evaluated in place through CasADi's FunctionBuffer."""
+    ``both``: (x, p) -> (g, jac), or a callable that makes it; ``jac_only``: (x, p) -> jac, both
+    through the same nodes (the same bits); evaluated in place through CasADi's FunctionBuffer."""
 
-    def __init__(self, both: ca.Function, jac_only: ca.Function):
+    def __init__(self, both: ca.Function | Callable[[], ca.Function], jac_only: ca.Function):
         ca.Callback.__init__(self)
-        self._both = both  # its sparsities (each FunctionBuffer keeps its own Function)
-        # the Jacobian's buffer now; the rows' with it where a caller first asks for them (IPOPT
-        # never does: a buffer and its work vector less per view)
+        # the Jacobian's buffer now; the rows' Function and buffer where a caller first asks for
+        # the rows (IPOPT never does: a view's rows' MX Function, 0.3 ms, and a buffer less)
+        self._both, self._jac_only = both, jac_only
+        self._ng = jac_only.size1_out(0)
         self._run_both, self._run_jac = None, jac_only.buffer()
         self._spare: np.ndarray | None = None  # the Jacobian where a caller asks for g alone
         self.construct("jac_g", {})
@@ -171,10 +173,10 @@ class JacobianOnDemand(ca.Callback):
         return ("g", "jac")[i]
 
     def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        return self._both.sparsity_in(i)
+        return self._jac_only.sparsity_in(i)
 
     def get_sparsity_out(self, i: int) -> ca.Sparsity:
-        return self._both.sparsity_out(i)
+        return ca.Sparsity.dense(self._ng, 1) if i == 0 else self._jac_only.sparsity_out(0)
 
     def has_eval_buffer(self) -> bool:
         return True
@@ -187,11 +189,12 @@ class JacobianOnDemand(ca.Callback):
             buf.set_res(0, res[1])
         else:
             if self._run_both is None:
+                self._both = made(self._both)  # (the FunctionBuffer keeps it)
                 self._run_both = self._both.buffer()
             buf, run = self._run_both
             if res[1] is None:
                 if self._spare is None:
-                    self._spare = np.empty(self._both.nnz_out(1))
+                    self._spare = np.empty(self._jac_only.nnz_out(0))
                 res = [res[0], memoryview(self._spare)]
             buf.set_res(0, res[0])
             buf.set_res(1, res[1])
@@ -202,10 +205,15 @@ class JacobianOnDemand(ca.Callback):
         return 0
 
 
-def on_demand(both: ca.Function, jac_only: ca.Function) -> ca.Function:
+def on_demand(both: ca.Function | Callable[[], ca.Function], jac_only: ca.Function) -> ca.Function:
     """``JacobianOnDemand`` of the two, where CasADi has FunctionBuffer (the casadi wheels
-    unigait is tested with); else ``both``."""
-    return JacobianOnDemand(both, jac_only) if hasattr(both, "buffer") else both
+    unigait is tested with); else ``both`` (made where it is a callable)."""
+    return JacobianOnDemand(both, jac_only) if hasattr(jac_only, "buffer") else made(both)
+
+
+def made(fn: ca.Function | Callable[[], ca.Function]) -> ca.Function:
+    """fn, or what the callable fn makes."""
+    return fn if isinstance(fn, ca.Function) else fn()
 
 
 class LaggedHessian(ca.Callback):
@@ -611,10 +619,9 @@ class RowsView:
             J = self._jac_kernel(*parent._jac_args)
         else:  # one row slice of the parent's Jacobian (1.5 ms to build), the rows apart
             J = parent.jac_functions[1](x, p)[sel, :]
-        self.jac_functions = (ca.Function("jac_g", [x, p], [parent.rows_function()(x, p)[sel], J], ["x", "p"],
-                                          ["g", "jac"]),
-                              ca.Function("jac_g_jac", [x, p], [J]))
-        self.jac_g = on_demand(*self.jac_functions)
+        rows = parent.rows_function()
+        self.jac_g = on_demand(lambda: ca.Function("jac_g", [x, p], [rows(x, p)[sel], J], ["x", "p"], ["g", "jac"]),
+                               ca.Function("jac_g_jac", [x, p], [J]))
         self.jac_g.kernel = (getattr(self, "_jac_kernel", None),)
         self.ng = idx.size
 

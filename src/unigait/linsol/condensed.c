@@ -609,6 +609,16 @@ static inline vrow run_sum(const vrow *T, const double *l, int a, int b) {
     return (p0 + p1) + (p2 + p3);
 }
 
+/* the block's rows of M by column (M[b][j], j from the row's first column) and their first
+   columns fb (a row past the matrix's end, b >= nb: row i0's M, and no columns) */
+static inline void block_rows(const State *st, int i0, int nb, const double **M, int *fb) {
+    for (int b = 0; b < BLOCK; b++) {
+        int r = i0 + (b < nb ? b : 0);
+        M[b] = st->env + st->rowstart[r] - st->first[r];
+        fb[b] = b < nb ? st->first[r] : INT_MAX;
+    }
+}
+
 /* the rows i0 .. i0 + nb - 1 (nb <= BLOCK) of L D at the columns before i0, into T (each
    thread's, from twork; by column, the block's rows side by side), waiting for each row of L
    they read:
@@ -623,13 +633,10 @@ static inline int block_ld_wait(const State *st, Ldl *L, int i0, int nb, double 
     int lo = i0, d = __atomic_load_n(&L->done, __ATOMIC_ACQUIRE);
     for (int b = 0; b < nb; b++) lo = st->first[i0 + b] < lo ? st->first[i0 + b] : lo;
     vrow *Tv = (vrow *)T - lo; /* Tv[k]: column k */
-    const double *M[BLOCK];
+    const double *M[BLOCK]; /* (its own copy: pointers passed in, the stores into T may alias them
+                               for the compiler, 5-7 % slower) */
     int fb[BLOCK];
-    for (int b = 0; b < BLOCK; b++) {
-        int r = i0 + (b < nb ? b : 0);
-        M[b] = st->env + st->rowstart[r] - st->first[r];
-        fb[b] = b < nb ? st->first[r] : i0 + BLOCK; /* (a row past the matrix's end takes nothing) */
-    }
+    block_rows(st, i0, nb, M, fb);
     for (int j = lo; j < i0; j += TILE) {
         int nt = i0 - j < TILE ? i0 - j : TILE;
         if (wait_done(L, j + nt - 1, &d)) return 1;
@@ -717,15 +724,11 @@ static int ldl_pivot(State *st, Ldl *L, int i, double *ld, int t) {
    (block_ld_wait), then row by row: its pivot, then the later rows' L D at its column */
 static int ldl_block(State *st, Ldl *L, int i0, double *const *lds, double *T, int t) {
     int nb = st->m - i0 < BLOCK ? st->m - i0 : BLOCK, lo;
-    if (block_ld_wait(st, L, i0, nb, T, &lo)) return 1;
-    vrow *Tv = (vrow *)T - lo;
     const double *M[BLOCK];
     int fb[BLOCK];
-    for (int b = 0; b < BLOCK; b++) {
-        int r = i0 + (b < nb ? b : 0);
-        M[b] = st->env + st->rowstart[r] - st->first[r];
-        fb[b] = b < nb ? st->first[r] : INT_MAX;
-    }
+    if (block_ld_wait(st, L, i0, nb, T, &lo)) return 1;
+    block_rows(st, i0, nb, M, fb);
+    vrow *Tv = (vrow *)T - lo;
     int d = __atomic_load_n(&L->done, __ATOMIC_ACQUIRE);
     for (int q = 0; q < nb; q++) {
         /* row r's L D (T's entry q at each column; those in the block were computed below, as
