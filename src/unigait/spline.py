@@ -20,6 +20,7 @@ At an interior knot the value belongs to the *right* section by default (``side=
 
 from __future__ import annotations
 
+import functools
 from math import factorial
 from typing import Any, Literal, Sequence
 
@@ -309,8 +310,7 @@ class QuarticSpline:
         if self.n_sections != other.n_sections or self.continuity != other.continuity:
             return False
         k = self.duration / other.duration
-        if not np.allclose(self.knots - self.knots[0], k * (other.knots - other.knots[0]), rtol=0.0,
-                           atol=1e-12 * self.duration):
+        if not same_times(self.knots - self.knots[0], k * (other.knots - other.knots[0]), 1e-12 * self.duration):
             return False
         self._local = other.local_basis()
         return True
@@ -482,6 +482,25 @@ def section_grid(knots: Sequence[float] | np.ndarray, per_section: int) -> np.nd
     return np.unique(np.concatenate([np.linspace(a, b, per_section + 1) for a, b in zip(k[:-1], k[1:])]))
 
 
+def same_times(a: ArrayLike, b: ArrayLike, atol: float) -> bool:
+    """Whether times a and b (the same shape) differ by at most atol [s] everywhere (NaN: not):
+    ``np.allclose(a, b, rtol=0, atol=atol)`` in a fifth of its time (a re-plan compares its
+    schedule's and splines' times seven times: 0.2 ms with ``np.allclose``)."""
+    d = np.subtract(a, b)
+    return d.shape == np.shape(a) and bool(np.all(np.abs(d) <= atol))
+
+
+@functools.lru_cache(maxsize=16)
+def _leggauss(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """numpy's Gauss-Legendre nodes and weights (n,) on [-1, 1], kept read-only by n (numpy
+    makes them again from the companion matrix's eigenvalues at every call: 0.14 ms of a
+    re-plan's ``with_params``)."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    x.setflags(write=False)
+    w.setflags(write=False)
+    return x, w
+
+
 def gauss_legendre(knots: Sequence[float], n_per_section: int) -> tuple[np.ndarray, np.ndarray]:
     """Composite Gauss-Legendre quadrature over ``[t_0, t_N]``.
 
@@ -503,7 +522,7 @@ def gauss_legendre(knots: Sequence[float], n_per_section: int) -> tuple[np.ndarr
     k = _check_knots(knots)
     if int(n_per_section) != n_per_section or n_per_section < 1:
         raise ValueError(f"n_per_section must be a positive integer, got {n_per_section!r}")
-    x, wx = np.polynomial.legendre.leggauss(int(n_per_section))
+    x, wx = _leggauss(int(n_per_section))
     h = np.diff(k)[:, None]
     t = k[:-1, None] + 0.5 * h * (x[None, :] + 1.0)
     w = 0.5 * h * wx[None, :]

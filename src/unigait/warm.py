@@ -21,7 +21,7 @@ import numpy as np
 
 from unigait.errors import UnigaitError
 from unigait.io import PlanFileError, read_plan
-from unigait.spline import QuarticSpline, section_grid
+from unigait.spline import QuarticSpline, same_times, section_grid
 
 #: IPOPT options of a primal-dual warm start (measured on the dynamic preset after a 10 % speed
 #: change: 16-17 iterations against 43-48 cold; a primal-only start with the default barrier
@@ -175,7 +175,7 @@ class WarmStart:
         (2.4 ms of the dynamic step's guess, against 0.3 ms)."""
         if new.n_sections == old.n_sections and new.continuity == old.continuity:
             mapped = self.previous_time(schedule, new.knots)
-            if np.allclose(mapped, old.knots, rtol=0.0, atol=1e-12 * old.duration):
+            if same_times(mapped, old.knots, 1e-12 * old.duration):
                 return np.array(coeffs, dtype=float)
         return fit_mapped(self, schedule, new, old, coeffs)
 

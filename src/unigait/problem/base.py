@@ -20,6 +20,7 @@ from unigait.problem.nlp import NLP
 from unigait.problem.nodes import NodeFunctions, node_functions
 from unigait.problem.transcription import Transcription
 from unigait.robot import Robot
+from unigait.spline import same_times
 
 SECTION_SSP, SECTION_DS = 0.12, 0.15  # [s] longest spline section in single / double support
 
@@ -69,7 +70,7 @@ def retime_factor(a: Schedule, b: Schedule, tol: float = 1e-12) -> float | None:
         return None
     times_b = np.array([[p.t0, p.t1] for p in b.phases]).ravel()
     events_a, events_b = (np.array(list(x.events.values())) for x in (a, b))
-    if not (np.allclose(times_b, s * ends, rtol=0, atol=tol) and np.allclose(events_b, s * events_a, rtol=0, atol=tol)):
+    if not (same_times(times_b, s * ends, tol) and same_times(events_b, s * events_a, tol)):
         return None
     return s
 
@@ -187,8 +188,8 @@ class GaitProblem:
         s = retime_factor(built.schedule, schedule)
         tr = None if s is None else self.transcription(self.robot, params, schedule, built.fns, lifted=False,
                                                        like=built.tr)
-        if tr is None or tr.knots.shape != built.tr.knots.shape or not np.allclose(
-                tr.knots, s * built.tr.knots, rtol=0, atol=1e-12) or tr.offsets.tolist() != built.tr.offsets.tolist():
+        if tr is None or tr.knots.shape != built.tr.knots.shape or not same_times(
+                tr.knots, s * built.tr.knots, 1e-12) or tr.offsets.tolist() != built.tr.offsets.tolist():
             return self.rebuilt(params)  # e.g. a longer phase cut into more sections
         # the wrench variable's unloaded ends, marked on the built transcription by its boundary rows
         for i, t in built.tr.unloaded:
