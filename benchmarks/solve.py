@@ -150,6 +150,10 @@ def main() -> None:
                     help="with --warm (presets): also N re-plans on the first plan's NLP from the guess with "
                          "every entry times (1 + 1e-13 e), e standard normal: IPOPT's iteration count at the "
                          "rounding level of the guess (mean, median, range)")
+    ap.add_argument("--previous", type=int, default=0, metavar="K",
+                    help="with --warm (presets): also the re-plan from K first plans, each a cold solve from "
+                         "the initial guess times (1 + 1e-6 e) (the first unperturbed): optima that differ "
+                         "within IPOPT's tolerance; per plan its iterations and medians, on its own NLP")
     ap.add_argument("--warm-grid", action="store_true",
                     help="instead: ten re-plans (WARM_GRID), warm-started with unigait's options and without "
                          "unigait.warm.WARM_INFEASIBLE_IPOPT (with --options: with each option set over "
@@ -195,7 +199,7 @@ def main() -> None:
              (bool(args.options), lambda: option_grid(args.options, args.repeats)),
              (args.hessian, lambda: hessians(args.presets, args.repeats)),
              (args.warm and bool(args.walk), lambda: warm_walks(args.walk, args.repeats)),
-             (args.warm, lambda: warm(args.presets, args.repeats, args.change, args.jitter)),
+             (args.warm, lambda: warm(args.presets, args.repeats, args.change, args.jitter, args.previous)),
              (bool(args.walk), lambda: walks(args.walk, args.repeats))]
     for chosen, run in modes:
         if chosen:
@@ -271,11 +275,13 @@ def hessians(presets: list[str], repeats: int) -> None:
 
 
 def previous_plan(robot, name: str, *, problem: bool = False, change: tuple[str, float] = ("speed", 1.1),
-                  base: dict | None = None):
+                  base: dict | None = None, perturb: float = 0.0, seed: int = 0):
     """(WarmStart of a cold plan of preset ``name`` (with the overrides ``base``), the parameters of
     that plan with ``change`` (name, factor): 1.1 x its speed by default): the re-plan that
     ``warm`` and ``breakdown`` time; with ``problem``, the planned problem as well (its NLP is the
-    one ``GaitProblem.with_params`` re-plans)."""
+    one ``GaitProblem.with_params`` re-plans).  perturb > 0: the cold solve starts from the
+    initial guess with every entry times (1 + perturb e), e standard normal of ``seed`` (another
+    optimum within IPOPT's tolerance)."""
     import tempfile
     from pathlib import Path
 
@@ -284,6 +290,10 @@ def previous_plan(robot, name: str, *, problem: bool = False, change: tuple[str,
 
     p0 = make_params(name, overrides=base)
     built = CyclicProblem(robot, p0)
+    if perturb:
+        x0 = built.initial_guess()
+        x0 = x0 * (1 + perturb * np.random.default_rng(seed).standard_normal(x0.size))
+        built.initial_guess = lambda: x0.copy()  # (what ``plan`` solves from)
     with tempfile.TemporaryDirectory() as tmp:
         plan(robot, built, Path(tmp) / "p0", verbose=False,
              gait={"kind": "cyclic", "preset": name, "parameters": p0.model_dump()})
@@ -440,7 +450,7 @@ def option_grid(option_sets: list[dict], repeats: int) -> None:
     print(f"{'sum over the grid':<40s}" + "".join(f" {n:9d} {w:6.2f} s {'':9s}" for n, w in zip(its, wall)))
 
 
-def warm(presets: list[str], repeats: int, change: str = "speed=1.1", jitter: int = 0) -> None:
+def warm(presets: list[str], repeats: int, change: str = "speed=1.1", jitter: int = 0, previous: int = 0) -> None:
     """Plan each preset (cold), then re-plan it at 1.1 x its speed (``change``: another parameter
     and factor, NAME=FACTOR): warm-started from the first
     plan (``unigait.warm``: primal and, for the same rows, dual) against cold, side by side,
@@ -452,7 +462,7 @@ def warm(presets: list[str], repeats: int, change: str = "speed=1.1", jitter: in
     and its row checks included).  Row 'reused': the same warm re-plan on the first plan's NLP
     (``GaitProblem.with_params``: at a new time scale, or with new row values; 'build' is that
     call; the view of its rows near their bounds built anew each time, ``forget_views``),
-    interleaved.  ``jitter``: see ``jitter_iterations``."""
+    interleaved.  ``jitter``: see ``jitter_iterations``; ``previous``: see ``from_previous_plans``."""
     robot = load_robot("kid13")
     what, factor = change.split("=")
     print(f"kid13 re-plan after {what} x {float(factor)}, {platform.machine()}, {repeats} repeats (medians)")
@@ -487,6 +497,38 @@ def warm(presets: list[str], repeats: int, change: str = "speed=1.1", jitter: in
             its = jitter_iterations(built.with_params(p1), ws, jitter)
             print(f"{name:<8s} jitter   {jitter} guesses x (1 + 1e-13 e): iterations mean {np.mean(its):.2f}, "
                   f"median {statistics.median(its):.1f}, {min(its)}-{max(its)}", flush=True)
+    if previous:
+        from_previous_plans(robot, presets, previous, repeats, (what, float(factor)))
+
+
+def from_previous_plans(robot, presets: list[str], k: int, repeats: int, change: tuple[str, float],
+                        perturb: float = 1e-6) -> None:
+    """The 'reused' re-plan of ``warm`` from k first plans of each preset: cold solves from the
+    initial guess times (1 + perturb e) (seed i for the i-th; the first unperturbed), whose optima
+    differ within IPOPT's tolerance, each re-planned ``repeats`` times on its own NLP (the view
+    built anew, guesses times (1 + 1e-13 e)).  Prints each plan's iterations and medians [ms] of
+    IPOPT and in all, then the medians over the plans: one first plan's count is a sample too
+    (the static preset's re-plan took 13 to 16 iterations from six of them)."""
+    print(f"{'preset':<8s} {'plan':>4s} {'iterations':<24s} {'IPOPT':>9s} {'in all':>9s}")
+    for name in presets:
+        per = []
+        for i in range(k):
+            ws, p1, built = previous_plan(robot, name, problem=True, change=change, perturb=perturb if i else 0.0,
+                                          seed=i)
+            rng, runs = np.random.default_rng(0), []
+            for _ in range(repeats + 1):  # (the first, with the caches cold, left out)
+                forget_views(built.nlp)
+                t0 = time.perf_counter()
+                problem = built.with_params(p1)
+                x0, lam = ws.guess(problem)
+                r = problem.solve(x0 * (1 + 1e-13 * rng.standard_normal(x0.size)), verbose=False, lam_g0=lam)
+                runs.append((r.iterations, r.wall_time, time.perf_counter() - t0))
+            its, ipopt, total = zip(*runs[1:])
+            per.append((statistics.median(its), statistics.median(ipopt), statistics.median(total)))
+            print(f"{name:<8s} {i:4d} {' '.join(map(str, its)):<24s} {1e3 * per[-1][1]:6.1f} ms {1e3 * per[-1][2]:6.1f} ms",
+                  flush=True)
+        m = [statistics.median(v) for v in zip(*per)]
+        print(f"{name:<8s} {'all':>4s} median {m[0]:<17.1f} {1e3 * m[1]:6.1f} ms {1e3 * m[2]:6.1f} ms", flush=True)
 
 
 def forget_views(nlp) -> None:
