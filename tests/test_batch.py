@@ -38,8 +38,28 @@ def _values(o: Oracle, point, p: float = 1.0) -> list[np.ndarray]:
     return [np.array(v.nonzeros()) for v in (f, grad, g, jac, o.hess_lag(x, p, s, lam))]
 
 
-def test_the_batches_give_the_maps_bits_on_one_thread_or_two(oracles):
+def _python_bodies(monkeypatch, oracle: Oracle) -> None:
+    """The oracle's batches and kernels run their Python bodies (``eval_buffer``), not the calls
+    in C (``calls.c``), for this test."""
+    for b in oracle._batches:
+        monkeypatch.setattr(b, "_call", None)
+    monkeypatch.setattr(oracle._smap, "handle", None)
+    for k in (oracle._jac_kernel, oracle._hess_kernel):
+        monkeypatch.setattr(k, "_calls", None)
+
+
+BODIES = pytest.mark.parametrize("bodies", ["C", "Python"])
+
+
+@BODIES
+def test_the_batches_give_the_maps_bits_on_one_thread_or_two(oracles, bodies, monkeypatch):
     maps, batches, point = oracles
+    if bodies == "Python":
+        _python_bodies(monkeypatch, batches)
+    elif batch.calls_library() is None:
+        pytest.skip("calls.c does not load here")
+    else:
+        assert all(b._call for b in batches._batches)
     assert not maps._batches
     names = [b.name() for b in batches._batches]
     assert names == ["core_values", "core_jacobians", "core_vjps", "core_hessians"]
@@ -116,17 +136,22 @@ def test_a_batch_whose_other_outputs_are_not_needed(oracles):
     assert np.array_equal(np.array(last(z, w, 1.0).nonzeros()), want)
 
 
-@pytest.mark.parametrize("memcmp", [True, False], ids=["memcmp", "without-memcmp"])
-def test_the_memo_answers_the_same_point_and_only_it(oracles, monkeypatch, memcmp):
+@pytest.mark.parametrize("bodies", ["C", "Python", "Python without memcmp"])
+def test_the_memo_answers_the_same_point_and_only_it(oracles, monkeypatch, bodies):
     """The cores' values and Jacobians are kept by x (``CoreBatch``'s memo): the gradient, the
     Jacobian and the Hessian at one x evaluate them once, and a call at another x (or with
-    other multipliers) evaluates again, to the maps' bits; also where the C library's memcmp
-    cannot be looked up (the bytes compared in Python)."""
+    other multipliers) evaluates again, to the maps' bits; in C (``calls.c``) and in the
+    batches' Python bodies, also where the C library's memcmp cannot be looked up (the bytes
+    compared in Python)."""
     import casadi as ca
 
-    if not memcmp:
-        monkeypatch.setattr(batch, "_memcmp", None)
     maps, batches, (x, lam, s) = oracles
+    if bodies == "C" and batch.calls_library() is None:
+        pytest.skip("calls.c does not load here")
+    if bodies != "C":
+        _python_bodies(monkeypatch, batches)
+    if bodies == "Python without memcmp":
+        monkeypatch.setattr(batch, "_memcmp", None)
     memo = {b.name(): b for b in batches._batches if b.memo}
     assert sorted(memo) == ["core_jacobians", "core_values"]
     rng = np.random.default_rng(11)
@@ -154,6 +179,7 @@ def test_the_memo_answers_the_same_point_and_only_it(oracles, monkeypatch, memcm
 
     plain = next(f for f in batches._batches if f.name() == "core_hessians")
     kept = CoreBatch("kept_hessians", plain._jobs, plain._nZ, plain.size1_in(1), memo=True, nP=1, smap=plain.smap)
+    assert bool(kept._call) == (bodies == "C")  # (a spline map without its C copy: the Python body)
     z = rng.standard_normal(plain.size1_in(0))
     w1, w2 = rng.standard_normal(plain.size1_in(1)), rng.standard_normal(plain.size1_in(1))
     for w in (w1, w2, w1, w1):
@@ -163,6 +189,8 @@ def test_the_memo_answers_the_same_point_and_only_it(oracles, monkeypatch, memcm
     # the spline map inside the batch (``smap``): the same bits as CasADi's S x + c fed to a batch of Z
     S, c = plain.smap.S, plain.smap.c
     of_z = CoreBatch("of_z", plain._jobs, plain._nZ, plain.size1_in(1), nP=1)
+    if bodies != "C":
+        of_z._call = None
     Z = ca.mtimes(S, ca.DM(z)) + ca.DM(c)
     for a, b in zip(plain(z, w1, 1.0), of_z(Z, w1, 1.0)):
         assert np.array_equal(np.array(ca.DM(a).nonzeros()), np.array(ca.DM(b).nonzeros()))

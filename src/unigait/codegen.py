@@ -170,12 +170,14 @@ def compiled_library(name: str, source: bytes, flags: tuple[str, ...]) -> Path |
 class CompiledLibrary:
     """A hand-written C library opened with ctypes: ``compiled_library`` of ``source`` on the first
     call, its entry points' signatures set by ``declare(lib)``; each call returns the same
-    ``ctypes.CDLL``, or None where no C compiler is found.  With ``fallback`` (what runs instead),
-    a library that does not compile gives a warning and None rather than the compiler's error."""
+    ``ctypes.CDLL`` (or what ``loader`` opens: ``ctypes.PyDLL`` for a library that calls
+    CPython itself), or None where no C compiler is found.  With ``fallback`` (what runs instead),
+    a library that does not compile or load gives a warning and None rather than the error."""
 
     def __init__(self, name: str, source: Path, flags: tuple[str, ...], declare: Callable[[ctypes.CDLL], None],
-                 *, fallback: str | None = None):
+                 *, fallback: str | None = None, loader: type = ctypes.CDLL):
         self.name, self.source, self.flags, self.declare, self.fallback = name, source, flags, declare, fallback
+        self.loader = loader
         self._lib: ctypes.CDLL | None = None
         self._tried = False
 
@@ -190,7 +192,13 @@ class CompiledLibrary:
                 warnings.warn(f"unigait: {self.name} did not compile ({exc}); {self.fallback}")
                 path = None
             if path is not None:
-                lib = ctypes.CDLL(str(path))
+                try:
+                    lib = self.loader(str(path))
+                except OSError as exc:  # (e.g. a symbol of the interpreter's that it does not export)
+                    if self.fallback is None:
+                        raise
+                    warnings.warn(f"unigait: {self.name} did not load ({exc}); {self.fallback}")
+                    return None
                 self.declare(lib)
                 self._lib = lib
         return self._lib

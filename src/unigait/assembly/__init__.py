@@ -381,7 +381,13 @@ class _Kernel(ca.Callback):
         self._handle = getattr(lib, f"unigait_{self.kind}_plan_new")(*[plan.arrays[k].ctypes.data for k in self.order])
         if not self._handle:
             raise MemoryError(f"{name}: its plan does not fit in memory")
-        self._ptrs = (ctypes.c_void_p * n_ptr)()
+        if n_ptr > len(sp_in):
+            raise ValueError(f"{name}: {n_ptr} input pointers of {len(sp_in)} inputs")
+        # every input's address, the first n_ptr of them the kernel's pointer arrays; and the output's
+        self._in_at, self._out_at = (ctypes.c_void_p * len(sp_in))(), (ctypes.c_void_p * 1)()
+        from unigait.assembly.batch import calls_library
+
+        self._calls = calls_library()  # (where it loads: the addresses in one C call)
         self._run = getattr(lib, f"unigait_{self.kind}_assemble")
         self.construct(name, {})
 
@@ -405,10 +411,14 @@ class _Kernel(ca.Callback):
     def has_eval_buffer(self) -> bool:
         return True
 
-    def _addresses(self, arg, res) -> tuple[list[int], int]:
-        addr = [buffer_address(a) for a in arg]
-        self._ptrs[:] = addr[: len(self._ptrs)]
-        return addr, buffer_address(res[0])
+    def _addresses(self, arg, res) -> tuple[int, int]:
+        """Every input's address into ``_in_at``; (the address of ``_in_at``, the output's)."""
+        if self._calls is not None:
+            self._calls.unigait_addresses(arg, len(self._in_at), None, ctypes.addressof(self._in_at))
+            self._calls.unigait_addresses(res, 1, None, ctypes.addressof(self._out_at))
+            return ctypes.addressof(self._in_at), self._out_at[0]
+        self._in_at[:] = [buffer_address(a) for a in arg]
+        return ctypes.addressof(self._in_at), buffer_address(res[0])
 
 
 class HessianAssembly(_Kernel):
@@ -428,14 +438,13 @@ class HessianAssembly(_Kernel):
     def eval_buffer(self, arg, res) -> int:
         from unigait.assembly import batch
 
-        addr, out = self._addresses(arg, res)
-        base = ctypes.addressof(self._ptrs)
+        base, out = self._addresses(arg, res)
         threads = self.threads or batch.threads()
         if threads > 1 and self._pool is None:  # the runner's entry point, looked up once
             self._pool = batch.pool_address() or 0
         pool = self._pool if threads > 1 else None
-        self._run(self._handle, base, base + self._K * ctypes.sizeof(ctypes.c_void_p), addr[-1], out, self.plan.nnz,
-                  pool, threads if pool else 1)
+        self._run(self._handle, base, base + self._K * ctypes.sizeof(ctypes.c_void_p), self._in_at[2 * self._K], out,
+                  self.plan.nnz, pool, threads if pool else 1)
         return 0
 
 
@@ -458,6 +467,7 @@ class JacobianAssembly(_Kernel):
         return JacobianAssembly(*self._made, plan=self.plan.of_rows(keep))
 
     def eval_buffer(self, arg, res) -> int:
-        addr, out = self._addresses(arg, res)
-        self._run(self._handle, ctypes.addressof(self._ptrs), addr[-2], addr[-1], out, self.plan.nnz)
+        base, out = self._addresses(arg, res)
+        n = len(self._in_at)
+        self._run(self._handle, base, self._in_at[n - 2], self._in_at[n - 1], out, self.plan.nnz)
         return 0

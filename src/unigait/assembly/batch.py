@@ -13,6 +13,12 @@ thread of ``unigait.linsol``'s factorisation and of the Hessian assembly kernel
 (``pool_address``: the runner's entry point).  While it waits for the next run, the worker
 reads through the lane functions' machine code, so that it is still in the processor's caches
 when the next oracle call runs it (``warm_code``; ``batch.c`` has the measurements).
+
+A batch's CasADi callback (its parameters' check, its memo, the spline map and the run) is one C
+call of ``calls.c`` (``calls_library``, opened with ctypes.PyDLL), which reads CasADi's buffers
+through CPython's buffer protocol: a call answered from the memo 21.9 -> 3.8 us, against 1.2 us
+for a callback that does nothing; the dynamic re-plan 66.1 -> 62.0 ms in all (interleaved in
+one process, 20 re-plans each).  Where that library does not load, the same steps run in Python.
 """
 
 from __future__ import annotations
@@ -46,6 +52,32 @@ def _declare(lib: ctypes.CDLL) -> None:
 #: () -> the compiled runner (cached like the derivative libraries), None without a C compiler or
 #: where it does not compile (a compiler without pthreads, say: a warning, and CasADi's maps)
 library = CompiledLibrary("unigait_batch", SOURCE, FLAGS, _declare, fallback="the cores run in CasADi's maps")
+
+CALLS = KERNELS.with_name("calls.c")
+
+
+def _declare_calls(lib: ctypes.PyDLL) -> None:
+    vp, i32, obj = ctypes.c_void_p, ctypes.c_int, ctypes.py_object
+    lib.unigait_addresses.argtypes = [obj, i32, obj, vp]
+    lib.unigait_smap_new.restype = vp
+    lib.unigait_smap_new.argtypes = [i32, i32] + [vp] * 7
+    lib.unigait_smap_free.argtypes = [vp]
+    lib.unigait_smap_at.restype = vp
+    lib.unigait_smap_at.argtypes = [vp, vp]
+    lib.unigait_batch_call_new.restype = vp
+    lib.unigait_batch_call_new.argtypes = [vp] * 4 + [i32, vp, i32, i32, i32, i32] + [vp] * 7 + [i32, vp, vp]
+    lib.unigait_batch_call_free.argtypes = [vp]
+    lib.unigait_batch_call_hits.restype = ctypes.c_longlong
+    lib.unigait_batch_call_hits.argtypes = [vp]
+    lib.unigait_batch_call_forget.argtypes = [vp]
+    lib.unigait_batch_call.argtypes = [vp, obj, obj, obj, i32]
+
+
+#: () -> ``calls.c`` opened with ctypes.PyDLL (a batch's CasADi callback in one C call, its
+#: buffers read through CPython's buffer protocol), None where it does not compile or load (a
+#: warning; the batches then run their Python bodies, the same values)
+calls_library = CompiledLibrary("unigait_calls", CALLS, ("-O2", "-fPIC", "-shared"), _declare_calls,
+                                fallback="the batches' callbacks run in Python", loader=ctypes.PyDLL)
 
 
 def pool_address() -> int | None:
@@ -141,10 +173,22 @@ class SplineMap:
         self._Z, self._x = np.empty(self.nZ), np.empty(self.nx)
         self._args = [a.ctypes.data for a in self._csr] + [self.c.ctypes.data, self._Z.ctypes.data]
         self._x_at, self._known = self._x.ctypes.data, False
+        calls = calls_library()
+        #: the same map in C (``calls.c``), for the batches' calls there; its arrays are this object's
+        self.handle = None if calls is None else calls.unigait_smap_new(
+            self.nZ, self.nx, *self._args, self._x_at, ctypes.cast(lib.unigait_spmv, ctypes.c_void_p).value)
+        self._calls = calls
+
+    def __del__(self):
+        if getattr(self, "handle", None):
+            self._calls.unigait_smap_free(self.handle)
+            self.handle = None
 
     def at(self, x: int) -> int:
         """The address of Z for the nx numbers at address x (made again where they differ from
         the last ones' bytes)."""
+        if self.handle:
+            return self._calls.unigait_smap_at(self.handle, x)
         if not (self._known and _same_bytes(x, self._x_at, 8 * self.nx)):
             ptr, idx, val, c, Z = self._args
             self._lib.unigait_spmv(self.nZ, ptr, idx, val, x, c, Z)
@@ -214,16 +258,50 @@ class CoreBatch(ca.Callback):
         self._spare: dict[int, np.ndarray] = {}  # outputs CasADi does not need, by index
         self._bytes = [8 * j.sparsity.nnz() for j in jobs]  # each output's size [bytes]
         self.memo = memo
-        self.hits = 0  # calls answered from the memo (tests, benchmarks)
+        self._hits = 0  # calls answered from the memo (``hits``)
         if memo:  # the last inputs (Z or x, then W) and every output, with their addresses
             self._last_in = np.empty(self._nin + nW)
             self._last_out = [np.empty(b // 8) for b in self._bytes]
             self._last_in_at = self._last_in.ctypes.data
             self._last_out_at = [a.ctypes.data for a in self._last_out]
             self._known = False
+        self._call, self._calls = None, calls_library()
+        if self._calls is not None and (smap is None or smap.handle):
+            self._call = self._c_call(lib)
         self.construct(name, {})
 
+    def _c_call(self, lib) -> int | None:
+        """The same call in C (``calls.c``): this object's arrays, kept alive here, and its plan."""
+        jobs = self._jobs
+        rows = [(j, row, i) for j, job in enumerate(jobs) for row, i in job.param_rows.items()]
+        pr = np.array(rows, dtype=np.int32).reshape(-1, 3).T.copy()
+        memo = self.memo
+        keep = {"bytes": np.array(self._bytes, dtype=np.dtype(ctypes.c_long)), "pr": pr,
+                "np": np.array([j.P.shape[0] for j in jobs], dtype=np.int32),
+                "N": np.array([j.N for j in jobs], dtype=np.int32),
+                "P": np.array([P.ctypes.data for P in self._P], dtype=np.uintp),
+                "last_out": np.array(self._last_out_at if memo else [0] * len(jobs), dtype=np.uintp)}
+        self._c_arrays = keep
+        address = lambda f: ctypes.cast(f, ctypes.c_void_p).value  # noqa: E731
+        call = self._calls.unigait_batch_call_new(
+            self._handle, address(lib.unigait_batch_run), address(lib.unigait_batch_plan_set_P),
+            self.smap.handle if self.smap is not None else None, len(jobs), keep["bytes"].ctypes.data, self._nin,
+            self._nW, self._nP, len(rows), *[pr[k].ctypes.data for k in range(3)], keep["np"].ctypes.data,
+            keep["N"].ctypes.data, keep["P"].ctypes.data, self._p_last.ctypes.data, int(memo),
+            self._last_in_at if memo else None, keep["last_out"].ctypes.data)
+        if not call:
+            raise MemoryError("a core batch's call does not fit in memory")
+        return call
+
+    @property
+    def hits(self) -> int:
+        """Calls answered from the memo so far (tests, benchmarks)."""
+        return int(self._calls.unigait_batch_call_hits(self._call)) if self._call else self._hits
+
     def __del__(self):
+        if getattr(self, "_call", None):
+            self._calls.unigait_batch_call_free(self._call)
+            self._call = None
         if getattr(self, "_handle", None):
             self._lib.unigait_batch_plan_free(self._handle)
             self._handle = None
@@ -263,6 +341,10 @@ class CoreBatch(ca.Callback):
             self._known = False
 
     def eval_buffer(self, arg, res) -> int:
+        if self._call:
+            if self._calls.unigait_batch_call(self._call, arg, res, None, self.threads or threads()):
+                raise MemoryError(f"{self.name()}: an output's buffer does not fit in memory")
+            return 0
         if self._nP:
             self._parameters(arg)
         if self.memo:
@@ -289,6 +371,8 @@ class CoreBatch(ca.Callback):
     def forget(self) -> None:
         """Drop the memo: the next call evaluates (tests)."""
         self._known = False
+        if self._call:
+            self._calls.unigait_batch_call_forget(self._call)
 
     def _eval_memo(self, arg, res) -> int:
         """eval_buffer with the memo: the outputs are evaluated into the memo's own buffers (or
@@ -298,7 +382,7 @@ class CoreBatch(ca.Callback):
         nz, nw = 8 * self._nin, 8 * self._nW
         last = self._last_in_at
         if self._known and _same_bytes(Z, last, nz) and (W is None or _same_bytes(W, last + nz, nw)):
-            self.hits += 1
+            self._hits += 1
         else:
             self._known = False  # until the outputs are in
             self._outs[:] = self._last_out_at
