@@ -196,6 +196,18 @@ def test_the_memo_answers_the_same_point_and_only_it(oracles, monkeypatch, bodie
         assert np.array_equal(np.array(ca.DM(a).nonzeros()), np.array(ca.DM(b).nonzeros()))
 
 
+def test_without_the_c_calls_the_oracle_runs_the_python_bodies_to_the_same_bits(oracles, monkeypatch):
+    """Where ``calls.c`` does not load (``calls_library()`` None), an oracle's batches, spline map
+    and kernels are built without their C calls and give the same values."""
+    maps, batches, point = oracles
+    monkeypatch.setattr(batch, "calls_library", lambda: None)
+    plain = Oracle(batches.nlp)
+    assert plain._smap.handle is None and plain._hess_kernel._calls is None
+    assert all(b._call is None for b in plain._batches)
+    for a, b in zip(_values(batches, point), _values(plain, point)):
+        assert np.array_equal(a, b)
+
+
 def _code_segments(paths) -> int:
     """Bytes of the executable mappings of the libraries at ``paths`` (``/proc/self/maps``)."""
     total = 0
