@@ -21,6 +21,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -29,8 +30,6 @@ ROOT = Path(__file__).resolve().parents[1]
 def child(tree: Path, presets: list[str], guesses: int) -> None:
     """Run the re-plans of ``tree``'s unigait and print one JSON line of their times [s]."""
     sys.path[:0] = [str(tree / "src"), str(tree / "benchmarks")]
-    import time
-
     import unigait
 
     if not Path(unigait.__file__).resolve().is_relative_to(tree.resolve()):
@@ -42,19 +41,29 @@ def child(tree: Path, presets: list[str], guesses: int) -> None:
     out = {}
     for name in presets:
         ws, p1, built = previous_plan(robot, name, problem=True)
-        rng = np.random.default_rng(0)
-        rows = []
-        for _ in range(guesses + 1):
-            forget_views(built.nlp)
-            t0 = time.perf_counter()
-            problem = built.with_params(p1)
-            x0, lam = ws.guess(problem)
-            res = problem.solve(x0 * (1 + 1e-13 * rng.standard_normal(x0.size)), verbose=False, lam_g0=lam)
-            rows.append((res.iterations, res.wall_time, time.perf_counter() - t0))
-        its, ipopt, total = zip(*rows[1:])
+        its, ipopt, total = zip(*replan_runs(built, ws, p1, guesses, forget_views))
         out[name] = {"iterations": float(np.mean(its)), "ipopt": statistics.median(ipopt),
                      "in_all": statistics.median(total), "outside": statistics.median(t - w for w, t in zip(ipopt, total))}
     print(json.dumps(out), flush=True)
+
+
+def replan_runs(built, ws, p1, n: int, forget_views) -> list[tuple[int, float, float]]:
+    """(iterations, IPOPT's wall time [s], the re-plan in all [s]) of n warm re-plans of ``built``'s
+    NLP at the parameters p1 from ``ws``'s guess times (1 + 1e-13 e) (seed 0), each with its rows'
+    view built anew (``forget_views``), after one more that is left out (its caches cold).  Here,
+    not in solve.py, so that both sides of a comparison time the same loop (``child`` imports the
+    other tree's solve.py, which may predate it); solve.py's ``--previous`` uses it too."""
+    import numpy as np
+
+    rng, runs = np.random.default_rng(0), []
+    for _ in range(n + 1):
+        forget_views(built.nlp)
+        t0 = time.perf_counter()
+        problem = built.with_params(p1)
+        x0, lam = ws.guess(problem)
+        r = problem.solve(x0 * (1 + 1e-13 * rng.standard_normal(x0.size)), verbose=False, lam_g0=lam)
+        runs.append((r.iterations, r.wall_time, time.perf_counter() - t0))
+    return runs[1:]
 
 
 def run_side(tree: Path, presets: list[str], guesses: int) -> dict:

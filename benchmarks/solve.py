@@ -509,21 +509,15 @@ def from_previous_plans(robot, presets: list[str], k: int, repeats: int, change:
     built anew, guesses times (1 + 1e-13 e)).  Prints each plan's iterations and medians [ms] of
     IPOPT and in all, then the medians over the plans: one first plan's count is a sample too
     (the static preset's re-plan took 13 to 16 iterations from six of them)."""
+    from compare import replan_runs
+
     print(f"{'preset':<8s} {'plan':>4s} {'iterations':<24s} {'IPOPT':>9s} {'in all':>9s}")
     for name in presets:
         per = []
         for i in range(k):
             ws, p1, built = previous_plan(robot, name, problem=True, change=change, perturb=perturb if i else 0.0,
                                           seed=i)
-            rng, runs = np.random.default_rng(0), []
-            for _ in range(repeats + 1):  # (the first, with the caches cold, left out)
-                forget_views(built.nlp)
-                t0 = time.perf_counter()
-                problem = built.with_params(p1)
-                x0, lam = ws.guess(problem)
-                r = problem.solve(x0 * (1 + 1e-13 * rng.standard_normal(x0.size)), verbose=False, lam_g0=lam)
-                runs.append((r.iterations, r.wall_time, time.perf_counter() - t0))
-            its, ipopt, total = zip(*runs[1:])
+            its, ipopt, total = zip(*replan_runs(built, ws, p1, repeats, forget_views))
             per.append((statistics.median(its), statistics.median(ipopt), statistics.median(total)))
             print(f"{name:<8s} {i:4d} {' '.join(map(str, its)):<24s} {1e3 * per[-1][1]:6.1f} ms {1e3 * per[-1][2]:6.1f} ms",
                   flush=True)

@@ -372,7 +372,7 @@ class _Kernel(ca.Callback):
     kind = ""
     order: tuple[str, ...] = ()
 
-    def __init__(self, name: str, plan, sp_in: list[ca.Sparsity], n_ptr: int):
+    def __init__(self, name: str, plan, sp_in: list[ca.Sparsity]):
         ca.Callback.__init__(self)
         lib = library()
         if lib is None:
@@ -381,9 +381,8 @@ class _Kernel(ca.Callback):
         self._handle = getattr(lib, f"unigait_{self.kind}_plan_new")(*[plan.arrays[k].ctypes.data for k in self.order])
         if not self._handle:
             raise MemoryError(f"{name}: its plan does not fit in memory")
-        if n_ptr > len(sp_in):
-            raise ValueError(f"{name}: {n_ptr} input pointers of {len(sp_in)} inputs")
-        # every input's address, the first n_ptr of them the kernel's pointer arrays; and the output's
+        # every input's address (the first ones the kernel's pointer arrays: its J's, then its
+        # Hessian inputs), and the output's
         self._in_at, self._out_at = (ctypes.c_void_p * len(sp_in))(), (ctypes.c_void_p * 1)()
         from unigait.assembly.batch import calls_library
 
@@ -433,7 +432,7 @@ class HessianAssembly(_Kernel):
         self.threads: int | None = None  # None: ``batch.threads()`` at each call; 1 or 2 to fix it (tests)
         self._pool: int | None = None  # the batch runner's unigait_pool_run (0: not compiled), on first use
         super().__init__("hessian_assembly", HessianPlan(blocks, hyy, S, nx, ev),
-                         [b.jac for b in blocks] + [b.hess for b in blocks] + [hyy], 2 * len(blocks))
+                         [b.jac for b in blocks] + [b.hess for b in blocks] + [hyy])
 
     def eval_buffer(self, arg, res) -> int:
         from unigait.assembly import batch
@@ -457,7 +456,7 @@ class JacobianAssembly(_Kernel):
                  ev: Evaluations | None = None, *, plan: JacobianPlan | None = None):
         self._made = (blocks, gx, gy, S, nx)
         super().__init__("jacobian_assembly", plan or JacobianPlan(blocks, gx, gy, S, nx, ev),
-                         [b.jac for b in blocks] + [gx, gy], len(blocks))
+                         [b.jac for b in blocks] + [gx, gy])
 
     def of_rows(self, keep: np.ndarray) -> "JacobianAssembly":
         """The kernel of this one's rows ``keep`` (ng,) alone, of the same inputs: (J_1 .. J_K,
